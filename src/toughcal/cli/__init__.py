@@ -1,0 +1,75 @@
+"""The ``toughcal`` command line: parse, call the library, print.
+
+Each subcommand lives in its own module of this package and exposes ``register(subparsers)``,
+which adds its parser and sets ``handler`` to one function ``(args) -> int``. :func:`main` is
+what the console script calls and what tests call in-process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from ..validation import InputError, SolverError
+
+__all__ = ["main", "SUBCOMMANDS"]
+
+#: Subcommand modules, in the order ``toughcal --help`` lists them.
+SUBCOMMANDS = ("radial", "grow", "strength", "calibrate", "study", "report")
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argparse parser whose errors are one line, exit code 2, like every other bad input."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.exit(2, f"toughcal: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="toughcal",
+        description="Calibrate the tensile strength of distinct-element-like fracture models "
+        "to a target fracture toughness.",
+    )
+    from .. import __version__
+
+    parser.add_argument("--version", action="version", version=f"toughcal {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as error:  # a subcommand not built yet
+            if error.name != f"{__name__}.{name}":
+                raise
+            continue
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; return the exit code (0 success, 2 bad input, 1 numerical failure)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_:
+        return int(exit_.code or 0)
+    if getattr(args, "handler", None) is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(args.handler(args) or 0)
+    except InputError as error:
+        print(f"toughcal: error: {error}", file=sys.stderr)
+        return 2
+    except SolverError as error:
+        print(f"toughcal: solver failed: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("toughcal: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,299 @@
+"""Material, fluid and injection parameters, their scaled groups and the propagation regime.
+
+Inputs are frozen dataclasses validated in ``__post_init__``; derived groups are named functions
+(PHYSICS.md section 1). All quantities are SI. Stresses and pressures given to a :class:`Rock`
+are positive magnitudes: ``confining_stress = 20e6`` is 20 MPa of compression.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from .validation import (
+    InputError,
+    check_finite,
+    check_in_range,
+    check_nonnegative,
+    check_positive,
+)
+
+__all__ = [
+    "Rock",
+    "Fluid",
+    "Injection",
+    "Case",
+    "plane_strain_modulus",
+    "youngs_modulus_from_plane_strain",
+    "scaled_viscosity",
+    "scaled_toughness",
+    "toughness_from_scaled",
+    "scaled_leak_off",
+    "log_transition_time",
+    "transition_time",
+    "dimensionless_time",
+    "viscosity_length_scale",
+    "leak_off_parameter",
+    "regime",
+    "practical_regime",
+    "STRICT_VISCOSITY_BOUNDARY",
+    "STRICT_TOUGHNESS_BOUNDARY",
+    "PRACTICAL_VISCOSITY_BOUNDARY",
+    "PRACTICAL_TOUGHNESS_BOUNDARY",
+    "REGIMES",
+]
+
+#: tau below which a zero-leak-off radial fracture is viscosity dominated (Dontsov 2016).
+STRICT_VISCOSITY_BOUNDARY = 4.54e-2
+#: tau above which it is toughness dominated.
+STRICT_TOUGHNESS_BOUNDARY = 2.59e6
+#: The paper's "practical" reading: each boundary one decade further into the transition.
+PRACTICAL_VISCOSITY_BOUNDARY = 4.54e-1
+PRACTICAL_TOUGHNESS_BOUNDARY = 2.59e5
+
+# Leak-off edges of the (tau, phi) map, PHYSICS.md section 1: (exponent of phi, low, high).
+_K_TO_KTILDE = (5.0 / 6.0, 5.96e-8, 4.81e2)
+_M_TO_MTILDE = (9.0 / 14.0, 7.41e-6, 7.20e2)
+_MTILDE_TO_KTILDE = (-0.5, 4.18, 2.01e11)
+
+REGIMES = ("viscosity", "toughness", "leak-off viscosity", "leak-off toughness", "transition")
+
+
+@dataclass(frozen=True)
+class Rock:
+    """Linear elastic, isotropic rock with a mode I fracture toughness.
+
+    youngs_modulus (Pa, > 0), poisson_ratio (-, in (-1, 0.5)), toughness K_Ic (Pa m^1/2, > 0),
+    confining_stress sigma0 (Pa, >= 0, compression positive), pore_pressure (Pa, >= 0).
+    """
+
+    youngs_modulus: float
+    toughness: float
+    poisson_ratio: float = 0.3
+    confining_stress: float = 0.0
+    pore_pressure: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "youngs_modulus", check_positive("youngs_modulus", self.youngs_modulus, "Pa")
+        )
+        object.__setattr__(
+            self,
+            "poisson_ratio",
+            check_in_range(
+                "poisson_ratio", self.poisson_ratio, -1.0, 0.5, low_open=True, high_open=True
+            ),
+        )
+        object.__setattr__(self, "toughness", check_positive("toughness", self.toughness, "Pa m^1/2"))
+        object.__setattr__(
+            self,
+            "confining_stress",
+            check_nonnegative("confining_stress", self.confining_stress, "Pa"),
+        )
+        object.__setattr__(
+            self, "pore_pressure", check_nonnegative("pore_pressure", self.pore_pressure, "Pa")
+        )
+
+    @classmethod
+    def from_plane_strain_modulus(
+        cls, plane_strain_modulus: float, toughness: float, poisson_ratio: float = 0.3, **kwargs
+    ) -> Rock:
+        """Build a rock from E' = E/(1-nu^2) instead of E."""
+        poisson_ratio = check_in_range(
+            "poisson_ratio", poisson_ratio, -1.0, 0.5, low_open=True, high_open=True
+        )
+        modulus = youngs_modulus_from_plane_strain(plane_strain_modulus, poisson_ratio)
+        return cls(
+            youngs_modulus=modulus, toughness=toughness, poisson_ratio=poisson_ratio, **kwargs
+        )
+
+
+@dataclass(frozen=True)
+class Fluid:
+    """Newtonian fracturing fluid: dynamic viscosity mu (Pa s, > 0) and Carter leak-off C_L."""
+
+    viscosity: float
+    leak_off: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "viscosity", check_positive("viscosity", self.viscosity, "Pa s"))
+        object.__setattr__(
+            self, "leak_off", check_nonnegative("leak_off", self.leak_off, "m/s^1/2")
+        )
+
+
+@dataclass(frozen=True)
+class Injection:
+    """Injection at a constant rate Q0 (m^3/s, > 0) at the origin."""
+
+    injection_rate: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self,
+            "injection_rate",
+            check_positive("injection_rate", self.injection_rate, "m^3/s"),
+        )
+
+
+@dataclass(frozen=True)
+class Case:
+    """A full problem: rock, fluid, injection and the final injection time (s, > 0)."""
+
+    rock: Rock
+    fluid: Fluid
+    injection: Injection
+    time: float
+    name: str = field(default="custom", compare=False)
+
+    def __post_init__(self) -> None:
+        for attribute, kind in (("rock", Rock), ("fluid", Fluid), ("injection", Injection)):
+            if not isinstance(getattr(self, attribute), kind):
+                raise InputError(attribute, getattr(self, attribute), f"must be a {kind.__name__}")
+        object.__setattr__(self, "time", check_positive("time", self.time, "s"))
+
+    def with_time(self, time: float) -> Case:
+        return replace(self, time=time)
+
+
+# ----------------------------------------------------------------------------- scaled groups
+
+
+def plane_strain_modulus(rock: Rock) -> float:
+    """E' = E/(1 - nu^2) (Pa)."""
+    return rock.youngs_modulus / (1.0 - rock.poisson_ratio**2)
+
+
+def youngs_modulus_from_plane_strain(plane_strain_modulus: float, poisson_ratio: float) -> float:
+    """E = E' (1 - nu^2) (Pa)."""
+    modulus = check_positive("plane_strain_modulus", plane_strain_modulus, "Pa")
+    return modulus * (1.0 - poisson_ratio**2)
+
+
+def scaled_viscosity(fluid: Fluid) -> float:
+    """mu' = 12 mu (Pa s)."""
+    return 12.0 * fluid.viscosity
+
+
+_TOUGHNESS_SCALE = math.sqrt(32.0 / math.pi)  # K' = 4 (2/pi)^(1/2) K_Ic
+
+
+def scaled_toughness(rock: Rock) -> float:
+    """K' = (32/pi)^(1/2) K_Ic (Pa m^1/2)."""
+    return _TOUGHNESS_SCALE * rock.toughness
+
+
+def toughness_from_scaled(scaled: float) -> float:
+    """K_Ic from K' (Pa m^1/2)."""
+    return check_positive("scaled_toughness", scaled, "Pa m^1/2") / _TOUGHNESS_SCALE
+
+
+def scaled_leak_off(fluid: Fluid) -> float:
+    """C' = 2 C_L (m/s^1/2)."""
+    return 2.0 * fluid.leak_off
+
+
+def log_transition_time(case: Case) -> float:
+    """ln t_mk, with t_mk = (mu'^5 E'^13 Q0^3 / K'^18)^(1/2), computed in logarithms.
+
+    The powers overflow doubles for ordinary inputs (E'^13 ~ 1e134), so the sum of logarithms is
+    the only safe form.
+    """
+    return 0.5 * (
+        5.0 * math.log(scaled_viscosity(case.fluid))
+        + 13.0 * math.log(plane_strain_modulus(case.rock))
+        + 3.0 * math.log(case.injection.injection_rate)
+        - 18.0 * math.log(scaled_toughness(case.rock))
+    )
+
+
+def transition_time(case: Case) -> float:
+    """t_mk (s); may be 0 or inf for extreme inputs (use :func:`dimensionless_time`)."""
+    log_value = log_transition_time(case)
+    if log_value > 709.0:
+        return math.inf
+    return math.exp(log_value)
+
+
+def dimensionless_time(case: Case, time: float | None = None) -> float:
+    """tau = t / t_mk, in logarithms (0 and inf are returned as such, never NaN)."""
+    t = case.time if time is None else check_positive("time", time, "s")
+    log_tau = math.log(t) - log_transition_time(case)
+    if log_tau > 709.0:
+        return math.inf
+    if log_tau < -745.0:
+        return 0.0
+    return math.exp(log_tau)
+
+
+def viscosity_length_scale(case: Case) -> float:
+    """L* = mu' E'^3 Q0 / K'^4 (m)."""
+    log_value = (
+        math.log(scaled_viscosity(case.fluid))
+        + 3.0 * math.log(plane_strain_modulus(case.rock))
+        + math.log(case.injection.injection_rate)
+        - 4.0 * math.log(scaled_toughness(case.rock))
+    )
+    return math.exp(min(log_value, 709.0))
+
+
+def leak_off_parameter(case: Case) -> float:
+    """phi = mu'^3 E'^11 C'^4 Q0 / K'^14 (0 without leak-off)."""
+    c_prime = scaled_leak_off(case.fluid)
+    if c_prime == 0.0:
+        return 0.0
+    log_value = (
+        3.0 * math.log(scaled_viscosity(case.fluid))
+        + 11.0 * math.log(plane_strain_modulus(case.rock))
+        + 4.0 * math.log(c_prime)
+        + math.log(case.injection.injection_rate)
+        - 14.0 * math.log(scaled_toughness(case.rock))
+    )
+    if log_value > 709.0:
+        return math.inf
+    return math.exp(log_value)
+
+
+# ----------------------------------------------------------------------------- regimes
+
+
+def _group(tau: float, phi: float, exponent: float) -> float:
+    """tau * phi^exponent, with phi = 0 meaning 'no leak-off' (the group is 0 or inf)."""
+    if phi == 0.0:
+        return 0.0 if exponent > 0 else math.inf
+    return math.exp(math.log(tau) + exponent * math.log(phi)) if tau > 0 else 0.0
+
+
+def _classify(tau: float, phi: float, widen: float) -> str:
+    tau = check_nonnegative("tau", tau)
+    phi = check_nonnegative("phi", phi) if not math.isinf(phi) else phi
+    if tau == 0.0:
+        return "viscosity" if phi == 0.0 else "transition"
+    viscosity_edge = STRICT_VISCOSITY_BOUNDARY * widen
+    toughness_edge = STRICT_TOUGHNESS_BOUNDARY / widen
+    k_group = _group(tau, phi, _K_TO_KTILDE[0])
+    m_group = _group(tau, phi, _M_TO_MTILDE[0])
+    mk_group = _group(tau, phi, _MTILDE_TO_KTILDE[0])
+    if tau <= viscosity_edge and m_group <= _M_TO_MTILDE[1] * widen:
+        return "viscosity"
+    if tau >= toughness_edge and k_group <= _K_TO_KTILDE[1] * widen:
+        return "toughness"
+    if m_group >= _M_TO_MTILDE[2] / widen and mk_group <= _MTILDE_TO_KTILDE[1] * widen:
+        return "leak-off viscosity"
+    if k_group >= _K_TO_KTILDE[2] / widen and mk_group >= _MTILDE_TO_KTILDE[2] / widen:
+        return "leak-off toughness"
+    return "transition"
+
+
+def regime(tau: float, phi: float = 0.0) -> str:
+    """Strict regime of a radial fracture from the edges of the (tau, phi) map.
+
+    Without leak-off: ``viscosity`` if tau <= 4.54e-2, ``toughness`` if tau >= 2.59e6,
+    ``transition`` otherwise. With leak-off the leak-off vertices M~ and K~ join.
+    """
+    return _classify(tau, phi, 1.0)
+
+
+def practical_regime(tau: float, phi: float = 0.0) -> str:
+    """The paper's practical reading: every vertex region one decade wider (4.54e-1, 2.59e5)."""
+    return _classify(tau, phi, 10.0)

@@ -1,0 +1,90 @@
+"""One validation layer for everything that enters toughcal from outside.
+
+Every public constructor, file reader and CLI flag checks its inputs with the helpers here, and
+every failure is an :class:`InputError` whose message names the parameter, the value it got and
+the range it accepts. The CLI turns an ``InputError`` into a one-line message and exit code 2.
+"""
+
+from __future__ import annotations
+
+import math
+from numbers import Real
+
+__all__ = [
+    "InputError",
+    "SolverError",
+    "check_positive",
+    "check_nonnegative",
+    "check_in_range",
+    "check_finite",
+]
+
+
+class InputError(ValueError):
+    """Bad input from a user: the message names the parameter, the value and the accepted range."""
+
+    def __init__(self, parameter: str, value: object, accepted: str, detail: str = ""):
+        self.parameter = parameter
+        self.value = value
+        self.accepted = accepted
+        text = f"{parameter} = {value!r}: {accepted}"
+        if detail:
+            text += f" ({detail})"
+        super().__init__(text)
+
+
+class SolverError(RuntimeError):
+    """A numerical solve that did not converge: never return its wrong answer."""
+
+
+def _as_float(parameter: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real):
+        try:
+            value = float(value)  # numpy scalars, numeric strings from files
+        except (TypeError, ValueError):
+            raise InputError(parameter, value, "must be a number") from None
+    return float(value)
+
+
+def check_finite(parameter: str, value: object) -> float:
+    """Return ``value`` as a float, refusing NaN and infinities."""
+    number = _as_float(parameter, value)
+    if not math.isfinite(number):
+        raise InputError(parameter, value, "must be a finite number")
+    return number
+
+
+def check_positive(parameter: str, value: object, unit: str = "") -> float:
+    """A finite number > 0."""
+    number = check_finite(parameter, value)
+    if number <= 0.0:
+        raise InputError(parameter, value, f"must be > 0{' ' + unit if unit else ''}")
+    return number
+
+
+def check_nonnegative(parameter: str, value: object, unit: str = "") -> float:
+    """A finite number >= 0."""
+    number = check_finite(parameter, value)
+    if number < 0.0:
+        raise InputError(parameter, value, f"must be >= 0{' ' + unit if unit else ''}")
+    return number
+
+
+def check_in_range(
+    parameter: str,
+    value: object,
+    low: float,
+    high: float,
+    *,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> float:
+    """A finite number in [low, high]; either end can be open."""
+    number = check_finite(parameter, value)
+    below = number <= low if low_open else number < low
+    above = number >= high if high_open else number > high
+    if below or above:
+        left = "(" if low_open else "["
+        right = ")" if high_open else "]"
+        raise InputError(parameter, value, f"must be in {left}{low:g}, {high:g}{right}")
+    return number
