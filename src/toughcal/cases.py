@@ -86,7 +86,9 @@ def read_case_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """Parse a TOML case file into its sections, refusing unknown sections and keys."""
     path = Path(path)
     if not path.is_file():
-        raise InputError("case", str(path), "must be a built-in case name or an existing .toml file")
+        raise InputError(
+            "case", str(path), "must be a built-in case name or an existing .toml file"
+        )
     try:
         with path.open("rb") as handle:
             document = tomllib.load(handle)
@@ -116,7 +118,9 @@ def read_case_file(path: str | Path) -> dict[str, dict[str, Any]]:
             if CASE_PARAMETERS.get(key) != section:
                 allowed = sorted(k for k, s in CASE_PARAMETERS.items() if s == section)
                 raise InputError(
-                    "case", f"{path}: [{section}] {key}", f"keys of [{section}] are {', '.join(allowed)}"
+                    "case",
+                    f"{path}: [{section}] {key}",
+                    f"keys of [{section}] are {', '.join(allowed)}",
                 )
     return sections
 
@@ -160,12 +164,18 @@ def _pick(
             )
         value = converted
     if value is None and required:
-        raise InputError(direct, None, f"is required: give --{direct.replace('_', '-')} "
-                         f"or --{scaled.replace('_', '-')} (or a --case)")
+        raise InputError(
+            direct,
+            None,
+            f"is required: give --{direct.replace('_', '-')} "
+            f"or --{scaled.replace('_', '-')} (or a --case)",
+        )
     return value
 
 
-def build_case(parameters: dict[str, Any], name: str = "custom", *, require_time: bool = True) -> Case:
+def build_case(
+    parameters: dict[str, Any], name: str = "custom", *, require_time: bool = True
+) -> Case:
     """Build a validated :class:`Case` from a flat dictionary of long parameter names."""
     unknown = sorted(set(parameters) - set(CASE_PARAMETERS))
     if unknown:

@@ -12,7 +12,6 @@ from dataclasses import dataclass, field, replace
 
 from .validation import (
     InputError,
-    check_finite,
     check_in_range,
     check_nonnegative,
     check_positive,
@@ -84,7 +83,9 @@ class Rock:
                 "poisson_ratio", self.poisson_ratio, -1.0, 0.5, low_open=True, high_open=True
             ),
         )
-        object.__setattr__(self, "toughness", check_positive("toughness", self.toughness, "Pa m^1/2"))
+        object.__setattr__(
+            self, "toughness", check_positive("toughness", self.toughness, "Pa m^1/2")
+        )
         object.__setattr__(
             self,
             "confining_stress",

@@ -1,0 +1,192 @@
+"""The elastic response of a fracture to a unit net pressure: the back-end protocol of growth.
+
+The event-driven growth driver asks one thing of an elasticity back end: for the current broken
+set, the openings under a uniform unit net pressure and the tensile normal stress this induces
+at given intact cells. :class:`ElasticResponse` is that protocol; the displacement-discontinuity
+model implements it by :class:`DirectResponse` (an incremental direct factorisation, exact event by
+event) and :class:`IterativeResponse` (warm-started iterative solves with the operator's fast
+matvec, for very large grids). The block-and-joint model implements the same protocol.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ..elasticity.incremental import IncrementalLU
+
+__all__ = ["ElasticResponse", "DirectResponse", "IterativeResponse"]
+
+
+@runtime_checkable
+class ElasticResponse(Protocol):
+    """What the growth driver needs from an elasticity back end.
+
+    ``add_broken(cells)`` appends cells to the broken set (they never heal);
+    ``unit_openings()`` returns the openings (m per Pa of net pressure) of the broken cells, in
+    the order in which they were added (``broken_order``); ``unit_stress(cells)`` returns the
+    tensile normal stress (Pa per Pa of net pressure, tension positive) induced at the given
+    intact cells by those openings.
+    """
+
+    broken_order: np.ndarray
+
+    def add_broken(self, cells: np.ndarray) -> None: ...
+
+    def unit_openings(self) -> np.ndarray: ...
+
+    def unit_stress(self, cells: np.ndarray) -> np.ndarray: ...
+
+
+class DirectResponse:
+    """Exact unit-pressure response by an incremental LU of C[B, B] (see ``IncrementalLU``).
+
+    Rows C[j, B] of the cells whose stress is asked for (the front) are cached and extended as
+    B grows, so each event costs O(n |F|) kernel entries plus two triangular sweeps.
+    """
+
+    def __init__(self, operator, capacity: int = 1024):
+        self.operator = operator
+        self.n_cells = int(operator.mesh.n_cells)
+        self._factor = IncrementalLU(symmetric=bool(operator.symmetric), capacity=capacity)
+        self._order = np.zeros(0, dtype=np.int64)
+        self._rows = np.zeros((64, capacity))
+        self._slot = np.full(self.n_cells, -1, dtype=np.int64)
+        self._free: list[int] = list(range(63, -1, -1))
+        self._tracked = np.zeros(0, dtype=np.int64)
+        self._openings: np.ndarray | None = None
+
+    @property
+    def broken_order(self) -> np.ndarray:
+        return self._order
+
+    @property
+    def nbytes(self) -> int:
+        return self._factor.nbytes + self._rows.nbytes
+
+    def _grow_rows(self, slots_needed: int, columns_needed: int) -> None:
+        slots, columns = self._rows.shape
+        new_slots = slots
+        while new_slots < slots_needed:
+            new_slots *= 2
+        new_columns = columns
+        while new_columns < columns_needed:
+            new_columns *= 2
+        if (new_slots, new_columns) != (slots, columns):
+            rows = np.zeros((new_slots, new_columns))
+            rows[:slots, :columns] = self._rows
+            self._rows = rows
+            self._free.extend(range(new_slots - 1, slots - 1, -1))
+
+    def _track(self, cells: np.ndarray) -> None:
+        """Start caching C[cell, B] for cells not yet tracked."""
+        new = cells[self._slot[cells] < 0]
+        if new.size == 0:
+            return
+        n = self._order.size
+        in_use = self._rows.shape[0] - len(self._free)
+        self._grow_rows(in_use + new.size, max(n, 1))
+        slots = np.array([self._free.pop() for _ in range(new.size)], dtype=np.int64)
+        self._slot[new] = slots
+        self._tracked = np.concatenate((self._tracked, new))
+        if n:
+            self._rows[slots, :n] = self.operator.block(new, self._order)
+
+    def add_broken(self, cells: np.ndarray) -> None:
+        cells = np.asarray(cells, dtype=np.int64)
+        old = self._order
+        n = old.size
+        k = cells.size
+        if k == 0:
+            return
+        tracked = self._slot[cells] >= 0
+        if n:
+            row_block = np.empty((k, n))
+            if np.any(tracked):
+                row_block[tracked] = self._rows[self._slot[cells[tracked]], :n]
+            if np.any(~tracked):
+                row_block[~tracked] = self.operator.block(cells[~tracked], old)
+            column_block = (
+                row_block.T if self.operator.symmetric else self.operator.block(old, cells)
+            )
+        else:
+            row_block = column_block = None
+        corner = self.operator.block(cells, cells)
+        self._factor.extend(column_block, row_block, corner)
+        # Broken cells leave the front: free their cached rows.
+        released = self._slot[cells[tracked]]
+        self._free.extend(int(slot) for slot in released)
+        self._slot[cells[tracked]] = -1
+        if np.any(tracked):
+            self._tracked = self._tracked[self._slot[self._tracked] >= 0]
+        self._order = np.concatenate((old, cells))
+        # Extend every tracked row by the new columns.
+        self._grow_rows(self._rows.shape[0], n + k)
+        if self._tracked.size:
+            rows = self._slot[self._tracked]
+            self._rows[rows, n : n + k] = self.operator.block(self._tracked, cells)
+        self._openings = None
+
+    def unit_openings(self) -> np.ndarray:
+        if self._openings is None:
+            self._openings = self._factor.solve_ones()
+        return self._openings
+
+    def unit_stress(self, cells: np.ndarray) -> np.ndarray:
+        cells = np.asarray(cells, dtype=np.int64)
+        self._track(cells)
+        openings = self.unit_openings()
+        n = self._order.size
+        return -(self._rows[self._slot[cells], :n] @ openings)
+
+
+class IterativeResponse:
+    """Unit-pressure response by warm-started iterative solves of the operator (large grids).
+
+    Each call to ``unit_openings`` after a change solves C[B, B] w = 1 with the operator's own
+    ``solve`` (conjugate gradients on uniform grids), starting from the previous openings;
+    ``unit_stress`` applies the full operator once (an FFT on grids) and reads the front.
+    """
+
+    def __init__(self, operator, tolerance: float = 1e-12):
+        self.operator = operator
+        self.n_cells = int(operator.mesh.n_cells)
+        self.tolerance = float(tolerance)
+        self._order = np.zeros(0, dtype=np.int64)
+        self._previous = np.zeros(0)
+        self._openings: np.ndarray | None = None
+        self._stress: np.ndarray | None = None
+
+    @property
+    def broken_order(self) -> np.ndarray:
+        return self._order
+
+    def add_broken(self, cells: np.ndarray) -> None:
+        cells = np.asarray(cells, dtype=np.int64)
+        if cells.size == 0:
+            return
+        previous = self.unit_openings() if self._order.size else np.zeros(0)
+        # New cells start from their neighbours' mean opening scale: a fair warm start.
+        guess = np.full(cells.size, previous.mean() if previous.size else 0.0)
+        self._previous = np.concatenate((previous, guess))
+        self._order = np.concatenate((self._order, cells))
+        self._openings = None
+        self._stress = None
+
+    def unit_openings(self) -> np.ndarray:
+        if self._openings is None:
+            self._openings = self.operator.solve(
+                self._order,
+                np.ones(self._order.size),
+                initial=self._previous,
+                tolerance=self.tolerance,
+            )
+        return self._openings
+
+    def unit_stress(self, cells: np.ndarray) -> np.ndarray:
+        if self._stress is None:
+            full = np.zeros(self.n_cells)
+            full[self._order] = self.unit_openings()
+            self._stress = -self.operator.matvec(full)
+        return self._stress[np.asarray(cells, dtype=np.int64)]

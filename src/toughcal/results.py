@@ -1,0 +1,367 @@
+"""Growth histories: what a run produced, its front measures, and save/load without pickles.
+
+A :class:`GrowthHistory` stores the break sequence compactly: for every cell the index of the
+event at which it broke (``-1``: intact, ``0``: the initial disc) and the net pressure at which
+it broke; for every event its injected volume, time and net pressures. Everything else (the
+broken set at any event, R_eq, sector radii, circularity, apparent toughness, radius errors
+against a reference) is derived from those arrays (PHYSICS.md section 4).
+
+Files are ``.npz`` archives of plain arrays plus one JSON string (``metadata``), written
+atomically (temporary file, then rename) and read with ``allow_pickle=False``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .validation import InputError
+
+__all__ = [
+    "SCHEMA_VERSION",
+    "GrowthHistory",
+    "RADIUS_WINDOWS",
+    "equivalent_radius",
+    "sector_radii",
+    "circularity",
+    "atomic_write_bytes",
+    "atomic_savez",
+]
+
+SCHEMA_VERSION = 1
+#: Windows of R/d over which calibration radius errors are averaged (PHYSICS.md section 4).
+RADIUS_WINDOWS: tuple[tuple[float, float], ...] = (
+    (10.0, 15.0),
+    (15.0, 20.0),
+    (20.0, 30.0),
+    (30.0, 40.0),
+)
+SECTOR_COUNT = 16
+
+
+def equivalent_radius(broken_area: np.ndarray | float) -> np.ndarray:
+    """R_eq = (sum of broken areas / pi)^(1/2)."""
+    return np.sqrt(np.asarray(broken_area, dtype=float) / math.pi)
+
+
+def sector_radii(
+    centroids: np.ndarray,
+    injection_point: np.ndarray,
+    broken: np.ndarray,
+    sectors: int = SECTOR_COUNT,
+) -> np.ndarray:
+    """Farthest broken centroid from the injection point in each of ``sectors`` equal sectors.
+
+    Sectors are [2 pi k/n, 2 pi (k+1)/n) measured counter-clockwise from the x axis. A sector
+    with no broken centroid has radius 0.
+    """
+    offsets = centroids[broken] - np.asarray(injection_point, dtype=float)
+    distance = np.hypot(offsets[:, 0], offsets[:, 1])
+    angle = np.mod(np.arctan2(offsets[:, 1], offsets[:, 0]), 2.0 * math.pi)
+    index = np.minimum((angle / (2.0 * math.pi) * sectors).astype(np.int64), sectors - 1)
+    radii = np.zeros(sectors)
+    np.maximum.at(radii, index, distance)
+    return radii
+
+
+def circularity(radii: np.ndarray) -> float:
+    """min/max of the sector radii (1 for a perfectly round front)."""
+    largest = float(np.max(radii))
+    return float(np.min(radii)) / largest if largest > 0 else 0.0
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same directory and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+        raise
+    return path
+
+
+def atomic_savez(path: str | Path, **arrays: np.ndarray) -> Path:
+    """``numpy.savez_compressed`` made atomic: readers never see a half-written archive."""
+    import io
+
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+@dataclass(frozen=True, eq=False)
+class GrowthHistory:
+    """The record of one growth run.
+
+    Cell arrays (length n_cells): ``centroids`` (n, 2), ``areas``, ``break_event`` (int: -1
+    intact, 0 initial disc, k >= 1 the event at which the cell broke), ``break_net_pressure``
+    (net pressure at which the cell broke; 0 for intact and initial cells).
+
+    Event arrays (length n_events + 1, index 0 is the initial disc): ``event_volume`` (injected
+    volume, m^3), ``event_time`` (s), ``event_net_pressure`` (net pressure at which the event's
+    cells broke, Pa), ``event_net_pressure_after`` (net pressure of the new configuration at the
+    same volume), ``event_broken_count`` (broken cells after the event), ``event_cascade`` (the
+    event re-broke at the volume of the previous one).
+
+    ``snapshot_times`` (m,) and ``snapshot_openings`` (m, n_cells): openings at chosen times.
+    ``final_*``: the state at the end of the run. ``status``: why the run stopped.
+    ``metadata``: JSON-compatible dictionary (case, mesh, strength rule, settings).
+    ``vertices``/``cells``: the mesh, so that a history can be plotted and exported alone.
+    """
+
+    centroids: np.ndarray
+    areas: np.ndarray
+    injection_point: np.ndarray
+    element_size: float
+    break_event: np.ndarray
+    break_net_pressure: np.ndarray
+    event_volume: np.ndarray
+    event_time: np.ndarray
+    event_net_pressure: np.ndarray
+    event_net_pressure_after: np.ndarray
+    event_broken_count: np.ndarray
+    event_cascade: np.ndarray
+    final_time: float
+    final_volume: float
+    final_net_pressure: float
+    status: str
+    snapshot_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    snapshot_openings: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    tensile_strength: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    vertices: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    cells: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=np.int64))
+    metadata: dict[str, Any] = field(default_factory=dict)
+    schema_version: int = SCHEMA_VERSION
+
+    # ------------------------------------------------------------------ basic measures
+    @property
+    def n_cells(self) -> int:
+        return int(self.areas.shape[0])
+
+    @property
+    def n_events(self) -> int:
+        return int(self.event_volume.shape[0] - 1)
+
+    def broken_mask(self, event: int | None = None) -> np.ndarray:
+        """Cells broken after ``event`` (default: the last)."""
+        last = self.n_events if event is None else int(event)
+        return (self.break_event >= 0) & (self.break_event <= last)
+
+    def event_broken_area(self) -> np.ndarray:
+        """Broken area after each event (n_events + 1,)."""
+        broken = self.break_event >= 0
+        per_event = np.bincount(
+            self.break_event[broken], weights=self.areas[broken], minlength=self.n_events + 1
+        )
+        return np.cumsum(per_event)
+
+    def event_equivalent_radius(self) -> np.ndarray:
+        """R_eq after each event (n_events + 1,)."""
+        return equivalent_radius(self.event_broken_area())
+
+    @property
+    def final_equivalent_radius(self) -> float:
+        return float(self.event_equivalent_radius()[-1])
+
+    def sector_radii(self, event: int | None = None) -> np.ndarray:
+        return sector_radii(self.centroids, self.injection_point, self.broken_mask(event))
+
+    def circularity(self, event: int | None = None) -> float:
+        return circularity(self.sector_radii(event))
+
+    # ------------------------------------------------------------------ staircase levels
+    def volume_levels(self) -> dict[str, np.ndarray]:
+        """Events grouped by injected volume (a cascade is one level).
+
+        Returns arrays over levels: ``time``, ``volume``, ``radius_before`` (R_eq before the
+        level's first break), ``radius_after`` (after its last), ``radius`` (the midpoint
+        sqrt((A_before + A_after)/(2 pi)), the unbiased staircase sample), ``net_pressure``
+        (at which the level's first cells broke) and ``last_event``.
+        """
+        area = self.event_broken_area()
+        events = np.arange(1, self.n_events + 1)
+        if events.size == 0:
+            empty = np.zeros(0)
+            return {
+                key: empty
+                for key in (
+                    "time",
+                    "volume",
+                    "radius_before",
+                    "radius_after",
+                    "radius",
+                    "net_pressure",
+                    "last_event",
+                )
+            }
+        first = events[~self.event_cascade[1:].astype(bool)]
+        if first.size == 0 or first[0] != 1:
+            first = np.concatenate(([1], first))
+        last = np.concatenate((first[1:] - 1, [self.n_events]))
+        before = area[first - 1]
+        after = area[last]
+        return {
+            "time": self.event_time[first],
+            "volume": self.event_volume[first],
+            "radius_before": equivalent_radius(before),
+            "radius_after": equivalent_radius(after),
+            "radius": equivalent_radius(0.5 * (before + after)),
+            "net_pressure": self.event_net_pressure[first],
+            "last_event": last,
+        }
+
+    def radius_errors(
+        self,
+        reference_radius: Callable[[np.ndarray], np.ndarray],
+        windows: tuple[tuple[float, float], ...] = RADIUS_WINDOWS,
+    ) -> list[dict[str, float]]:
+        """Mean and band of R_eq/R_ref - 1 over the break levels in each window of R/d.
+
+        ``reference_radius(time)`` is the reference R(t) (the K vertex for uniform-pressure
+        growth). The mean uses the staircase midpoint; the band runs from the lowest
+        before-break ratio to the highest after-break ratio in the window. Windows the run did
+        not reach have ``count`` 0 and no mean.
+        """
+        levels = self.volume_levels()
+        rows = []
+        if levels["time"].size:
+            reference = np.asarray(reference_radius(levels["time"]), dtype=float)
+            scaled = levels["radius"] / self.element_size
+        for low, high in windows:
+            row: dict[str, float] = {"window_low": low, "window_high": high, "count": 0}
+            if levels["time"].size:
+                inside = (scaled >= low) & (scaled < high)
+                if np.any(inside):
+                    ratio = levels["radius"][inside] / reference[inside] - 1.0
+                    row.update(
+                        count=int(np.count_nonzero(inside)),
+                        mean=float(np.mean(ratio)),
+                        band_low=float(
+                            np.min(levels["radius_before"][inside] / reference[inside] - 1.0)
+                        ),
+                        band_high=float(
+                            np.max(levels["radius_after"][inside] / reference[inside] - 1.0)
+                        ),
+                    )
+            rows.append(row)
+        return rows
+
+    def apparent_toughness(self, sectors: int = SECTOR_COUNT) -> dict[str, np.ndarray]:
+        """K_app = 2 p_net,c (R_eq/pi)^(1/2) at each break, binned by the breaking cell's sector.
+
+        R_eq is that of the configuration loaded at p_net,c (before the break). Returns the
+        per-cell arrays (``cell``, ``radius``, ``toughness``, ``sector``) for cells broken after
+        the initial disc.
+        """
+        area = self.event_broken_area()
+        cells = np.flatnonzero(self.break_event >= 1)
+        event = self.break_event[cells]
+        radius_before = equivalent_radius(area[event - 1])
+        toughness = 2.0 * self.break_net_pressure[cells] * np.sqrt(radius_before / math.pi)
+        offsets = self.centroids[cells] - self.injection_point
+        angle = np.mod(np.arctan2(offsets[:, 1], offsets[:, 0]), 2.0 * math.pi)
+        sector = np.minimum((angle / (2.0 * math.pi) * sectors).astype(np.int64), sectors - 1)
+        return {"cell": cells, "radius": radius_before, "toughness": toughness, "sector": sector}
+
+    def apparent_toughness_by_sector(
+        self, minimum_radius: float, maximum_radius: float = math.inf, sectors: int = SECTOR_COUNT
+    ) -> np.ndarray:
+        """Mean apparent toughness per sector over breaks with R_eq in [min, max) (m)."""
+        data = self.apparent_toughness(sectors)
+        inside = (data["radius"] >= minimum_radius) & (data["radius"] < maximum_radius)
+        sums = np.bincount(
+            data["sector"][inside], weights=data["toughness"][inside], minlength=sectors
+        )
+        counts = np.bincount(data["sector"][inside], minlength=sectors)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = sums / counts
+        return np.where(counts > 0, mean, 0.0)
+
+    def radius_at(self, time: np.ndarray) -> np.ndarray:
+        """The staircase R_eq(t) at the given times (the configuration standing at t)."""
+        time = np.asarray(time, dtype=float)
+        radius = self.event_equivalent_radius()
+        index = np.searchsorted(self.event_time, time, side="right") - 1
+        return radius[np.clip(index, 0, radius.size - 1)]
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: str | Path) -> Path:
+        """Write an ``.npz`` archive atomically (no pickles)."""
+        arrays: dict[str, np.ndarray] = {}
+        for item in fields(self):
+            value = getattr(self, item.name)
+            if item.name == "metadata":
+                arrays["metadata"] = np.array(json.dumps(value, sort_keys=True))
+            elif isinstance(value, str):
+                arrays[item.name] = np.array(value)
+            else:
+                arrays[item.name] = np.asarray(value)
+        return atomic_savez(path, **arrays)
+
+    @classmethod
+    def load(cls, path: str | Path) -> GrowthHistory:
+        """Read a history written by :meth:`save`."""
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                content = {name: archive[name] for name in archive.files}
+        except (OSError, ValueError) as error:
+            raise InputError(
+                "history", str(path), "must be a toughcal history .npz file", str(error)
+            ) from None
+        version = int(content.get("schema_version", -1))
+        if version != SCHEMA_VERSION:
+            raise InputError(
+                "history",
+                str(path),
+                f"schema_version must be {SCHEMA_VERSION}",
+                f"file has {version}",
+            )
+        values: dict[str, Any] = {}
+        for item in fields(cls):
+            if item.name not in content:
+                raise InputError("history", str(path), f"is missing the array '{item.name}'")
+            raw = content[item.name]
+            if item.name == "metadata":
+                values[item.name] = json.loads(str(raw))
+            elif item.name == "status":
+                values[item.name] = str(raw)
+            elif item.name in ("final_time", "final_volume", "final_net_pressure", "element_size"):
+                values[item.name] = float(raw)
+            elif item.name == "schema_version":
+                values[item.name] = int(raw)
+            else:
+                values[item.name] = np.asarray(raw)
+        return cls(**values)
+
+    def summary(self) -> dict[str, Any]:
+        """Final-state numbers for tables and JSON."""
+        radii = self.sector_radii()
+        return {
+            "time": self.final_time,
+            "injected_volume": self.final_volume,
+            "equivalent_radius": self.final_equivalent_radius,
+            "circularity": circularity(radii),
+            "sector_radii": radii,
+            "net_pressure": self.final_net_pressure,
+            "broken_elements": int(np.count_nonzero(self.break_event >= 0)),
+            "element_size": self.element_size,
+            "events": self.n_events,
+            "status": self.status,
+        }
