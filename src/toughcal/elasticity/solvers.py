@@ -1,0 +1,155 @@
+"""Linear solvers for the restricted elasticity systems C[S][:, S] w_S = t_S.
+
+Iterative solves take a function applying the matrix, a right-hand side, an optional warm start
+and a diagonal (Jacobi) preconditioner. Convergence is judged on the *true* relative residual
+||C w - t|| / ||t|| (recomputed when the recurrence claims convergence), and a solve that does not
+reach the tolerance raises :class:`~toughcal.validation.SolverError` with that residual: a wrong
+answer is never returned.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse.linalg
+
+from ..validation import SolverError
+
+__all__ = ["conjugate_gradient", "gmres", "direct_solve", "relative_residual"]
+
+Apply = Callable[[np.ndarray], np.ndarray]
+
+
+def relative_residual(apply: Apply, solution: np.ndarray, rhs: np.ndarray) -> float:
+    """||apply(solution) - rhs|| / ||rhs|| (0 for a zero right-hand side solved by zero)."""
+    norm = float(np.linalg.norm(rhs))
+    residual = float(np.linalg.norm(apply(solution) - rhs))
+    if norm == 0.0:
+        return residual
+    return residual / norm
+
+
+def conjugate_gradient(
+    apply: Apply,
+    rhs: np.ndarray,
+    *,
+    initial: np.ndarray | None = None,
+    inverse_diagonal: np.ndarray | None = None,
+    tolerance: float = 1e-12,
+    max_iterations: int | None = None,
+) -> tuple[np.ndarray, int]:
+    """Preconditioned conjugate gradients for a symmetric positive definite operator.
+
+    Returns (solution, iterations). Raises SolverError (with the true relative residual) if the
+    tolerance is not reached in ``max_iterations`` (default 10 n + 100), or if the operator turns
+    out not to be positive definite.
+    """
+    rhs = np.asarray(rhs, dtype=np.float64)
+    size = rhs.size
+    max_iterations = 10 * size + 100 if max_iterations is None else max_iterations
+    norm_rhs = float(np.linalg.norm(rhs))
+    if norm_rhs == 0.0:
+        return np.zeros_like(rhs), 0
+    inverse_diagonal = np.ones(size) if inverse_diagonal is None else inverse_diagonal
+    solution = np.zeros(size) if initial is None else np.array(initial, dtype=np.float64)
+    residual = rhs - apply(solution) if initial is not None else rhs.copy()
+    target = tolerance * norm_rhs
+    iterations = 0
+    restarts = 0
+    while True:
+        z = inverse_diagonal * residual
+        direction = z.copy()
+        rz = float(residual @ z)
+        while np.linalg.norm(residual) > target and iterations < max_iterations:
+            product = apply(direction)
+            curvature = float(direction @ product)
+            if not curvature > 0.0:
+                raise SolverError(
+                    "conjugate gradients: the operator is not positive definite "
+                    f"(p.Cp = {curvature:.3e}); relative residual "
+                    f"{np.linalg.norm(residual) / norm_rhs:.3e}"
+                )
+            step = rz / curvature
+            solution += step * direction
+            residual -= step * product
+            z = inverse_diagonal * residual
+            rz_new = float(residual @ z)
+            direction = z + (rz_new / rz) * direction
+            rz = rz_new
+            iterations += 1
+        # The recurrence residual drifts from the true one: check, and restart from the truth.
+        residual = rhs - apply(solution)
+        true_norm = float(np.linalg.norm(residual))
+        if true_norm <= target:
+            return solution, iterations
+        if iterations >= max_iterations or restarts >= 5:
+            raise SolverError(
+                f"conjugate gradients did not converge in {iterations} iterations: relative "
+                f"residual {true_norm / norm_rhs:.3e} > tolerance {tolerance:.1e}"
+            )
+        restarts += 1
+
+
+def gmres(
+    apply: Apply,
+    rhs: np.ndarray,
+    *,
+    initial: np.ndarray | None = None,
+    inverse_diagonal: np.ndarray | None = None,
+    tolerance: float = 1e-12,
+    restart: int = 60,
+    max_iterations: int | None = None,
+) -> tuple[np.ndarray, int]:
+    """Restarted GMRES (scipy) with a right Jacobi preconditioner, for non-symmetric systems.
+
+    Returns (solution, matrix applications). Raises SolverError with the true relative residual
+    when the tolerance is not reached.
+    """
+    rhs = np.asarray(rhs, dtype=np.float64)
+    size = rhs.size
+    norm_rhs = float(np.linalg.norm(rhs))
+    if norm_rhs == 0.0:
+        return np.zeros_like(rhs), 0
+    scale = np.ones(size) if inverse_diagonal is None else inverse_diagonal
+    count = [0]
+
+    def preconditioned(vector):
+        count[0] += 1
+        return apply(scale * vector)
+
+    operator = scipy.sparse.linalg.LinearOperator((size, size), matvec=preconditioned)
+    start = None if initial is None else np.asarray(initial, dtype=np.float64) / scale
+    max_restarts = max(1, (max_iterations or 20 * restart) // restart)
+    # Aim a little below the requested tolerance: scipy tests the preconditioned recurrence.
+    solution_scaled, _ = scipy.sparse.linalg.gmres(
+        operator, rhs, x0=start, rtol=0.5 * tolerance, atol=0.0, restart=restart,
+        maxiter=max_restarts,
+    )
+    solution = scale * solution_scaled
+    residual = relative_residual(apply, solution, rhs)
+    if not residual <= tolerance:
+        raise SolverError(
+            f"GMRES did not converge in {count[0]} iterations: relative residual "
+            f"{residual:.3e} > tolerance {tolerance:.1e}"
+        )
+    return solution, count[0]
+
+
+def direct_solve(matrix: np.ndarray, rhs: np.ndarray, *, symmetric: bool) -> np.ndarray:
+    """Dense direct solve: Cholesky when symmetric (LU if that fails), LU otherwise."""
+    if symmetric:
+        try:
+            factor = scipy.linalg.cho_factor(matrix, lower=True, check_finite=False)
+            return scipy.linalg.cho_solve(factor, rhs, check_finite=False)
+        except np.linalg.LinAlgError:
+            pass
+    try:
+        factor = scipy.linalg.lu_factor(matrix, check_finite=False)
+    except (np.linalg.LinAlgError, ValueError) as error:
+        raise SolverError(f"direct solve failed: {error}") from None
+    solution = scipy.linalg.lu_solve(factor, rhs, check_finite=False)
+    if not np.all(np.isfinite(solution)):
+        raise SolverError("direct solve failed: singular matrix (non-finite solution)")
+    return solution

@@ -1,0 +1,92 @@
+"""Mesh builders: uniform square grids (axis-aligned or rotated) and their variants.
+
+Every builder returns a :class:`~toughcal.mesh.core.Mesh`. Grids have an odd number of cells per
+side and their central cell is centred on ``center``, so that the injection point is a cell
+centre and a problem posed on the grid keeps the grid's symmetry.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..validation import InputError, check_finite, check_positive
+from .core import GridInfo, Mesh
+
+__all__ = ["square_grid", "rotated_grid", "grid_cell_count"]
+
+
+def grid_cell_count(element_size: float, domain_size: float) -> int:
+    """Smallest odd integer n with n * element_size >= domain_size (to 1e-9 relative)."""
+    ratio = domain_size / element_size
+    count = max(1, math.ceil(ratio * (1.0 - 1e-9)))
+    return count if count % 2 == 1 else count + 1
+
+
+def _domain_sizes(domain_size) -> tuple[float, float]:
+    if np.ndim(domain_size) == 0:
+        size = check_positive("domain_size", domain_size, "m")
+        return size, size
+    sizes = np.asarray(domain_size, dtype=float).ravel()
+    if sizes.shape != (2,):
+        raise InputError("domain_size", domain_size, "must be a length or a pair (m)")
+    return (
+        check_positive("domain_size[0]", sizes[0], "m"),
+        check_positive("domain_size[1]", sizes[1], "m"),
+    )
+
+
+def _center(center) -> tuple[float, float]:
+    values = np.asarray(center, dtype=float).ravel()
+    if values.shape != (2,):
+        raise InputError("center", center, "must be a point (x, y) in metres")
+    return check_finite("center[0]", values[0]), check_finite("center[1]", values[1])
+
+
+def _grid_mesh(element_size, domain_size, center, rotation, kind) -> Mesh:
+    d = check_positive("element_size", element_size, "m")
+    size_x, size_y = _domain_sizes(domain_size)
+    rotation = check_finite("rotation", rotation)
+    nx, ny = grid_cell_count(d, size_x), grid_cell_count(d, size_y)
+    if nx * ny > 50_000_000:
+        raise InputError(
+            "domain_size / element_size", (size_x / d, size_y / d), "gives more than 5e7 cells"
+        )
+    cx, cy = _center(center)
+    axes = np.array([[math.cos(rotation), math.sin(rotation)],
+                     [-math.sin(rotation), math.cos(rotation)]])
+    # Cell (i, j) centred at center + ((i - nx // 2) d, (j - ny // 2) d) in grid axes.
+    origin_steps = np.array([-(nx // 2), -(ny // 2)], dtype=float) * d
+    origin = np.array([cx, cy]) + origin_steps @ axes
+    # Vertices on the (nx + 1) x (ny + 1) lattice of corners; vertex (a, b) index a * (ny + 1) + b.
+    a, b = np.meshgrid(np.arange(nx + 1), np.arange(ny + 1), indexing="ij")
+    steps = (np.stack([a.ravel(), b.ravel()], axis=1) - 0.5) * d
+    vertices = origin + steps @ axes
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+
+    def corner(da, db):
+        return (i + da) * (ny + 1) + (j + db)
+
+    cells = np.stack([corner(0, 0), corner(1, 0), corner(1, 1), corner(0, 1)], axis=1)
+    grid = GridInfo(shape=(nx, ny), spacing=d, origin=(origin[0], origin[1]), rotation=rotation)
+    return Mesh(vertices=vertices, cells=cells, kind=kind, grid=grid)
+
+
+def square_grid(element_size: float, domain_size, center=(0.0, 0.0)) -> Mesh:
+    """A uniform axis-aligned grid of squares of side ``element_size`` (m).
+
+    The grid has n = smallest odd integer >= domain_size / element_size cells per side (a pair of
+    domain sizes gives different counts along x and y); its central cell is centred on ``center``.
+    """
+    return _grid_mesh(element_size, domain_size, center, 0.0, "square")
+
+
+def rotated_grid(element_size: float, domain_size, rotation: float, center=(0.0, 0.0)) -> Mesh:
+    """A square grid rotated counter-clockwise by ``rotation`` (radians) about ``center``.
+
+    The grid keeps its :class:`GridInfo` (with the rotation), so the FFT operator applies in the
+    rotated coordinates; a rotation tests how front orientation against the grid shows up.
+    """
+    return _grid_mesh(element_size, domain_size, center, rotation, "rotated")
