@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..results import GrowthHistory, equivalent_radius
 from ..validation import InputError, SolverError, check_nonnegative, check_positive
@@ -179,7 +180,16 @@ def grow_toughness_dominated(
     info)`` is called after each event with the fraction of the final time or radius reached.
     A KeyboardInterrupt ends the run cleanly: the history so far is returned with status
     ``interrupted``.
+
+    BLAS runs on one thread here: the work is a sequence of memory-bound triangular sweeps, for
+    which threads only add contention, and one thread makes the result bit-for-bit reproducible
+    whatever the machine's core count.
     """
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _grow(mesh, response, tensile_strength, settings, metadata, progress)
+
+
+def _grow(mesh, response, tensile_strength, settings, metadata, progress) -> GrowthHistory:
     n_cells = mesh.n_cells
     strength = np.asarray(tensile_strength, dtype=float)
     if strength.shape != (n_cells,):
