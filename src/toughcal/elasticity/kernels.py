@@ -72,6 +72,7 @@ __all__ = [
     "rectangle_factor_by_corners",
     "square_self_factor",
     "cell_factor_matrix",
+    "cell_factor_pairs",
 ]
 
 
@@ -174,29 +175,62 @@ def rectangle_factor_by_corners(a1, a2, b1, b2) -> np.ndarray:
     return corner(a2, b2) - corner(a1, b2) - corner(a2, b1) + corner(a1, b1)
 
 
-def cell_factor_matrix(targets, edge_starts, edge_ends, edge_mask, *, chunk_entries=4_000_000):
+def cell_factor_matrix(
+    targets, edge_starts, edge_ends, edge_mask, *, compiled: bool | None = None,
+    chunk_entries: int = 4_000_000,
+):
     """Dense G[i, j] = G(targets[i]; cell j) for cells given as padded edge arrays.
 
     Parameters
     ----------
     targets : (m, 2) collocation points (m).
     edge_starts, edge_ends : (n, max_corners, 2) edges of n counter-clockwise cells.
-    edge_mask : (n, max_corners) bool, False for padding edges.
-    chunk_entries : rows are processed in chunks of about this many (target, edge) pairs to
-        bound temporary memory.
+    edge_mask : (n, max_corners) bool, False for padding edges (which must come last).
+    compiled : use the numba kernel (default: when numba imports; about 12 times faster than
+        numpy, see benchmarks/results/elasticity.md); False forces the numpy edge sum.
+    chunk_entries : numpy path only: rows in chunks of about this many (target, edge) pairs.
 
     Returns
     -------
     (m, n) float64 matrix of G (1/m).
     """
+    from . import _compiled
+
     targets = np.asarray(targets, dtype=np.float64).reshape(-1, 2)
+    edge_mask = np.asarray(edge_mask, dtype=bool)
+    if (_compiled.AVAILABLE if compiled is None else compiled) and targets.size:
+        return _compiled.factor_matrix(targets, edge_starts, edge_ends, edge_mask.sum(axis=1))
     n_cells, max_corners = edge_mask.shape
     result = np.empty((len(targets), n_cells))
     rows_per_chunk = max(1, chunk_entries // max(1, n_cells * max_corners))
-    # Padding edges are zero-length (start = end) by construction of Mesh.edges; force it.
+    # Padding edges contribute nothing: make them zero-length.
     ends = np.where(edge_mask[..., None], edge_ends, edge_starts)
     for begin in range(0, len(targets), rows_per_chunk):
         block = targets[begin : begin + rows_per_chunk, None, None, :]
         terms = edge_factor(block, edge_starts[None], ends[None])
         result[begin : begin + rows_per_chunk] = terms.sum(axis=-1)
+    return result
+
+
+def cell_factor_pairs(
+    targets, edge_starts, edge_ends, edge_mask, rows, cols, *, compiled: bool | None = None,
+    chunk_pairs: int = 1_000_000,
+) -> np.ndarray:
+    """G(targets[rows[p]]; cell cols[p]) for a list of (row, col) pairs -> (n_pairs,)."""
+    from . import _compiled
+
+    rows = np.asarray(rows, dtype=np.int64)
+    cols = np.asarray(cols, dtype=np.int64)
+    edge_mask = np.asarray(edge_mask, dtype=bool)
+    if (_compiled.AVAILABLE if compiled is None else compiled) and rows.size:
+        return _compiled.factor_pairs(
+            targets, edge_starts, edge_ends, edge_mask.sum(axis=1), rows, cols
+        )
+    ends = np.where(edge_mask[..., None], edge_ends, edge_starts)
+    result = np.empty(rows.size)
+    for begin in range(0, rows.size, chunk_pairs):
+        r = rows[begin : begin + chunk_pairs]
+        c = cols[begin : begin + chunk_pairs]
+        terms = edge_factor(targets[r, None, :], edge_starts[c], ends[c])
+        result[begin : begin + chunk_pairs] = terms.sum(axis=-1)
     return result

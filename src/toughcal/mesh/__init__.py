@@ -1,14 +1,23 @@
-"""Planar fracture meshes: the :class:`Mesh` dataclass and its builders."""
+"""Planar fracture meshes: the :class:`Mesh` dataclass, its builders and the meshio reader."""
 
-from .builders import grid_cell_count, rotated_grid, square_grid
+from .builders import grid_cell_count, perturbed_grid, rotated_grid, square_grid
 from .core import MESH_KINDS, GridInfo, Mesh, PlaneTransform
+from .io import fit_plane, mesh_from_points_and_cells, read_mesh
+from .unstructured import TRIANGLE_BACKENDS, triangle_mesh, voronoi_mesh
 
 __all__ = [
     "Mesh",
     "GridInfo",
     "PlaneTransform",
     "MESH_KINDS",
+    "TRIANGLE_BACKENDS",
     "square_grid",
     "rotated_grid",
+    "perturbed_grid",
+    "triangle_mesh",
+    "voronoi_mesh",
     "grid_cell_count",
+    "read_mesh",
+    "fit_plane",
+    "mesh_from_points_and_cells",
 ]

@@ -1,4 +1,4 @@
-"""Mesh builders: uniform square grids (axis-aligned or rotated) and their variants.
+"""Mesh builders: uniform square grids (axis-aligned or rotated) and randomly perturbed grids.
 
 Every builder returns a :class:`~toughcal.mesh.core.Mesh`. Grids have an odd number of cells per
 side and their central cell is centred on ``center``, so that the injection point is a cell
@@ -11,10 +11,10 @@ import math
 
 import numpy as np
 
-from ..validation import InputError, check_finite, check_positive
+from ..validation import InputError, check_finite, check_in_range, check_positive
 from .core import GridInfo, Mesh
 
-__all__ = ["square_grid", "rotated_grid", "grid_cell_count"]
+__all__ = ["square_grid", "rotated_grid", "perturbed_grid", "grid_cell_count"]
 
 
 def grid_cell_count(element_size: float, domain_size: float) -> int:
@@ -90,3 +90,33 @@ def rotated_grid(element_size: float, domain_size, rotation: float, center=(0.0,
     rotated coordinates; a rotation tests how front orientation against the grid shows up.
     """
     return _grid_mesh(element_size, domain_size, center, rotation, "rotated")
+
+
+def perturbed_grid(
+    element_size: float, domain_size, fraction: float, seed: int = 0, center=(0.0, 0.0)
+) -> Mesh:
+    """A square grid whose vertices are jittered by up to ``fraction * element_size``.
+
+    Each vertex moves by a displacement drawn uniformly in the disc of radius fraction * d
+    (``numpy.random.default_rng(seed)``: the same seed gives the same mesh, bit for bit). Vertices
+    on the domain boundary move only along it, so the domain stays the grid's rectangle; the four
+    corners of the central cell do not move, so its centroid stays exactly on ``center`` (the
+    injection point). ``fraction`` in [0, 0.3] keeps every quadrilateral convex.
+    """
+    fraction = check_in_range("fraction", fraction, 0.0, 0.3)
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InputError("seed", seed, "must be an integer >= 0")
+    grid_mesh = _grid_mesh(element_size, domain_size, center, 0.0, "square")
+    d = grid_mesh.grid.spacing
+    nx, ny = grid_mesh.grid.shape
+    rng = np.random.default_rng(int(seed))
+    count = grid_mesh.n_vertices
+    radius = fraction * d * np.sqrt(rng.uniform(0.0, 1.0, count))
+    angle = rng.uniform(0.0, 2.0 * math.pi, count)
+    shift = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
+    a, b = np.divmod(np.arange(count), ny + 1)
+    shift[(a == 0) | (a == nx), 0] = 0.0  # left/right boundary: move along y only
+    shift[(b == 0) | (b == ny), 1] = 0.0  # bottom/top boundary: move along x only
+    central = grid_mesh.cells[grid_mesh.grid.cell_index(nx // 2, ny // 2)]
+    shift[central] = 0.0
+    return Mesh(vertices=grid_mesh.vertices + shift, cells=grid_mesh.cells, kind="perturbed")

@@ -1,0 +1,286 @@
+"""Unstructured meshes of a rectangular domain: triangles of a target size and Voronoi polygons.
+
+Triangles (:func:`triangle_mesh`)
+---------------------------------
+The permissive default (``backend="delaunay"``) triangulates, with scipy's Delaunay, the points of
+a hexagonal lattice whose equilateral triangles have area d^2 (side a = d (4/sqrt 3)^(1/2)), each
+point jittered by up to ``jitter * a`` (deterministic ``seed``), plus points spaced about a along
+the domain boundary. A jittered hexagonal lattice gives well-shaped triangles (minimum angles near
+60 degrees less a few times the jitter angle) that are nevertheless irregular in size and
+orientation, which is what an unstructured mesh should test. The lattice is placed so that the
+centroid of one unjittered triangle is exactly ``center``: the injection point is a cell centroid,
+as on grids. ``backend="triangle"`` (Shewchuk's Triangle, ``pip install triangle``, non-free
+licence) and ``backend="gmsh"`` (GPL) make quality meshes of the same target size when installed;
+they do not place a centroid on ``center``.
+
+Polygons (:func:`voronoi_mesh`)
+-------------------------------
+Voronoi cells (scipy.spatial.Voronoi) of a jittered hexagonal lattice of generators (regular
+hexagons of area d^2 before jitter), clipped exactly to the rectangle by mirroring the generators
+across its four sides. The generator at ``center`` and its six neighbours are not jittered, so the
+central cell is a regular hexagon centred on ``center``.
+
+The mean cell area of the result is close to, not exactly, d^2; ``Mesh.element_size`` is the
+measured d = sqrt(mean cell area).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.csgraph
+import scipy.spatial
+
+from ..validation import InputError, check_in_range, check_positive
+from .builders import _center, _domain_sizes
+from .core import Mesh
+
+__all__ = ["triangle_mesh", "voronoi_mesh", "TRIANGLE_BACKENDS"]
+
+TRIANGLE_BACKENDS = ("delaunay", "triangle", "gmsh")
+
+
+def _check_seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InputError("seed", seed, "must be an integer >= 0")
+    return int(seed)
+
+
+def _domain(element_size, domain_size, center):
+    d = check_positive("element_size", element_size, "m")
+    size_x, size_y = _domain_sizes(domain_size)
+    if size_x * size_y / d**2 > 5e6:
+        raise InputError(
+            "domain_size / element_size", (size_x / d, size_y / d), "gives more than 5e6 cells"
+        )
+    cx, cy = _center(center)
+    lower = np.array([cx - 0.5 * size_x, cy - 0.5 * size_y])
+    upper = np.array([cx + 0.5 * size_x, cy + 0.5 * size_y])
+    return d, np.array([cx, cy]), lower, upper
+
+
+def _hex_lattice(spacing, anchor, lower, upper, margin):
+    """Hexagonal lattice points (k + r/2) a e_x + r (sqrt(3)/2) a e_y + anchor in a box.
+
+    The box is [lower + margin, upper - margin]. Returns (points, (k, r) integer labels).
+    """
+    row_height = spacing * math.sqrt(3.0) / 2.0
+    r_min = math.floor((lower[1] - anchor[1]) / row_height) - 1
+    r_max = math.ceil((upper[1] - anchor[1]) / row_height) + 1
+    labels = []
+    for r in range(r_min, r_max + 1):
+        shift = 0.5 * r
+        k_lo = math.floor((lower[0] - anchor[0]) / spacing - shift) - 1
+        k_hi = math.ceil((upper[0] - anchor[0]) / spacing - shift) + 1
+        k = np.arange(k_lo, k_hi + 1)
+        labels.append(np.stack([k, np.full_like(k, r)], axis=1))
+    labels = np.concatenate(labels)
+    points = anchor + np.stack(
+        [(labels[:, 0] + 0.5 * labels[:, 1]) * spacing, labels[:, 1] * row_height], axis=1
+    )
+    inside = np.all((points >= lower + margin) & (points <= upper - margin), axis=1)
+    return points[inside], labels[inside]
+
+
+def _jitter(points, amplitude, rng, fixed):
+    count = len(points)
+    radius = amplitude * np.sqrt(rng.uniform(0.0, 1.0, count))
+    angle = rng.uniform(0.0, 2.0 * math.pi, count)
+    shift = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
+    shift[fixed] = 0.0
+    return points + shift
+
+
+def _boundary_points(lower, upper, spacing):
+    """Points along the rectangle's boundary at about ``spacing``, corners included, no repeats."""
+    sides = []
+    corners = [lower, np.array([upper[0], lower[1]]), upper, np.array([lower[0], upper[1]])]
+    for k in range(4):
+        start, end = corners[k], corners[(k + 1) % 4]
+        count = max(1, math.ceil(np.linalg.norm(end - start) / spacing))
+        t = np.arange(count)[:, None] / count
+        sides.append(start + t * (end - start))
+    return np.concatenate(sides)
+
+
+def _counter_clockwise(points, triangles):
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    triangles = triangles.copy()
+    flip = cross < 0
+    triangles[flip] = triangles[flip][:, ::-1]
+    return triangles
+
+
+def triangle_mesh(
+    element_size: float,
+    domain_size,
+    center=(0.0, 0.0),
+    *,
+    seed: int = 0,
+    jitter: float = 0.15,
+    backend: str = "delaunay",
+) -> Mesh:
+    """Unstructured triangles of mean area about element_size^2 over a rectangle (module doc).
+
+    ``domain_size``: side of the square domain, or (Lx, Ly) (m), centred on ``center``.
+    ``jitter``: lattice jitter amplitude as a fraction of the lattice spacing, in [0, 0.3]
+    (delaunay back end). ``seed``: deterministic jitter. ``backend``: one of
+    :data:`TRIANGLE_BACKENDS`; "triangle" and "gmsh" need their optional packages.
+    """
+    d, centre, lower, upper = _domain(element_size, domain_size, center)
+    jitter = check_in_range("jitter", jitter, 0.0, 0.3)
+    seed = _check_seed(seed)
+    if backend not in TRIANGLE_BACKENDS:
+        raise InputError("backend", backend, f"must be one of {', '.join(TRIANGLE_BACKENDS)}")
+    spacing = d * math.sqrt(4.0 / math.sqrt(3.0))  # equilateral triangle of area d^2
+    if backend == "triangle":
+        points, triangles = _triangle_backend(lower, upper, spacing)
+    elif backend == "gmsh":
+        points, triangles = _gmsh_backend(lower, upper, spacing)
+    else:
+        # The triangle (0, 0), (1, 0), (0, 1) in lattice labels has its centroid on the centre.
+        anchor = centre - np.array([0.5 * spacing, spacing * math.sqrt(3.0) / 6.0])
+        interior, labels = _hex_lattice(spacing, anchor, lower, upper, 0.45 * spacing)
+        fixed = (
+            ((labels[:, 0] == 0) & (labels[:, 1] == 0))
+            | ((labels[:, 0] == 1) & (labels[:, 1] == 0))
+            | ((labels[:, 0] == 0) & (labels[:, 1] == 1))
+        )
+        rng = np.random.default_rng(seed)
+        interior = _jitter(interior, jitter * spacing, rng, fixed)
+        points = np.concatenate([_boundary_points(lower, upper, spacing), interior])
+        triangles = scipy.spatial.Delaunay(points).simplices
+    return Mesh(points, _counter_clockwise(points, np.asarray(triangles)), kind="triangles")
+
+
+def _triangle_backend(lower, upper, spacing):
+    try:
+        import triangle  # optional, non-free licence: never a core dependency
+    except ImportError:
+        raise InputError(
+            "backend", "triangle", "needs the optional package: pip install triangle"
+        ) from None
+    boundary = _boundary_points(lower, upper, spacing)
+    segments = np.stack([np.arange(len(boundary)), np.roll(np.arange(len(boundary)), -1)], axis=1)
+    # Quality mesh (minimum angle 30 degrees); Triangle's refinement gives a mean area of about
+    # 0.65 of the maximum (measured), so the maximum is d^2 / 0.65.
+    max_area = math.sqrt(3.0) / 4.0 * spacing**2 / 0.65
+    result = triangle.triangulate(
+        {"vertices": boundary, "segments": segments}, f"pq30a{max_area:.17g}Q"
+    )
+    return np.asarray(result["vertices"], dtype=float), np.asarray(result["triangles"])
+
+
+def _gmsh_backend(lower, upper, spacing):
+    try:
+        import gmsh  # optional, GPL: never a core dependency
+    except ImportError:
+        raise InputError(
+            "backend", "gmsh", "needs the optional package: pip install gmsh"
+        ) from None
+    initialised_here = not gmsh.isInitialized()
+    if initialised_here:
+        gmsh.initialize(readConfigFiles=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add("toughcal-triangles")
+        width, height = upper - lower
+        gmsh.model.occ.addRectangle(lower[0], lower[1], 0.0, width, height)
+        gmsh.model.occ.synchronize()
+        # Frontal-Delaunay at edge length `spacing` gives a mean area of about 0.92 d^2 (measured).
+        size = spacing / math.sqrt(0.92)
+        gmsh.option.setNumber("Mesh.MeshSizeMin", size)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", size)
+        gmsh.option.setNumber("Mesh.Algorithm", 6)  # Frontal-Delaunay
+        gmsh.model.mesh.generate(2)
+        tags, coordinates, _ = gmsh.model.mesh.getNodes()
+        _, _, nodes = gmsh.model.mesh.getElements(dim=2)
+        gmsh.model.remove()
+    finally:
+        if initialised_here:
+            gmsh.finalize()
+    order = np.argsort(tags)
+    index = np.empty(int(tags.max()) + 1, dtype=np.int64)
+    index[tags[order]] = np.arange(len(tags))
+    points = coordinates.reshape(-1, 3)[order, :2]
+    triangles = index[np.asarray(nodes[0], dtype=np.int64).reshape(-1, 3)]
+    used = np.unique(triangles)
+    remap = np.full(len(points), -1)
+    remap[used] = np.arange(len(used))
+    return points[used], remap[triangles]
+
+
+def voronoi_mesh(
+    element_size: float,
+    domain_size,
+    center=(0.0, 0.0),
+    *,
+    seed: int = 0,
+    jitter: float = 0.15,
+) -> Mesh:
+    """Voronoi polygons of mean area about element_size^2 clipped to a rectangle (module doc)."""
+    d, centre, lower, upper = _domain(element_size, domain_size, center)
+    jitter = check_in_range("jitter", jitter, 0.0, 0.3)
+    seed = _check_seed(seed)
+    spacing = d * math.sqrt(2.0 / math.sqrt(3.0))  # regular hexagon of area d^2
+    generators, labels = _hex_lattice(spacing, centre, lower, upper, 0.25 * spacing)
+    k, r = labels[:, 0], labels[:, 1]
+    # Hexagonal distance of lattice labels from (0, 0): the centre and its six neighbours.
+    fixed = np.maximum(np.maximum(np.abs(k), np.abs(r)), np.abs(k + r)) <= 1
+    rng = np.random.default_rng(seed)
+    generators = _jitter(generators, jitter * spacing, rng, fixed)
+    count = len(generators)
+    mirrored = [generators]
+    for axis, bound in ((0, lower[0]), (0, upper[0]), (1, lower[1]), (1, upper[1])):
+        image = generators.copy()
+        image[:, axis] = 2.0 * bound - image[:, axis]
+        mirrored.append(image)
+    diagram = scipy.spatial.Voronoi(np.concatenate(mirrored))
+    regions = [diagram.regions[diagram.point_region[i]] for i in range(count)]
+    used = np.unique(np.concatenate([np.asarray(region) for region in regions]))
+    if used.min() < 0:  # cannot happen with the mirror images; guard the invariant
+        raise InputError("voronoi_mesh", "unbounded cell", "internal error in the clipping")
+    vertices = diagram.vertices[used].copy()
+    # Snap round-off onto the boundary lines the mirroring produces.
+    tolerance = 1e-9 * float(np.max(upper - lower))
+    for axis in (0, 1):
+        for bound in (lower[axis], upper[axis]):
+            near = np.abs(vertices[:, axis] - bound) < tolerance
+            vertices[near, axis] = bound
+    # Merge vertices closer than 1e-7 a (near-degenerate Voronoi vertices of the jittered lattice).
+    groups = _merge_groups(vertices, 1e-7 * spacing)
+    remap = np.full(len(diagram.vertices), -1, dtype=np.int64)
+    remap[used] = groups
+    _, first = np.unique(groups, return_index=True)
+    vertices = vertices[first]
+    cells = []
+    for i, region in enumerate(regions):
+        corners = list(dict.fromkeys(remap[np.asarray(region)].tolist()))
+        points = vertices[corners]
+        angles = np.arctan2(points[:, 1] - generators[i, 1], points[:, 0] - generators[i, 0])
+        cells.append([corners[j] for j in np.argsort(angles)])
+    max_corners = max(len(cell) for cell in cells)
+    padded = np.full((count, max_corners), -1, dtype=np.int64)
+    for i, cell in enumerate(cells):
+        padded[i, : len(cell)] = cell
+    return Mesh(vertices, padded, kind="polygons")
+
+
+def _merge_groups(points, tolerance):
+    """Label points so that points within ``tolerance`` (transitively) share the smallest label."""
+    labels = np.arange(len(points))
+    pairs = scipy.spatial.cKDTree(points).query_pairs(tolerance, output_type="ndarray")
+    if len(pairs):
+        graph = scipy.sparse.coo_matrix(
+            (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(points), len(points))
+        )
+        _, components = scipy.sparse.csgraph.connected_components(graph, directed=False)
+        smallest = np.full(components.max() + 1, len(points))
+        np.minimum.at(smallest, components, labels)
+        labels = smallest[components]
+    # Compact to 0..n_groups-1 in order of first appearance.
+    _, compact = np.unique(labels, return_inverse=True)
+    return compact
