@@ -23,6 +23,7 @@ break together), re-solve at the same volume and repeat until stable (a cascade)
 from __future__ import annotations
 
 import math
+import time as clock
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -173,23 +174,38 @@ def grow_toughness_dominated(
     *,
     metadata: dict[str, Any] | None = None,
     progress: Callable[[float, dict[str, float]], None] | None = None,
+    checkpoint: Callable[[GrowthHistory], None] | None = None,
+    checkpoint_interval: float = 20.0,
 ) -> GrowthHistory:
     """Grow a uniformly pressurised fracture event by event; return its history.
 
     ``tensile_strength`` is the per-cell strength (Pa, shape (n_cells,)). ``progress(fraction,
     info)`` is called after each event with the fraction of the final time or radius reached.
     A KeyboardInterrupt ends the run cleanly: the history so far is returned with status
-    ``interrupted``.
+    ``interrupted``. ``checkpoint(history)`` receives the partial history (status ``running``)
+    every ``checkpoint_interval`` seconds of wall time, so that a killed run leaves its finished
+    events on disk.
 
     BLAS runs on one thread here: the work is a sequence of memory-bound triangular sweeps, for
     which threads only add contention, and one thread makes the result bit-for-bit reproducible
     whatever the machine's core count.
     """
     with threadpool_limits(limits=1, user_api="blas"):
-        return _grow(mesh, response, tensile_strength, settings, metadata, progress)
+        return _grow(
+            mesh,
+            response,
+            tensile_strength,
+            settings,
+            metadata,
+            progress,
+            checkpoint,
+            checkpoint_interval,
+        )
 
 
-def _grow(mesh, response, tensile_strength, settings, metadata, progress) -> GrowthHistory:
+def _grow(
+    mesh, response, tensile_strength, settings, metadata, progress, checkpoint, interval
+) -> GrowthHistory:
     n_cells = mesh.n_cells
     strength = np.asarray(tensile_strength, dtype=float)
     if strength.shape != (n_cells,):
@@ -238,6 +254,7 @@ def _grow(mesh, response, tensile_strength, settings, metadata, progress) -> Gro
         full[response.broken_order] = pressure * response.unit_openings()
         return full
 
+    last_checkpoint = clock.monotonic()
     try:
         while True:
             openings = response.unit_openings()
@@ -314,6 +331,23 @@ def _grow(mesh, response, tensile_strength, settings, metadata, progress) -> Gro
                         "broken": float(np.count_nonzero(broken)),
                     },
                 )
+            if checkpoint is not None and clock.monotonic() - last_checkpoint > interval:
+                checkpoint(
+                    _history(
+                        recorder,
+                        mesh,
+                        strength,
+                        injection_point,
+                        metadata,
+                        "running",
+                        volume / rate,
+                        volume,
+                        event_pressure,
+                        [],
+                        [],
+                    )
+                )
+                last_checkpoint = clock.monotonic()
             if np.any(on_boundary[breaking]):
                 status = "boundary"
                 break
@@ -345,26 +379,55 @@ def _grow(mesh, response, tensile_strength, settings, metadata, progress) -> Gro
     elif status != "interrupted":
         snapshot_times.append(final_state_time)
         snapshot_openings.append(openings_at(net_pressure))
+    return _history(
+        recorder,
+        mesh,
+        strength,
+        injection_point,
+        metadata,
+        status,
+        final_state_time,
+        volume,
+        net_pressure,
+        snapshot_times,
+        snapshot_openings,
+    )
+
+
+def _history(
+    recorder,
+    mesh,
+    strength,
+    injection_point,
+    metadata,
+    status,
+    time,
+    volume,
+    net_pressure,
+    snapshot_times,
+    snapshot_openings,
+) -> GrowthHistory:
+    """A GrowthHistory of the recorder's events (copies, so the run can go on)."""
     return GrowthHistory(
         centroids=np.asarray(mesh.centroids, dtype=float),
-        areas=areas,
+        areas=np.asarray(mesh.areas, dtype=float),
         injection_point=injection_point,
-        element_size=element_size,
-        break_event=recorder.break_event,
-        break_net_pressure=recorder.break_net_pressure,
+        element_size=float(mesh.element_size),
+        break_event=recorder.break_event.copy(),
+        break_net_pressure=recorder.break_net_pressure.copy(),
         event_volume=recorder.column(0),
         event_time=recorder.column(1),
         event_net_pressure=recorder.column(2),
         event_net_pressure_after=recorder.column(3),
         event_broken_count=recorder.column(4, np.int64),
         event_cascade=recorder.column(5, bool),
-        final_time=float(final_state_time),
+        final_time=float(time),
         final_volume=float(volume),
         final_net_pressure=float(net_pressure),
         status=status,
         snapshot_times=np.asarray(snapshot_times, dtype=float),
         snapshot_openings=(
-            np.vstack(snapshot_openings) if snapshot_openings else np.zeros((0, n_cells))
+            np.vstack(snapshot_openings) if snapshot_openings else np.zeros((0, mesh.n_cells))
         ),
         tensile_strength=strength,
         vertices=np.asarray(mesh.vertices, dtype=float),

@@ -1,0 +1,247 @@
+"""``toughcal grow``: run the tensile-strength growth model on a case."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time as clock
+from pathlib import Path
+
+from ..growth.runner import (
+    RESPONSE_KINDS,
+    StrengthSpec,
+    ToughnessRunSpec,
+    run_toughness,
+    toughness_summary,
+)
+from ..mesh.factory import MESH_FAMILIES, MeshSpec
+from ..results import atomic_write_bytes
+from ..validation import InputError
+from .common import add_case_arguments, parse_point, print_json, resolve_case, to_jsonable
+from .progress import ProgressReporter
+
+__all__ = ["register", "add_grow_arguments", "run_spec_from_args"]
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "grow",
+        help="grow a fracture by the tensile-strength rule and compare with the reference",
+        description="Event-driven growth of a uniformly pressurised (toughness-dominated) "
+        "fracture by the tensile-strength rule; --fluid for the fluid-driven model.",
+    )
+    add_case_arguments(parser)
+    add_grow_arguments(parser)
+    parser.add_argument(
+        "--output", metavar="DIR", help="write history.npz, summary.json, figure.png"
+    )
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--quiet", action="store_true", help="no progress display")
+    parser.set_defaults(handler=run)
+
+
+def add_grow_arguments(parser: argparse.ArgumentParser) -> None:
+    """The mesh, strength and convention flags shared by grow, strength and calibrate."""
+    group = parser.add_argument_group("model")
+    group.add_argument(
+        "--final-time",
+        dest="time",
+        type=float,
+        default=None,
+        metavar="T",
+        help="final injection time (s); alias of --time",
+    )
+    group.add_argument(
+        "--final-radius", type=float, default=None, metavar="R", help="stop when R_eq reaches R (m)"
+    )
+    group.add_argument(
+        "--ahead-pressure",
+        choices=("fracture", "pore"),
+        default="fracture",
+        help="fluid pressure acting in the intact element ahead (default fracture)",
+    )
+    group.add_argument(
+        "--mesh",
+        default="square",
+        metavar="KIND|FILE",
+        help=f"{' | '.join(MESH_FAMILIES)} | a mesh file (default square)",
+    )
+    group.add_argument(
+        "--element-size",
+        type=float,
+        default=None,
+        metavar="D",
+        help="element size d (m); default the final reference radius / 20",
+    )
+    group.add_argument(
+        "--domain-size",
+        type=float,
+        default=None,
+        metavar="L",
+        help="full width of the mesh (m); default 2.5 x the final reference radius",
+    )
+    group.add_argument(
+        "--rotation",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="grid rotation for --mesh rotated (degrees)",
+    )
+    group.add_argument(
+        "--perturbation",
+        type=float,
+        default=0.25,
+        metavar="FRACTION",
+        help="vertex jitter for --mesh perturbed, fraction of d (default 0.25)",
+    )
+    group.add_argument("--seed", type=int, default=0, help="seed of random mesh families")
+    group.add_argument(
+        "--injection-point", default="0,0", metavar="X,Y", help="injection point (m, default 0,0)"
+    )
+    group.add_argument(
+        "--strength",
+        default="uniform",
+        choices=("uniform", "calibrated", "corrected"),
+        help="strength rule (default uniform: A K_Ic/sqrt(d))",
+    )
+    group.add_argument(
+        "--strength-factor",
+        type=float,
+        default=1.0,
+        metavar="A",
+        help="A of the uniform rule (default 1)",
+    )
+    group.add_argument(
+        "--strength-field",
+        default=None,
+        metavar="FILE.csv",
+        help="per-element strengths (element_id,x,y,area,tensile_strength)",
+    )
+    group.add_argument(
+        "--response",
+        choices=RESPONSE_KINDS,
+        default="auto",
+        help="elastic back end: incremental direct factor or iterative (auto)",
+    )
+
+
+def run_spec_from_args(args: argparse.Namespace) -> ToughnessRunSpec:
+    if args.strength_field is not None and args.strength != "uniform":
+        raise InputError(
+            "strength_field",
+            args.strength_field,
+            "is an alternative to --strength calibrated/corrected: give one of them",
+        )
+    if args.strength_field is not None:
+        strength = StrengthSpec(rule="field", field_path=args.strength_field)
+    else:
+        strength = StrengthSpec(rule=args.strength, factor=args.strength_factor)
+    mesh = MeshSpec(
+        kind=args.mesh,
+        element_size=args.element_size,
+        domain_size=args.domain_size,
+        rotation=args.rotation,
+        perturbation=args.perturbation,
+        seed=args.seed,
+    )
+    return ToughnessRunSpec(
+        mesh=mesh,
+        strength=strength,
+        ahead_pressure=args.ahead_pressure,
+        injection_point=parse_point("injection_point", args.injection_point),
+        final_radius=args.final_radius,
+        response=args.response,
+    )
+
+
+def _write_outputs(directory: Path, history, summary, case) -> None:
+    directory.mkdir(parents=True, exist_ok=True)
+    history.save(directory / "history.npz")
+    atomic_write_bytes(
+        directory / "summary.json",
+        json.dumps(to_jsonable(summary), indent=2, allow_nan=False).encode(),
+    )
+    from ..report.plots import plot_growth
+
+    plot_growth(history, case, directory / "figure.png")
+
+
+def _print_table(summary) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="toughcal grow", show_header=True)
+    table.add_column("quantity")
+    table.add_column("model", justify="right")
+    table.add_column("reference", justify="right")
+    table.add_column("error", justify="right")
+    table.add_row("time (s)", f"{summary['time']:.6g}", "", "")
+    table.add_row(
+        "radius R_eq (m)",
+        f"{summary['equivalent_radius']:.4f}",
+        f"{summary['reference_radius']:.4f}",
+        f"{100 * summary['radius_error']:+.2f} %",
+    )
+    error = summary.get("net_pressure_error")
+    table.add_row(
+        "net pressure (Pa)",
+        f"{summary['net_pressure']:.5g}",
+        f"{summary['reference_net_pressure']:.5g}",
+        f"{100 * error:+.2f} %" if error is not None else "",
+    )
+    table.add_row("circularity (16 sectors)", f"{summary['circularity']:.3f}", "1", "")
+    table.add_row("broken elements", str(summary["broken_elements"]), "", "")
+    table.add_row("element size d (m)", f"{summary['element_size']:.4g}", "", "")
+    table.add_row("status", summary["status"], "", "")
+    console = Console()
+    console.print(table)
+    rows = [row for row in summary["radius_windows"] if row["count"]]
+    if rows:
+        windows = Table(title="radius error against the K vertex by window of R/d")
+        for name in ("R/d", "break levels", "mean", "band"):
+            windows.add_column(name, justify="right")
+        for row in rows:
+            windows.add_row(
+                f"{row['window_low']:g}-{row['window_high']:g}",
+                str(row["count"]),
+                f"{100 * row['mean']:+.2f} %",
+                f"[{100 * row['band_low']:+.2f}, {100 * row['band_high']:+.2f}] %",
+            )
+        console.print(windows)
+
+
+def run(args: argparse.Namespace) -> int:
+    if getattr(args, "fluid", False):
+        from .grow_fluid import run_fluid
+
+        return run_fluid(args)
+    case = resolve_case(args)
+    spec = run_spec_from_args(args)
+    output = Path(args.output) if args.output else None
+    reporter = ProgressReporter("growing", enabled=not args.quiet and not args.json)
+    started = clock.perf_counter()
+    with reporter:
+        history = run_toughness(case, spec, progress=reporter.update)
+    summary = toughness_summary(history, case)
+    summary["wall_time"] = clock.perf_counter() - started
+    if history.status == "interrupted":
+        directory = output or Path("toughcal-grow-interrupted")
+        _write_outputs(directory, history, summary, case)
+        print(
+            f"toughcal: interrupted; the history so far is in {directory / 'history.npz'}",
+            file=sys.stderr,
+        )
+        return 130
+    if output is not None:
+        _write_outputs(output, history, summary, case)
+    if args.json:
+        print_json(summary)
+    else:
+        _print_table(summary)
+    if history.status == "boundary":
+        print(
+            "toughcal: warning: the fracture reached the mesh boundary; enlarge --domain-size",
+            file=sys.stderr,
+        )
+    return 0

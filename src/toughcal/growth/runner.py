@@ -1,0 +1,213 @@
+"""One toughness-dominated run from plain specifications: case -> mesh -> operator -> growth.
+
+This is the assembly the CLI, the calibration sweeps and the study share: build the mesh and its
+elasticity operator, the strength field, the back end, run the event-driven growth and compare
+with the K vertex. The compute core stays in :mod:`toughcal.growth.toughness`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from ..cases import case_as_parameters
+from ..elasticity import make_operator
+from ..materials import Case, plane_strain_modulus, scaled_toughness
+from ..mesh.factory import MeshSpec, build_mesh
+from ..reference.radial import KVertex
+from ..results import GrowthHistory
+from ..validation import InputError, check_positive
+from .response import DirectResponse, IterativeResponse
+from .toughness import AHEAD_PRESSURE_CONVENTIONS, ToughnessGrowthSettings, grow_toughness_dominated
+
+__all__ = [
+    "StrengthSpec",
+    "ToughnessRunSpec",
+    "STRENGTH_RULES",
+    "RESPONSE_KINDS",
+    "DIRECT_LIMIT",
+    "resolve_run_spec",
+    "prepare_toughness_run",
+    "run_toughness",
+    "toughness_summary",
+]
+
+#: Expected broken cells above which "auto" chooses the iterative back end (memory of the factor).
+DIRECT_LIMIT = 20_000
+RESPONSE_KINDS = ("auto", "direct", "iterative")
+
+
+@dataclass(frozen=True)
+class StrengthSpec:
+    """How the per-element tensile strength is set.
+
+    rule: ``uniform`` (sigma_t = factor K_Ic/sqrt(d)), ``calibrated`` (the universal relation),
+    ``corrected`` (calibrated with the per-element geometric correction) or ``field`` (read
+    from ``field_path``, a CSV of ``element_id,x,y,area,tensile_strength``).
+    """
+
+    rule: str = "uniform"
+    factor: float = 1.0
+    field_path: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.rule not in STRENGTH_RULES:
+            raise InputError("strength", self.rule, f"must be one of {', '.join(STRENGTH_RULES)}")
+        check_positive("strength_factor", self.factor)
+        if (self.rule == "field") != (self.field_path is not None):
+            raise InputError(
+                "strength_field", self.field_path, "is given with --strength-field only"
+            )
+
+
+@dataclass(frozen=True)
+class ToughnessRunSpec:
+    """Everything a uniform-pressure run needs besides the case (see ``toughcal grow``)."""
+
+    mesh: MeshSpec = field(default_factory=MeshSpec)
+    strength: StrengthSpec = field(default_factory=StrengthSpec)
+    ahead_pressure: str = "fracture"
+    injection_point: tuple[float, float] = (0.0, 0.0)
+    final_radius: float | None = None
+    snapshot_times: tuple[float, ...] = ()
+    response: str = "auto"
+
+    def __post_init__(self) -> None:
+        if self.ahead_pressure not in AHEAD_PRESSURE_CONVENTIONS:
+            raise InputError("ahead_pressure", self.ahead_pressure, "must be 'fracture' or 'pore'")
+        if self.response not in RESPONSE_KINDS:
+            raise InputError(
+                "response", self.response, f"must be one of {', '.join(RESPONSE_KINDS)}"
+            )
+        if self.final_radius is not None:
+            check_positive("final_radius", self.final_radius, "m")
+
+
+def _field_strength(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
+    from ..strength import read_strength_field
+
+    return read_strength_field(spec.field_path, mesh)
+
+
+def _uniform(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
+    from ..strength import uniform_strength
+
+    return uniform_strength(mesh, case.rock.toughness, spec.factor)
+
+
+def _calibrated(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
+    from ..strength import strength_field
+
+    return strength_field(mesh, case.rock, run.injection_point, run.ahead_pressure, corrected=False)
+
+
+def _corrected(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
+    from ..strength import strength_field
+
+    return strength_field(mesh, case.rock, run.injection_point, run.ahead_pressure, corrected=True)
+
+
+_STRENGTH_BUILDERS: dict[str, Callable[..., np.ndarray]] = {
+    "uniform": _uniform,
+    "calibrated": _calibrated,
+    "corrected": _corrected,
+    "field": _field_strength,
+}
+STRENGTH_RULES = tuple(_STRENGTH_BUILDERS)
+
+
+def resolve_run_spec(case: Case, spec: ToughnessRunSpec) -> ToughnessRunSpec:
+    """Fill the defaults that depend on the case: the element size (R_stop/20) and the domain
+    (2.5 R_stop), with R_stop the K-vertex radius at the final time or the final radius."""
+    reference = float(KVertex(case).radius(case.time))
+    stop = min(reference, spec.final_radius) if spec.final_radius else reference
+    mesh = spec.mesh
+    if not mesh.is_file:
+        size = mesh.element_size if mesh.element_size is not None else stop / 20.0
+        domain = mesh.domain_size if mesh.domain_size is not None else 2.5 * stop
+        mesh = replace(mesh, element_size=size, domain_size=domain)
+    return replace(spec, mesh=mesh)
+
+
+def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
+    """Build (mesh, response, strength, settings) for a run."""
+    spec = resolve_run_spec(case, spec)
+    mesh = build_mesh(spec.mesh, spec.injection_point)
+    modulus = plane_strain_modulus(case.rock)
+    operator = make_operator(mesh, modulus)
+    strength = _STRENGTH_BUILDERS[spec.strength.rule](mesh, case, spec.strength, spec)
+    d = mesh.element_size
+    reference = float(KVertex(case).radius(case.time))
+    stop = min(reference, spec.final_radius) if spec.final_radius else reference
+    expected = int(1.3 * math.pi * (stop / d) ** 2) + 64
+    kind = spec.response
+    if kind == "auto":
+        kind = "direct" if expected <= DIRECT_LIMIT else "iterative"
+    if kind == "direct":
+        response = DirectResponse(operator, capacity=min(expected, mesh.n_cells))
+    else:
+        response = IterativeResponse(operator)
+    settings = ToughnessGrowthSettings(
+        injection_rate=case.injection.injection_rate,
+        final_time=case.time,
+        final_radius=spec.final_radius,
+        ahead_pressure=spec.ahead_pressure,
+        confining_stress=case.rock.confining_stress,
+        pore_pressure=case.rock.pore_pressure,
+        injection_point=spec.injection_point,
+        snapshot_times=tuple(t for t in spec.snapshot_times if t < case.time),
+    )
+    return mesh, response, strength, settings, spec
+
+
+def run_toughness(
+    case: Case,
+    spec: ToughnessRunSpec,
+    progress: Callable[[float, dict[str, float]], None] | None = None,
+) -> GrowthHistory:
+    """Run the uniform-pressure tensile-strength model; the history carries its inputs."""
+    mesh, response, strength, settings, spec = prepare_toughness_run(case, spec)
+    metadata: dict[str, Any] = {
+        "model": "toughness",
+        "case": case.name,
+        "case_parameters": case_as_parameters(case),
+        "plane_strain_modulus": plane_strain_modulus(case.rock),
+        "scaled_toughness": scaled_toughness(case.rock),
+        "mesh": asdict(spec.mesh),
+        "mesh_kind": mesh.kind,
+        "n_cells": mesh.n_cells,
+        "strength": asdict(spec.strength),
+        "ahead_pressure": spec.ahead_pressure,
+        "injection_point": list(spec.injection_point),
+        "final_radius": spec.final_radius,
+        "response": type(response).__name__,
+    }
+    return grow_toughness_dominated(
+        mesh, response, strength, settings, metadata=metadata, progress=progress
+    )
+
+
+def toughness_summary(history: GrowthHistory, case: Case) -> dict[str, Any]:
+    """The final-state numbers of ``toughcal grow --json`` (against the K vertex)."""
+    vertex = KVertex(case)
+    summary = history.summary()
+    time = history.final_time
+    reference = float(vertex.radius(time))
+    radius = summary["equivalent_radius"]
+    reference_pressure = float(vertex.net_pressure_at_injection(time))
+    windows = history.radius_errors(vertex.radius)
+    summary.update(
+        reference_radius=reference,
+        k_vertex_radius=reference,
+        radius_error=radius / reference - 1.0,
+        reference_net_pressure=reference_pressure,
+        net_pressure_error=(
+            summary["net_pressure"] / reference_pressure - 1.0 if summary["net_pressure"] else None
+        ),
+        radius_windows=windows,
+    )
+    return summary

@@ -1,0 +1,103 @@
+"""Figures of growth histories (matplotlib, Agg back end; the caller chooses the file)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
+
+__all__ = ["plot_front", "plot_radius_history", "plot_growth"]
+
+
+def _cell_polygons(history, cells: np.ndarray) -> list[np.ndarray]:
+    polygons = []
+    for cell in cells:
+        corners = history.cells[cell]
+        polygons.append(history.vertices[corners[corners >= 0]])
+    return polygons
+
+
+def plot_front(history, axes, reference_radius: float | None = None, margin: float = 1.15):
+    """Broken cells coloured by break order over the mesh, with the reference circle."""
+    broken = np.flatnonzero(history.break_event >= 0)
+    order = history.break_event[broken]
+    radius = history.final_equivalent_radius
+    extent = margin * max(radius, reference_radius or 0.0) + 2 * history.element_size
+    near = np.flatnonzero(
+        np.all(np.abs(history.centroids - history.injection_point) < extent, axis=1)
+    )
+    axes.add_collection(
+        PolyCollection(
+            _cell_polygons(history, near), facecolors="none", edgecolors="0.85", linewidths=0.3
+        )
+    )
+    collection = PolyCollection(
+        _cell_polygons(history, broken),
+        array=order,
+        cmap="viridis",
+        edgecolors="face",
+        linewidths=0.2,
+    )
+    axes.add_collection(collection)
+    if reference_radius:
+        angle = np.linspace(0, 2 * np.pi, 361)
+        x0, y0 = history.injection_point
+        axes.plot(
+            x0 + reference_radius * np.cos(angle),
+            y0 + reference_radius * np.sin(angle),
+            "r-",
+            lw=1.2,
+            label="reference front",
+        )
+        axes.legend(loc="upper right", fontsize=8)
+    x0, y0 = history.injection_point
+    axes.set_xlim(x0 - extent, x0 + extent)
+    axes.set_ylim(y0 - extent, y0 + extent)
+    axes.set_aspect("equal")
+    axes.set_xlabel("x (m)")
+    axes.set_ylabel("y (m)")
+    return collection
+
+
+def plot_radius_history(history, axes, reference=None, label="model R_eq"):
+    """The staircase R_eq(t) against a reference R(t) (a callable of time)."""
+    time = history.event_time[1:]
+    radius = history.event_equivalent_radius()[1:]
+    final = history.final_time
+    axes.step(
+        np.append(time, final),
+        np.append(radius, radius[-1] if radius.size else 0),
+        where="post",
+        label=label,
+    )
+    if reference is not None and time.size:
+        grid = np.geomspace(max(time[0], final * 1e-4), final, 200)
+        axes.plot(grid, reference(grid), "k--", label="reference")
+    axes.set_xscale("log")
+    axes.set_yscale("log")
+    axes.set_xlabel("time (s)")
+    axes.set_ylabel("radius (m)")
+    axes.legend(fontsize=8)
+
+
+def plot_growth(history, case, path: str | Path) -> Path:
+    """Front shape over the mesh and R(t) against the K vertex, side by side."""
+    from ..reference.radial import KVertex
+
+    vertex = KVertex(case)
+    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.8))
+    collection = plot_front(history, left, float(vertex.radius(history.final_time)))
+    figure.colorbar(collection, ax=left, label="break event")
+    left.set_title(f"front (circularity {history.circularity():.3f})")
+    plot_radius_history(history, right, vertex.radius)
+    right.set_title("R_eq(t) against the K vertex")
+    figure.tight_layout()
+    path = Path(path)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
