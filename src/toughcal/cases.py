@@ -26,7 +26,7 @@ from .materials import (
     toughness_from_scaled,
     youngs_modulus_from_plane_strain,
 )
-from .validation import InputError, check_finite, check_in_range
+from .validation import InputError, check_finite, check_in_range, check_positive
 
 __all__ = [
     "CASE_PARAMETERS",
@@ -86,7 +86,9 @@ def read_case_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """Parse a TOML case file into its sections, refusing unknown sections and keys."""
     path = Path(path)
     if not path.is_file():
-        raise InputError("case", str(path), "must be a built-in case name or an existing .toml file")
+        raise InputError(
+            "case", str(path), "must be a built-in case name or an existing .toml file"
+        )
     try:
         with path.open("rb") as handle:
             document = tomllib.load(handle)
@@ -116,7 +118,9 @@ def read_case_file(path: str | Path) -> dict[str, dict[str, Any]]:
             if CASE_PARAMETERS.get(key) != section:
                 allowed = sorted(k for k, s in CASE_PARAMETERS.items() if s == section)
                 raise InputError(
-                    "case", f"{path}: [{section}] {key}", f"keys of [{section}] are {', '.join(allowed)}"
+                    "case",
+                    f"{path}: [{section}] {key}",
+                    f"keys of [{section}] are {', '.join(allowed)}",
                 )
     return sections
 
@@ -165,7 +169,9 @@ def _pick(
     return value
 
 
-def build_case(parameters: dict[str, Any], name: str = "custom", *, require_time: bool = True) -> Case:
+def build_case(
+    parameters: dict[str, Any], name: str = "custom", *, require_time: bool = True
+) -> Case:
     """Build a validated :class:`Case` from a flat dictionary of long parameter names."""
     unknown = sorted(set(parameters) - set(CASE_PARAMETERS))
     if unknown:
@@ -184,7 +190,13 @@ def build_case(parameters: dict[str, Any], name: str = "custom", *, require_time
     toughness = _pick(
         parameters, "toughness", "scaled_toughness", toughness_from_scaled, required=True
     )
-    viscosity = _pick(parameters, "viscosity", "scaled_viscosity", lambda mu: mu / 12.0, True)
+    viscosity = _pick(
+        parameters,
+        "viscosity",
+        "scaled_viscosity",
+        lambda mu_prime: check_positive("scaled_viscosity", mu_prime, "Pa s") / 12.0,
+        required=True,
+    )
     rock = Rock(
         youngs_modulus=modulus,
         toughness=toughness,

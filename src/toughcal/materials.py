@@ -12,7 +12,6 @@ from dataclasses import dataclass, field, replace
 
 from .validation import (
     InputError,
-    check_finite,
     check_in_range,
     check_nonnegative,
     check_positive,
@@ -31,11 +30,15 @@ __all__ = [
     "scaled_leak_off",
     "log_transition_time",
     "transition_time",
+    "log_dimensionless_time",
     "dimensionless_time",
+    "log_viscosity_length_scale",
     "viscosity_length_scale",
+    "log_leak_off_parameter",
     "leak_off_parameter",
     "regime",
     "practical_regime",
+    "case_regime",
     "STRICT_VISCOSITY_BOUNDARY",
     "STRICT_TOUGHNESS_BOUNDARY",
     "PRACTICAL_VISCOSITY_BOUNDARY",
@@ -84,7 +87,9 @@ class Rock:
                 "poisson_ratio", self.poisson_ratio, -1.0, 0.5, low_open=True, high_open=True
             ),
         )
-        object.__setattr__(self, "toughness", check_positive("toughness", self.toughness, "Pa m^1/2"))
+        object.__setattr__(
+            self, "toughness", check_positive("toughness", self.toughness, "Pa m^1/2")
+        )
         object.__setattr__(
             self,
             "confining_stress",
@@ -207,80 +212,127 @@ def log_transition_time(case: Case) -> float:
     )
 
 
-def transition_time(case: Case) -> float:
-    """t_mk (s); may be 0 or inf for extreme inputs (use :func:`dimensionless_time`)."""
-    log_value = log_transition_time(case)
+def _exp_or_limit(log_value: float) -> float:
+    """exp of a logarithm, returning inf (or 0) instead of overflowing (or underflowing)."""
     if log_value > 709.0:
         return math.inf
+    if log_value < -745.0:
+        return 0.0
     return math.exp(log_value)
+
+
+def transition_time(case: Case) -> float:
+    """t_mk (s); may be 0 or inf for extreme inputs (use :func:`log_transition_time`)."""
+    return _exp_or_limit(log_transition_time(case))
+
+
+def log_dimensionless_time(case: Case, time: float | None = None) -> float:
+    """ln tau = ln(t / t_mk), finite for every valid case (``time`` defaults to ``case.time``)."""
+    t = case.time if time is None else check_positive("time", time, "s")
+    return math.log(t) - log_transition_time(case)
 
 
 def dimensionless_time(case: Case, time: float | None = None) -> float:
     """tau = t / t_mk, in logarithms (0 and inf are returned as such, never NaN)."""
-    t = case.time if time is None else check_positive("time", time, "s")
-    log_tau = math.log(t) - log_transition_time(case)
-    if log_tau > 709.0:
-        return math.inf
-    if log_tau < -745.0:
-        return 0.0
-    return math.exp(log_tau)
+    return _exp_or_limit(log_dimensionless_time(case, time))
 
 
-def viscosity_length_scale(case: Case) -> float:
-    """L* = mu' E'^3 Q0 / K'^4 (m)."""
-    log_value = (
+def log_viscosity_length_scale(case: Case) -> float:
+    """ln L*, with L* = mu' E'^3 Q0 / K'^4."""
+    return (
         math.log(scaled_viscosity(case.fluid))
         + 3.0 * math.log(plane_strain_modulus(case.rock))
         + math.log(case.injection.injection_rate)
         - 4.0 * math.log(scaled_toughness(case.rock))
     )
-    return math.exp(min(log_value, 709.0))
 
 
-def leak_off_parameter(case: Case) -> float:
-    """phi = mu'^3 E'^11 C'^4 Q0 / K'^14 (0 without leak-off)."""
+def viscosity_length_scale(case: Case) -> float:
+    """L* = mu' E'^3 Q0 / K'^4 (m); inf (never a clipped number) if it overflows."""
+    return _exp_or_limit(log_viscosity_length_scale(case))
+
+
+def log_leak_off_parameter(case: Case) -> float:
+    """ln phi, with phi = mu'^3 E'^11 C'^4 Q0 / K'^14 (-inf without leak-off)."""
     c_prime = scaled_leak_off(case.fluid)
     if c_prime == 0.0:
-        return 0.0
-    log_value = (
+        return -math.inf
+    return (
         3.0 * math.log(scaled_viscosity(case.fluid))
         + 11.0 * math.log(plane_strain_modulus(case.rock))
         + 4.0 * math.log(c_prime)
         + math.log(case.injection.injection_rate)
         - 14.0 * math.log(scaled_toughness(case.rock))
     )
-    if log_value > 709.0:
-        return math.inf
-    return math.exp(log_value)
+
+
+def leak_off_parameter(case: Case) -> float:
+    """phi = mu'^3 E'^11 C'^4 Q0 / K'^14 (0 without leak-off; inf if it overflows)."""
+    return _exp_or_limit(log_leak_off_parameter(case))
 
 
 # ----------------------------------------------------------------------------- regimes
 
 
-def _group(tau: float, phi: float, exponent: float) -> float:
-    """tau * phi^exponent, with phi = 0 meaning 'no leak-off' (the group is 0 or inf)."""
-    if phi == 0.0:
-        return 0.0 if exponent > 0 else math.inf
-    return math.exp(math.log(tau) + exponent * math.log(phi)) if tau > 0 else 0.0
+def _log_of(parameter: str, value: float) -> float:
+    """ln of a value in [0, inf] (0 -> -inf, inf -> inf); NaN and negatives are refused."""
+    if isinstance(value, bool):
+        raise InputError(parameter, value, "must be a number >= 0")
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InputError(parameter, value, "must be a number >= 0") from None
+    if math.isnan(number) or number < 0.0:
+        raise InputError(parameter, value, "must be a number in [0, inf]")
+    if number == 0.0:
+        return -math.inf
+    return math.log(number)
+
+
+def _log_group(log_tau: float, log_phi: float, exponent: float) -> float:
+    """ln(tau phi^exponent); no leak-off (log_phi = -inf) sends it to -inf or +inf.
+
+    At tau = 0 the fracture is at its start, where every leak-off group is taken as 0.
+    """
+    if log_tau == -math.inf:
+        return -math.inf
+    if log_phi == -math.inf:
+        return -math.inf if exponent > 0 else math.inf
+    if log_phi == math.inf:
+        return math.inf if exponent > 0 else -math.inf
+    return log_tau + exponent * log_phi
 
 
 def _classify(tau: float, phi: float, widen: float) -> str:
-    tau = check_nonnegative("tau", tau)
-    phi = check_nonnegative("phi", phi) if not math.isinf(phi) else phi
-    if tau == 0.0:
-        return "viscosity" if phi == 0.0 else "transition"
-    viscosity_edge = STRICT_VISCOSITY_BOUNDARY * widen
-    toughness_edge = STRICT_TOUGHNESS_BOUNDARY / widen
-    k_group = _group(tau, phi, _K_TO_KTILDE[0])
-    m_group = _group(tau, phi, _M_TO_MTILDE[0])
-    mk_group = _group(tau, phi, _MTILDE_TO_KTILDE[0])
-    if tau <= viscosity_edge and m_group <= _M_TO_MTILDE[1] * widen:
+    return _classify_logs(_log_of("tau", tau), _log_of("phi", phi), widen)
+
+
+def _classify_logs(log_tau: float, log_phi: float, widen: float) -> str:
+    if log_tau == -math.inf:
+        return "viscosity"  # t -> 0: every radial fracture starts at the M vertex
+    log_widen = math.log(widen)
+    k_group = _log_group(log_tau, log_phi, _K_TO_KTILDE[0])
+    m_group = _log_group(log_tau, log_phi, _M_TO_MTILDE[0])
+    mk_group = _log_group(log_tau, log_phi, _MTILDE_TO_KTILDE[0])
+    if (
+        log_tau <= math.log(STRICT_VISCOSITY_BOUNDARY) + log_widen
+        and m_group <= math.log(_M_TO_MTILDE[1]) + log_widen
+    ):
         return "viscosity"
-    if tau >= toughness_edge and k_group <= _K_TO_KTILDE[1] * widen:
+    if (
+        log_tau >= math.log(STRICT_TOUGHNESS_BOUNDARY) - log_widen
+        and k_group <= math.log(_K_TO_KTILDE[1]) + log_widen
+    ):
         return "toughness"
-    if m_group >= _M_TO_MTILDE[2] / widen and mk_group <= _MTILDE_TO_KTILDE[1] * widen:
+    if (
+        m_group >= math.log(_M_TO_MTILDE[2]) - log_widen
+        and mk_group <= math.log(_MTILDE_TO_KTILDE[1]) + log_widen
+    ):
         return "leak-off viscosity"
-    if k_group >= _K_TO_KTILDE[2] / widen and mk_group >= _MTILDE_TO_KTILDE[2] / widen:
+    if (
+        k_group >= math.log(_K_TO_KTILDE[2]) - log_widen
+        and mk_group >= math.log(_MTILDE_TO_KTILDE[2]) - log_widen
+    ):
         return "leak-off toughness"
     return "transition"
 
@@ -289,7 +341,11 @@ def regime(tau: float, phi: float = 0.0) -> str:
     """Strict regime of a radial fracture from the edges of the (tau, phi) map.
 
     Without leak-off: ``viscosity`` if tau <= 4.54e-2, ``toughness`` if tau >= 2.59e6,
-    ``transition`` otherwise. With leak-off the leak-off vertices M~ and K~ join.
+    ``transition`` otherwise. With leak-off the leak-off vertices M~ (``leak-off viscosity``,
+    ``tau phi^(9/14) >= 7.20e2`` and ``tau phi^(-1/2) <= 4.18``) and K~ (``leak-off
+    toughness``, ``tau phi^(5/6) >= 4.81e2`` and ``tau phi^(-1/2) >= 2.01e11``) join, and the M
+    and K regions are also bounded by their leak-off edges (``tau phi^(9/14) <= 7.41e-6`` and
+    ``tau phi^(5/6) <= 5.96e-8``). tau and phi may be 0 or inf (they are compared in logs).
     """
     return _classify(tau, phi, 1.0)
 
@@ -297,3 +353,12 @@ def regime(tau: float, phi: float = 0.0) -> str:
 def practical_regime(tau: float, phi: float = 0.0) -> str:
     """The paper's practical reading: every vertex region one decade wider (4.54e-1, 2.59e5)."""
     return _classify(tau, phi, 10.0)
+
+
+def case_regime(case: Case, time: float | None = None, *, practical: bool = False) -> str:
+    """Regime of a case at ``time`` (default ``case.time``), robust to extreme inputs."""
+    return _classify_logs(
+        log_dimensionless_time(case, time),
+        log_leak_off_parameter(case),
+        10.0 if practical else 1.0,
+    )

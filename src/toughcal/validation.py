@@ -38,7 +38,9 @@ class SolverError(RuntimeError):
 
 
 def _as_float(parameter: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real):
+    if isinstance(value, bool):  # True would otherwise pass as 1.0
+        raise InputError(parameter, value, "must be a number")
+    if not isinstance(value, Real):
         try:
             value = float(value)  # numpy scalars, numeric strings from files
         except (TypeError, ValueError):

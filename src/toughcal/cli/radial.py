@@ -1,0 +1,294 @@
+"""``toughcal radial``: the reference radial hydraulic fracture of a case.
+
+Prints the regime (strict and practical), tau and the Dontsov (2016) solution -- radius, opening
+at the injection point, net pressure at rho = 0.1, efficiency -- with the M and K vertices beside
+it; ``--json`` for machines, ``--times`` for a series, ``--plot FILE.png`` for a figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..cases import case_as_parameters, case_parameters
+from ..materials import (
+    Case,
+    case_regime,
+    log_dimensionless_time,
+    log_leak_off_parameter,
+    log_transition_time,
+    plane_strain_modulus,
+    scaled_leak_off,
+    scaled_toughness,
+    scaled_viscosity,
+)
+from ..reference.radial import PRESSURE_SAMPLE_RHO, reference_solution
+from ..validation import InputError
+from .common import add_case_arguments, print_json, resolve_case
+
+__all__ = ["register", "run", "parse_times", "radial_summary"]
+
+_SOLUTIONS = {"dontsov": "Dontsov (2016)", "m-vertex": "M vertex", "k-vertex": "K vertex"}
+_VERTEX_KEYS = {"M": "m-vertex", "K": "k-vertex"}
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "radial",
+        help="reference radial hydraulic fracture (Dontsov 2016, M and K vertices)",
+        description="Regime, tau and the reference radial hydraulic fracture of a case: "
+        "radius, opening at the injection point, net pressure at rho = 0.1 and efficiency "
+        "of the Dontsov (2016) solution, with the M and K vertex solutions beside it.",
+    )
+    add_case_arguments(parser)
+    parser.add_argument(
+        "--times",
+        metavar="T1,T2,...",
+        help="comma-separated injection times (s) for a series (default: --time only)",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
+    parser.add_argument(
+        "--plot", metavar="FILE.png", help="draw R(t) and the final opening/pressure profiles"
+    )
+    parser.set_defaults(handler=run)
+
+
+def parse_times(text: str) -> list[float]:
+    """``T1,T2,...`` -> a sorted list of distinct finite times > 0 (s)."""
+    accepted = "must be comma-separated times > 0 s, e.g. 10,100,1000"
+    parts = [part.strip() for part in str(text).split(",")]
+    if not parts or any(part == "" for part in parts):
+        raise InputError("times", text, accepted)
+    try:
+        values = [float(part) for part in parts]
+    except ValueError:
+        raise InputError("times", text, accepted) from None
+    if not all(math.isfinite(value) and value > 0.0 for value in values):
+        raise InputError("times", text, accepted)
+    return sorted(set(values))
+
+
+def _check_plot_path(text: str) -> Path:
+    path = Path(text)
+    if path.suffix.lower() != ".png":
+        raise InputError("plot", text, "must be a file name ending in .png")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError("plot", text, f"must be in an existing directory ({parent} is not one)")
+    if path.is_dir():
+        raise InputError("plot", text, "must be a file name, not a directory")
+    return path
+
+
+def _solution_fields(solution, time: float) -> dict[str, float]:
+    state = solution.state(time)
+    return {
+        "radius": float(state.radius[0]),
+        "opening_at_injection": float(state.opening_at_injection[0]),
+        "net_pressure_at_injection": float(state.net_pressure_at_injection[0]),
+        "efficiency": float(state.efficiency[0]),
+        "front_velocity": float(state.front_velocity[0]),
+        "alpha": float(state.alpha[0]),
+    }
+
+
+def radial_summary(case: Case, time: float, solutions: dict[str, Any]) -> dict[str, Any]:
+    """The JSON-ready summary at one time: regime, tau, the Dontsov fields and the vertices."""
+    tau = math.exp(min(log_dimensionless_time(case, time), 709.0))
+    summary: dict[str, Any] = {
+        "time": time,
+        "tau": tau,
+        "regime": case_regime(case, time),
+        "practical_regime": case_regime(case, time, practical=True),
+    }
+    summary.update(_solution_fields(solutions["dontsov"], time))
+    summary["vertices"] = {
+        key: {
+            "tau": tau,
+            **_solution_fields(solutions[kind], time),
+            "source": solutions[kind].source,
+        }
+        for key, kind in _VERTEX_KEYS.items()
+    }
+    return summary
+
+
+def _case_record(case: Case) -> dict[str, Any]:
+    record: dict[str, Any] = {"name": case.name}
+    record.update(case_as_parameters(case))
+    record.update(
+        {
+            "plane_strain_modulus": plane_strain_modulus(case.rock),
+            "scaled_viscosity": scaled_viscosity(case.fluid),
+            "scaled_toughness": scaled_toughness(case.rock),
+            "scaled_leak_off": scaled_leak_off(case.fluid),
+        }
+    )
+    return record
+
+
+def _time_was_given(args: argparse.Namespace) -> bool:
+    if getattr(args, "time", None) is not None:
+        return True
+    return case_parameters(getattr(args, "case", None))[0].get("time") is not None
+
+
+def run(args: argparse.Namespace) -> int:
+    times = parse_times(args.times) if args.times is not None else None
+    plot_path = _check_plot_path(args.plot) if args.plot is not None else None
+    if times is not None and not _time_was_given(args):
+        case = resolve_case(args, require_time=False).with_time(max(times))
+    else:
+        case = resolve_case(args)
+    solutions = {kind: reference_solution(case, kind) for kind in _SOLUTIONS}
+    summary = radial_summary(case, case.time, solutions)
+    series = [radial_summary(case, time, solutions) for time in times] if times else None
+    log_phi = log_leak_off_parameter(case)
+    document: dict[str, Any] = {
+        "command": "radial",
+        "case": _case_record(case),
+        "transition_time": math.exp(min(log_transition_time(case), 709.0)),
+        "leak_off_parameter": math.exp(min(log_phi, 709.0)) if log_phi > -math.inf else 0.0,
+        "pressure_sample_rho": PRESSURE_SAMPLE_RHO,
+        "solution": "dontsov",
+        "source": solutions["dontsov"].source,
+        **summary,
+    }
+    if series is not None:
+        document["series"] = series
+    if plot_path is not None:
+        _plot(case, solutions, times or [case.time], plot_path)
+        document["plot"] = str(plot_path)
+    if args.json:
+        print_json(document)
+    else:
+        _print_tables(document)
+    return 0
+
+
+# ----------------------------------------------------------------------------- output
+
+
+def _fmt(value: float, unit: str = "") -> str:
+    if value is None or not math.isfinite(value):
+        return "-"
+    text = f"{value:.4g}"
+    return f"{text} {unit}".rstrip()
+
+
+def _print_tables(document: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(soft_wrap=False)
+    case = document["case"]
+    console.print(
+        f"[bold]toughcal radial[/bold]: case [bold]{case['name']}[/bold]  "
+        f"E' = {_fmt(case['plane_strain_modulus'], 'Pa')}, "
+        f"mu' = {_fmt(case['scaled_viscosity'], 'Pa s')}, "
+        f"K' = {_fmt(case['scaled_toughness'], 'Pa m^1/2')}, "
+        f"C' = {_fmt(case['scaled_leak_off'], 'm/s^1/2')}, "
+        f"Q0 = {_fmt(case['injection_rate'], 'm^3/s')}"
+    )
+    console.print(
+        f"t_mk = {_fmt(document['transition_time'], 's')}, "
+        f"phi = {_fmt(document['leak_off_parameter'])}; "
+        f"net pressure 'at injection' is sampled at rho = {document['pressure_sample_rho']}"
+    )
+    table = Table(title=f"t = {_fmt(document['time'], 's')}")
+    table.add_column("quantity")
+    for title in _SOLUTIONS.values():
+        table.add_column(title, justify="right")
+    vertices = document["vertices"]
+    table.add_row("tau", _fmt(document["tau"]), "", "")
+    table.add_row("regime (strict)", document["regime"], "", "")
+    table.add_row("regime (practical)", document["practical_regime"], "", "")
+    rows = (
+        ("radius R", "radius", "m"),
+        ("opening at injection w(0)", "opening_at_injection", "m"),
+        ("net pressure p(rho = 0.1)", "net_pressure_at_injection", "Pa"),
+        ("efficiency", "efficiency", ""),
+        ("front velocity", "front_velocity", "m/s"),
+        ("alpha = dlnR/dlnt", "alpha", ""),
+    )
+    for label, key, unit in rows:
+        table.add_row(
+            label,
+            _fmt(document[key], unit),
+            _fmt(vertices["M"][key], unit),
+            _fmt(vertices["K"][key], unit),
+        )
+    console.print(table)
+    if "series" in document:
+        series = Table(title="series")
+        for column in (
+            "t (s)",
+            "tau",
+            "regime",
+            "practical",
+            "R (m)",
+            "w(0) (m)",
+            "p(0.1) (Pa)",
+            "efficiency",
+            "R_M (m)",
+            "R_K (m)",
+        ):
+            series.add_column(column, justify="right")
+        for row in document["series"]:
+            series.add_row(
+                _fmt(row["time"]),
+                _fmt(row["tau"]),
+                row["regime"],
+                row["practical_regime"],
+                _fmt(row["radius"]),
+                _fmt(row["opening_at_injection"]),
+                _fmt(row["net_pressure_at_injection"]),
+                _fmt(row["efficiency"]),
+                _fmt(row["vertices"]["M"]["radius"]),
+                _fmt(row["vertices"]["K"]["radius"]),
+            )
+        console.print(series)
+    if "plot" in document:
+        console.print(f"plot written to {document['plot']}")
+
+
+def _plot(case: Case, solutions: dict[str, Any], times: list[float], path: Path) -> None:
+    """R(t) with both vertices; opening and net pressure profiles at the final time."""
+    from matplotlib.figure import Figure
+
+    final = max(times)
+    t = np.geomspace(min(min(times), final * 1e-4), final, 200)
+    rho = np.linspace(0.0, 1.0, 201)
+    rho_pressure = np.linspace(0.02, 0.98, 97)
+    styles = {"dontsov": "-", "m-vertex": "--", "k-vertex": ":"}
+    figure = Figure(figsize=(13.0, 4.2), layout="constrained")
+    radius_axis, opening_axis, pressure_axis = figure.subplots(1, 3)
+    for kind, label in _SOLUTIONS.items():
+        solution = solutions[kind]
+        radius_axis.loglog(t, solution.radius(t), styles[kind], label=label)
+        radius_final = solution.radius(final)
+        opening_axis.plot(
+            rho * radius_final, solution.opening(final, rho), styles[kind], label=label
+        )
+        pressure_axis.plot(
+            rho_pressure * radius_final,
+            solution.net_pressure(final, rho_pressure),
+            styles[kind],
+            label=label,
+        )
+    if len(times) > 1:
+        radius_axis.plot(times, solutions["dontsov"].radius(np.array(times)), "ko", ms=4)
+    radius_axis.set(xlabel="time t (s)", ylabel="radius R (m)", title=f"case {case.name}")
+    opening_axis.set(xlabel="r (m)", ylabel="opening w (m)", title=f"t = {final:.4g} s")
+    pressure_axis.set(xlabel="r (m)", ylabel="net pressure p (Pa)", title=f"t = {final:.4g} s")
+    for axis in (radius_axis, opening_axis, pressure_axis):
+        axis.grid(True, alpha=0.3)
+        axis.legend()
+    try:
+        figure.savefig(path, dpi=120)
+    except OSError as error:
+        raise InputError("plot", str(path), "must be a writable .png path", str(error)) from None
