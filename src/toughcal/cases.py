@@ -26,7 +26,7 @@ from .materials import (
     toughness_from_scaled,
     youngs_modulus_from_plane_strain,
 )
-from .validation import InputError, check_finite, check_in_range
+from .validation import InputError, check_finite, check_in_range, check_positive
 
 __all__ = [
     "CASE_PARAMETERS",
@@ -194,7 +194,13 @@ def build_case(
     toughness = _pick(
         parameters, "toughness", "scaled_toughness", toughness_from_scaled, required=True
     )
-    viscosity = _pick(parameters, "viscosity", "scaled_viscosity", lambda mu: mu / 12.0, True)
+    viscosity = _pick(
+        parameters,
+        "viscosity",
+        "scaled_viscosity",
+        lambda mu_prime: check_positive("scaled_viscosity", mu_prime, "Pa s") / 12.0,
+        required=True,
+    )
     rock = Rock(
         youngs_modulus=modulus,
         toughness=toughness,
