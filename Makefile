@@ -18,10 +18,10 @@ demo: $(STAMP)
 	for case in viscosity transition toughness; do $(BIN)/toughcal radial --case $$case || exit 1; done
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks examples
+	$(BIN)/ruff check $(wildcard src tests benchmarks examples)
 
 test: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks examples
+	$(BIN)/ruff check $(wildcard src tests benchmarks examples)
 	$(BIN)/python -m pytest -q
 
 test-slow: $(STAMP)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 from collections.abc import Sequence
 
@@ -21,7 +22,15 @@ SUBCOMMANDS = ("radial", "grow", "strength", "calibrate", "study", "report")
 
 
 class _Parser(argparse.ArgumentParser):
-    """An argparse parser whose errors are one line, exit code 2, like every other bad input."""
+    """An argparse parser whose errors are one line, exit code 2, like every other bad input.
+
+    Negative numbers in scientific notation (``--leak-off -1e-5``) are taken as values, not as
+    flags, so that they reach the validation that names the parameter and its range.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
     def error(self, message: str):  # noqa: D401 - argparse API
         self.exit(2, f"toughcal: error: {message}\n")
@@ -55,6 +64,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exit_:
         return int(exit_.code or 0)
+    except InputError as error:  # raised by a flag's own parsing action
+        print(f"toughcal: error: {error}", file=sys.stderr)
+        return 2
     if getattr(args, "handler", None) is None:
         parser.print_help()
         return 2

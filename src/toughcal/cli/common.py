@@ -80,14 +80,18 @@ def resolve_case(args: argparse.Namespace, *, require_time: bool = True) -> Case
     """Merge ``--case`` and the flags (flags win) into a validated case."""
     name = getattr(args, "case", None)
     parameters, _ = case_parameters(name)
-    for key in CASE_PARAMETERS:
-        value = getattr(args, key, None)
-        if value is not None:
-            # A flag replaces both the direct and the scaled form of its parameter.
-            partner = _PARTNERS.get(key)
-            if partner is not None:
-                parameters.pop(partner, None)
-            parameters[key] = value
+    flagged = {
+        key: getattr(args, key)
+        for key in CASE_PARAMETERS
+        if getattr(args, key, None) is not None
+    }
+    for key in flagged:
+        # A flag replaces both the direct and the scaled form of its parameter in the case;
+        # two flags for the same parameter (E and E') are kept, and checked for consistency.
+        partner = _PARTNERS.get(key)
+        if partner is not None and partner not in flagged:
+            parameters.pop(partner, None)
+    parameters.update(flagged)
     label = name if name else "custom"
     return build_case(parameters, name=str(label), require_time=require_time)
 
