@@ -404,7 +404,9 @@ def test_leak_off_solution_satisfies_scaled_equations(leak_off):
     eta = 1 - c * alpha**1.5 * special.beta(2 * alpha, 1.5) / big_b
     # 1 - (leak-off/B) carries an absolute rounding error ~1e-16 when eta is small: atol.
     np.testing.assert_allclose(state.efficiency, eta, rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(parameters.exponent_parameter, d, rtol=1e-14)
+    # D recomputed from K^ = exp(ln K^): the rounding of K^ is amplified by 1/(1 - K^) ~ 1e3
+    # in D = F(K^, b0 C^)(1 + b0 C^)/3 near the K~ end, so 1e-12.
+    np.testing.assert_allclose(parameters.exponent_parameter, d, rtol=1e-12)
     assert np.all((state.efficiency > 0) & (state.efficiency <= 1))
 
 

@@ -185,6 +185,8 @@ def _print_tables(document: dict[str, Any]) -> None:
     from rich.table import Table
 
     console = Console(soft_wrap=False)
+    if not console.is_terminal and console.width < 132:
+        console = Console(soft_wrap=False, width=132)  # files and pipes: no truncated columns
     case = document["case"]
     console.print(
         f"[bold]toughcal radial[/bold]: case [bold]{case['name']}[/bold]  "

@@ -458,6 +458,44 @@ class _Evaluation:
 _EFFICIENCY_ITERATIONS = 30
 
 
+def _shape_exponent(k4: np.ndarray, efficiency: np.ndarray) -> np.ndarray:
+    """Dontsov's lambda = 0.487 (1-K^4) eta + 0.397 (1-K^4)(1-eta) + 0.5 K^4."""
+    return 0.487 * (1.0 - k4) * efficiency + 0.397 * (1.0 - k4) * (1.0 - efficiency) + 0.5 * k4
+
+
+def _storage_efficiency(delta, k4, leak):
+    """Solve eta = B0(delta, lambda(eta)) / (B0 + leak) by secant steps.
+
+    Returns ``(eta, lambda, B0)`` with B0 evaluated at that lambda and ``eta = B0/(B0 + leak)``.
+
+    The map is a strong contraction (slope ~1e-2) and nearly linear, so two plain steps and
+    one or two secant steps reach 1e-14; without leak-off eta = 1 in one step.
+    """
+    eta_old = np.ones(delta.shape)
+    lam = _shape_exponent(k4, eta_old)
+    stored = opening_shape_integral(delta, lam)
+    eta = stored / (stored + leak)
+    if not np.any(leak > 0.0):
+        return eta, lam, stored
+    residual_old = eta - eta_old
+    for _ in range(_EFFICIENCY_ITERATIONS):
+        lam = _shape_exponent(k4, eta)
+        stored = opening_shape_integral(delta, lam)
+        residual = stored / (stored + leak) - eta
+        if np.max(np.abs(residual)) < 1e-14:
+            return eta + residual, lam, stored
+        denominator = residual - residual_old
+        safe = np.abs(denominator) > 1e-300
+        step = np.where(
+            safe, residual * (eta - eta_old) / np.where(safe, denominator, 1.0), -residual
+        )
+        eta_old, residual_old = eta, residual
+        eta = np.clip(eta - step, 0.0, 1.0)
+    raise SolverError(
+        f"storage efficiency did not converge: residual {np.max(np.abs(residual)):.3e}"
+    )
+
+
 def _evaluate(z, log_leak_off_number, alpha) -> _Evaluation:
     """The Dontsov (2016) relations for given tip numbers and exponent alpha.
 
@@ -468,7 +506,7 @@ def _evaluate(z, log_leak_off_number, alpha) -> _Evaluation:
     ``l = alpha K^4/(2 pi B g)`` (so R = l^/(16 phi) L* with l^ = C^4 g^2/K^10, PHYSICS.md
     section 2), and the leak-off number obeys ``C^4 2 pi B g^3 = 16 phi alpha K^14``, whose log
     residual (without ln phi) is ``leak_off_residual``. The storage efficiency and lambda are
-    solved together by fixed point (lambda depends on the efficiency, which depends on B).
+    solved together (lambda depends on the efficiency, which depends on B).
     """
     z = np.asarray(z, dtype=float)
     log_c = np.asarray(log_leak_off_number, dtype=float)
@@ -480,17 +518,7 @@ def _evaluate(z, log_leak_off_number, alpha) -> _Evaluation:
     delta = 0.5 * (1.0 + d)
     k4 = np.exp(4.0 * log_k)
     leak = c * alpha**1.5 * special.beta(2.0 * alpha, 1.5)
-    efficiency = np.ones(z.shape)
-    for _ in range(_EFFICIENCY_ITERATIONS):
-        lam = (
-            0.487 * (1.0 - k4) * efficiency + 0.397 * (1.0 - k4) * (1.0 - efficiency) + 0.5 * k4
-        )
-        stored = opening_shape_integral(delta, lam)
-        updated = stored / (stored + leak)
-        change = np.max(np.abs(updated - efficiency), initial=0.0)
-        efficiency = updated
-        if change < 1e-14:
-            break
+    efficiency, lam, stored = _storage_efficiency(delta, k4, leak)
     big_b = stored + leak
     log_b = np.log(big_b) + _LOG_2PI
     log_g = np.log(g)
@@ -595,7 +623,7 @@ def _solve_toughness_on_path(log_c: np.ndarray, alpha: np.ndarray, log_phi: floa
     if start is None:
         low = np.full(log_c.shape, -200.0)
         high = np.full(log_c.shape, 200.0)
-        for _ in range(40):
+        for _ in range(24):
             middle = 0.5 * (low + high)
             above = _evaluate(middle, log_c, alpha).leak_off_residual - log_phi > 0.0
             low = np.where(above, middle, low)
