@@ -137,8 +137,9 @@ def test_m_vertex_volume_balance():
 
 def test_m_vertex_pressure_pair():
     # The elasticity integral of the published W against the published Pi. They are a truncated
-    # pair: measured agreement 0.9% for rho in [0.05, 0.8] (PHYSICS.md's "0.2%" is not
-    # reproduced by the integral, which is exact to 1e-14 on closed-form widths below), so the
+    # pair. PHYSICS.md's 0.2% holds for the width computed from Pi (test below, slow); the
+    # pressure computed from W amplifies the truncation (the operator differentiates): measured
+    # 0.9% for rho in [0.05, 0.8] with an integral exact to 1e-14 on closed-form widths, so the
     # bound is 1%; near the tip they part (2.6% at 0.9, 8% at 0.95), as PHYSICS.md warns.
     rho = np.linspace(0.05, 0.8, 16)
     from_width = net_pressure_from_opening_slope(
@@ -146,6 +147,29 @@ def test_m_vertex_pressure_pair():
     )
     np.testing.assert_allclose(from_width, m_vertex_pressure_shape(rho), rtol=1e-2)
     assert m_vertex_pressure_shape(0.0) == np.inf and m_vertex_pressure_shape(1.0) == -np.inf
+
+
+@pytest.mark.slow
+def test_m_vertex_width_from_pressure():
+    # The other direction: W from Pi by Sneddon's two Abel integrals (w = (8R/(pi E')) Int_rho^1
+    # G(xi)/(xi^2 - rho^2)^(1/2) dxi, G(xi) = Int_0^xi t p(t)/(xi^2 - t^2)^(1/2) dt), by adaptive
+    # quadrature. PHYSICS.md: "about 0.2% in the bulk"; measured 0.12-0.18% at rho = 0.1..0.7.
+    def pressure(t):
+        return float(m_vertex_pressure_shape(np.array([t]))[0])
+
+    def abel(xi):  # t = xi sin(theta)
+        return integrate.quad(
+            lambda th: xi * np.sin(th) * pressure(xi * np.sin(th)), 0, np.pi / 2, limit=200
+        )[0]
+
+    for rho in (0.1, 0.5, 0.7):
+        width = 8 / np.pi * integrate.quad(  # xi = (rho^2 + u^2)^(1/2)
+            lambda u, rho=rho: abel(math.hypot(rho, u)) / math.hypot(rho, u),
+            0.0,
+            math.sqrt(1 - rho**2),
+            limit=200,
+        )[0]
+        assert width == pytest.approx(float(m_vertex_opening_shape(rho)), rel=2e-3)
 
 
 # ============================================================================ pressure integral

@@ -98,10 +98,12 @@ def _solution_fields(solution, time: float) -> dict[str, float]:
 
 def radial_summary(case: Case, time: float, solutions: dict[str, Any]) -> dict[str, Any]:
     """The JSON-ready summary at one time: regime, tau, the Dontsov fields and the vertices."""
-    tau = math.exp(min(log_dimensionless_time(case, time), 709.0))
+    log_tau = log_dimensionless_time(case, time)
+    tau = math.exp(log_tau) if log_tau < 709.0 else math.inf  # inf -> null in JSON
     summary: dict[str, Any] = {
         "time": time,
         "tau": tau,
+        "log10_tau": log_tau / math.log(10.0),
         "regime": case_regime(case, time),
         "practical_regime": case_regime(case, time, practical=True),
     }
@@ -131,6 +133,10 @@ def _case_record(case: Case) -> dict[str, Any]:
     return record
 
 
+def _exp_or_inf(log_value: float) -> float:
+    return math.exp(log_value) if log_value < 709.0 else math.inf
+
+
 def _time_was_given(args: argparse.Namespace) -> bool:
     if getattr(args, "time", None) is not None:
         return True
@@ -151,8 +157,9 @@ def run(args: argparse.Namespace) -> int:
     document: dict[str, Any] = {
         "command": "radial",
         "case": _case_record(case),
-        "transition_time": math.exp(min(log_transition_time(case), 709.0)),
-        "leak_off_parameter": math.exp(min(log_phi, 709.0)) if log_phi > -math.inf else 0.0,
+        "transition_time": _exp_or_inf(log_transition_time(case)),
+        "log10_transition_time": log_transition_time(case) / math.log(10.0),
+        "leak_off_parameter": _exp_or_inf(log_phi) if log_phi > -math.inf else 0.0,
         "pressure_sample_rho": PRESSURE_SAMPLE_RHO,
         "solution": "dontsov",
         "source": solutions["dontsov"].source,

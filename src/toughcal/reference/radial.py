@@ -48,6 +48,7 @@ __all__ = [
     "LEAK_OFF_VERTEX_RADIUS_COEFFICIENT",
     "LEAK_OFF_TOUGHNESS_VERTEX_OPENING_COEFFICIENT",
     "RadialState",
+    "RadialSolution",
     "DontsovParameters",
     "KVertex",
     "MVertex",
@@ -148,12 +149,22 @@ def _shape_profile(values: np.ndarray, time_scalar: bool, rho_scalar: bool):
     return values
 
 
+def _exp_or_limit(log_values: np.ndarray) -> np.ndarray:
+    """exp of an array of logarithms, inf/0 (without warnings) where it over/underflows."""
+    with np.errstate(over="ignore", under="ignore"):
+        return np.exp(log_values)
+
+
 def _shape_series(values: np.ndarray, time_scalar: bool):
     return float(values[0]) if time_scalar else values
 
 
-class _RadialSolution:
-    """Common interface: subclasses implement the ``_...`` methods on 1-D validated arrays."""
+class RadialSolution:
+    """The interface shared by the radial reference solutions.
+
+    Subclasses implement the ``_...`` methods on validated 1-D arrays (times > 0 s, rho in
+    [0, 1]); the public methods check the inputs and shape the outputs.
+    """
 
     #: Short name (registry key) and the published source.
     kind = ""
@@ -172,11 +183,9 @@ class _RadialSolution:
 
     # -- the interface
     def tau(self, time):
-        """Dimensionless time tau = t / t_mk (inf/0 rather than overflow)."""
+        """Dimensionless time tau = t / t_mk (inf or 0 where it leaves the doubles)."""
         t, scalar = _time_array(time)
-        with np.errstate(over="ignore", under="ignore"):
-            tau = np.exp(np.log(t) - self.log_transition_time)
-        return _shape_series(tau, scalar)
+        return _shape_series(_exp_or_limit(np.log(t) - self.log_transition_time), scalar)
 
     def radius(self, time):
         """Fracture radius R(t) (m)."""
@@ -222,7 +231,7 @@ class _RadialSolution:
         alpha = self._alpha(t)
         return RadialState(
             time=t,
-            tau=np.exp(np.clip(np.log(t) - self.log_transition_time, -745.0, 709.0)),
+            tau=_exp_or_limit(np.log(t) - self.log_transition_time),
             radius=radius,
             opening_at_injection=self._opening(t, np.zeros(1))[:, 0],
             net_pressure_at_injection=self._net_pressure(t, np.array([PRESSURE_SAMPLE_RHO]))[:, 0],
@@ -254,7 +263,7 @@ class _RadialSolution:
 # ============================================================================ vertices
 
 
-class KVertex(_RadialSolution):
+class KVertex(RadialSolution):
     """Toughness-dominated vertex, exact for a zero-viscosity fluid and zero leak-off.
 
     Savitski and Detournay (2002): ``R = (3/(sqrt(2) pi))^(2/5) (E' Q0 t/K')^(2/5)``, elliptic
@@ -329,7 +338,7 @@ def m_vertex_pressure_shape(rho) -> np.ndarray:
     return out
 
 
-class MVertex(_RadialSolution):
+class MVertex(RadialSolution):
     """Viscosity-dominated vertex, zero-order solution of Savitski and Detournay (2002).
 
     ``L_m = (E' Q0^3 t^4/mu')^(1/9)``, ``eps_m = (mu'/(E' t))^(1/3)``, ``R = 0.6955 L_m``,
@@ -780,7 +789,7 @@ class _DontsovPoints:
     log_opening_centre: np.ndarray
 
 
-class DontsovSolution(_RadialSolution):
+class DontsovSolution(RadialSolution):
     """Dontsov (2016) approximate radial hydraulic fracture, M-K transition and Carter leak-off.
 
     Opening ``w = w0 (1 - rho)^delta (1 + rho)^lambda`` with ``w0 2^lambda = w_a(R)``, the
@@ -789,7 +798,7 @@ class DontsovSolution(_RadialSolution):
     balance ``Q0 t = 2 pi R^2 w_a B`` (with the Carter leak-off volume for ``R ~ t^alpha``)
     closes the system. ``alpha = d ln R/d ln t`` depends on tau (and phi) alone; it is
     tabulated once per phi by fixed point along the solution's path (4th-order differences,
-    passes until alpha changes by < 1e-10) and interpolated (cubic spline in ln tau), and the
+    passes until alpha changes by < 1e-8) and interpolated (cubic spline in ln tau), and the
     relations are then solved exactly at each requested time by Newton's method.
 
     Limits: tau -> infinity gives the K vertex exactly (K~ with leak-off); tau -> 0 gives
@@ -821,6 +830,16 @@ class DontsovSolution(_RadialSolution):
 
     # -- solution at times
     def _points(self, t: np.ndarray) -> _DontsovPoints:
+        """The solve at times ``t``; the last answer is kept (front_velocity asks twice)."""
+        key = t.tobytes()
+        cached = getattr(self, "_last_points", None)
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        points = self._solve_points(t)
+        self._last_points = (key, points)
+        return points
+
+    def _solve_points(self, t: np.ndarray) -> _DontsovPoints:
         table = self.table
         log_time = np.log(t)
         log_tau = log_time - self.log_transition_time
@@ -864,7 +883,7 @@ class DontsovSolution(_RadialSolution):
                 efficiency[mask] *= np.exp(eta_exp * shift)
                 alpha[mask] = r_exp
         parameters = DontsovParameters(
-            tau=np.exp(np.clip(log_tau, -745.0, 709.0)),
+            tau=_exp_or_limit(log_tau),
             alpha=alpha,
             toughness_number=np.exp(log_k),
             leak_off_number=take["leak_off_number"],
@@ -968,14 +987,14 @@ def _dontsov_pressure_shape(delta: np.ndarray, lam: np.ndarray, rho: np.ndarray)
 # ============================================================================ factory
 
 #: kind -> solution class (the registry behind :func:`reference_solution`).
-REFERENCE_SOLUTIONS: dict[str, type[_RadialSolution]] = {
+REFERENCE_SOLUTIONS: dict[str, type[RadialSolution]] = {
     DontsovSolution.kind: DontsovSolution,
     KVertex.kind: KVertex,
     MVertex.kind: MVertex,
 }
 
 
-def reference_solution(case: Case, kind: str = "dontsov") -> _RadialSolution:
+def reference_solution(case: Case, kind: str = "dontsov") -> RadialSolution:
     """The reference solution ``kind`` (``dontsov``, ``k-vertex`` or ``m-vertex``) for ``case``."""
     try:
         solution_class = REFERENCE_SOLUTIONS[kind]
