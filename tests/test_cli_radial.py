@@ -198,9 +198,8 @@ def test_bad_input_exits_2_with_one_line(capsys, label):
 def test_bad_case_files(capsys, tmp_path, text, parameter):
     path = tmp_path / "bad.toml"
     path.write_text(text)
+    # The other parameters come as flags, so that the file's own fault is the only one.
     argv = ["radial", "--case", str(path)] + flags(plane_strain_modulus=None)
-    if "plane_strain_modulus" in text:
-        argv = ["radial", "--case", str(path)] + flags(plane_strain_modulus=None)
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and parameter in err and "Traceback" not in err

@@ -196,6 +196,22 @@ def test_pressure_integral_on_polynomial_width():
     np.testing.assert_allclose(pressure, 3 * np.pi / 16 * (1 - 1.5 * rho**2), rtol=1e-10)
 
 
+@pytest.mark.parametrize(("delta", "lam"), [(2 / 3, 0.487), (0.58, 0.45), (0.51, 0.499)])
+def test_pressure_integral_converged_on_dontsov_widths(delta, lam):
+    # Dontsov's widths have a log-singular pressure at 0 and a (1 - s)^(delta - 1) slope at the
+    # tip; the default rule must already be converged: a 4x finer step changes < 1e-12.
+    rho = np.array([1e-3, 0.05, 0.1, 0.3, 0.5, 0.8, 0.95, 0.999])
+
+    def slope(s, oms):
+        return np.exp((delta - 1) * np.log(oms) + (lam - 1) * np.log1p(s)) * (
+            lam * oms - delta * (1 + s)
+        )
+
+    default = net_pressure_from_opening_slope(rho, slope)
+    fine = net_pressure_from_opening_slope(rho, slope, step=1 / 64)
+    np.testing.assert_allclose(default, fine, rtol=1e-12)
+
+
 def test_ring_kernel_limits():
     # Near s = rho, M ~ 1/(2 (s - rho)) - ln|s - rho|/(4 rho) + O(1) on both sides: the Cauchy
     # parts cancel in the symmetric sum, which must grow only logarithmically.
@@ -311,6 +327,22 @@ def test_dontsov_tends_to_m_vertex_limit():
     t = time_at(case, tau)
     deviation = np.abs(dontsov.radius(t) / length(t) / limit - 1)
     assert np.polyfit(np.log(tau), np.log(deviation), 1)[0] == pytest.approx(1 / 3, abs=0.01)
+
+
+def test_dontsov_profiles_in_m_limit():
+    # At tau = 1e-12 (K^3 ~ 1e-4) Dontsov's profiles against Savitski and Detournay's M vertex,
+    # an independent solution: the opening within Dontsov's stated ~1% (measured 0.64%); the
+    # pressure, a derivative-like functional of the opening, is less accurate: measured 1.8%
+    # for rho in 0.1..0.7 (3.9% at 0.9, where the truncated M pair itself parts), bound 2%.
+    case = paper_case()
+    t = time_at(case, 1e-12)
+    dontsov, m_vertex = DontsovSolution(case), MVertex(case)
+    rho = np.linspace(0.0, 0.9, 10)
+    np.testing.assert_allclose(dontsov.opening(t, rho), m_vertex.opening(t, rho), rtol=1e-2)
+    rho = np.linspace(0.1, 0.7, 7)
+    np.testing.assert_allclose(
+        dontsov.net_pressure(t, rho), m_vertex.net_pressure(t, rho), rtol=2e-2
+    )
 
 
 def test_dontsov_continuous_and_monotone():
