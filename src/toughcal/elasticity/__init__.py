@@ -8,11 +8,13 @@ from .operators import (
     operator_kinds,
     register_operator,
 )
+from .precorrected import PrecorrectedFFTOperator
 
 __all__ = [
     "ElasticityOperator",
     "DenseOperator",
     "GridOperator",
+    "PrecorrectedFFTOperator",
     "make_operator",
     "operator_kinds",
     "register_operator",

@@ -15,7 +15,7 @@ try:  # numba is an optional ("fast") dependency
 except ImportError:  # pragma: no cover - exercised only without the extra
     numba = None
 
-__all__ = ["AVAILABLE", "factor_matrix", "factor_pairs"]
+__all__ = ["AVAILABLE", "factor_matrix", "factor_pairs", "grid_near_values"]
 
 AVAILABLE = numba is not None
 
@@ -67,7 +67,37 @@ def _factor_pairs(targets, starts, ends, counts, rows, cols, out):
         out[p] = total
 
 
+def _grid_near_values(indptr, cols, base, interpolation, projection, table, cx, cy, order,
+                      reach, out):
+    # For each target i: V[u, v] = sum_a I_i[a] K(a - (u - reach, v - reach)) over the window of
+    # source-node offsets from i's stencil origin, then for each near j: sum_b P_j[b] V[...].
+    width = 2 * reach + order
+    n_targets = indptr.shape[0] - 1
+    for i in numba.prange(n_targets):
+        window = np.zeros((width, width))
+        for u in range(width):
+            du = u - reach
+            for v in range(width):
+                dv = v - reach
+                total = 0.0
+                for ax in range(order):
+                    for ay in range(order):
+                        total += interpolation[i, ax * order + ay] * table[cx + ax - du,
+                                                                           cy + ay - dv]
+                window[u, v] = total
+        for k in range(indptr[i], indptr[i + 1]):
+            j = cols[k]
+            ox = base[j, 0] - base[i, 0] + reach
+            oy = base[j, 1] - base[i, 1] + reach
+            total = 0.0
+            for bx in range(order):
+                for by in range(order):
+                    total += projection[j, bx * order + by] * window[ox + bx, oy + by]
+            out[k] = total
+
+
 if AVAILABLE:
+    _grid_near_values = numba.njit(cache=True, parallel=True)(_grid_near_values)
     _edge_term = numba.njit(cache=True, error_model="numpy", inline="always")(_edge_term)
     _factor_matrix = numba.njit(cache=True, parallel=True, error_model="numpy")(_factor_matrix)
     _factor_pairs = numba.njit(cache=True, parallel=True, error_model="numpy")(_factor_pairs)
@@ -97,5 +127,20 @@ def factor_pairs(targets, starts, ends, counts, rows, cols) -> np.ndarray:
         np.ascontiguousarray(rows, dtype=np.int64),
         np.ascontiguousarray(cols, dtype=np.int64),
         out,
+    )
+    return out
+
+
+def grid_near_values(indptr, cols, base, interpolation, projection, table, centre, order, reach):
+    """Grid approximation I_i^T K P_j of near pairs in CSR order (see precorrected.py)."""
+    out = np.empty(cols.shape[0])
+    _grid_near_values(
+        np.ascontiguousarray(indptr, dtype=np.int64),
+        np.ascontiguousarray(cols, dtype=np.int64),
+        np.ascontiguousarray(base, dtype=np.int64),
+        np.ascontiguousarray(interpolation, dtype=np.float64),
+        np.ascontiguousarray(projection, dtype=np.float64),
+        np.ascontiguousarray(table, dtype=np.float64),
+        int(centre[0]), int(centre[1]), int(order), int(reach), out,
     )
     return out

@@ -9,6 +9,7 @@ answer is never returned.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -98,43 +99,54 @@ def gmres(
     *,
     initial: np.ndarray | None = None,
     inverse_diagonal: np.ndarray | None = None,
+    preconditioner: Apply | None = None,
     tolerance: float = 1e-12,
     restart: int = 60,
     max_iterations: int | None = None,
 ) -> tuple[np.ndarray, int]:
-    """Restarted GMRES (scipy) with a right Jacobi preconditioner, for non-symmetric systems.
+    """Restarted GMRES (scipy) for non-symmetric systems, preconditioned.
 
-    Returns (solution, matrix applications). Raises SolverError with the true relative residual
-    when the tolerance is not reached.
+    ``preconditioner(v)`` applies an approximate inverse (e.g. a sparse near-field ILU);
+    otherwise ``inverse_diagonal`` (Jacobi). Scipy judges convergence on its own residual, so
+    the true relative residual is checked afterwards and GMRES is restarted from its result (up to
+    three times) when that is still above ``tolerance``. Returns (solution, matrix applications);
+    raises SolverError with the true relative residual on failure.
     """
     rhs = np.asarray(rhs, dtype=np.float64)
     size = rhs.size
     norm_rhs = float(np.linalg.norm(rhs))
     if norm_rhs == 0.0:
         return np.zeros_like(rhs), 0
-    scale = np.ones(size) if inverse_diagonal is None else inverse_diagonal
     count = [0]
 
-    def preconditioned(vector):
+    def counted(vector):
         count[0] += 1
-        return apply(scale * vector)
+        return apply(vector)
 
-    operator = scipy.sparse.linalg.LinearOperator((size, size), matvec=preconditioned)
-    start = None if initial is None else np.asarray(initial, dtype=np.float64) / scale
-    max_restarts = max(1, (max_iterations or 20 * restart) // restart)
-    # Aim a little below the requested tolerance: scipy tests the preconditioned recurrence.
-    solution_scaled, _ = scipy.sparse.linalg.gmres(
-        operator, rhs, x0=start, rtol=0.5 * tolerance, atol=0.0, restart=restart,
-        maxiter=max_restarts,
-    )
-    solution = scale * solution_scaled
-    residual = relative_residual(apply, solution, rhs)
-    if not residual <= tolerance:
-        raise SolverError(
-            f"GMRES did not converge in {count[0]} iterations: relative residual "
-            f"{residual:.3e} > tolerance {tolerance:.1e}"
+    operator = scipy.sparse.linalg.LinearOperator((size, size), matvec=counted)
+    if preconditioner is not None:
+        inverse = scipy.sparse.linalg.LinearOperator((size, size), matvec=preconditioner)
+    elif inverse_diagonal is not None:
+        inverse = scipy.sparse.linalg.LinearOperator(
+            (size, size), matvec=lambda vector: inverse_diagonal * vector.ravel()
         )
-    return solution, count[0]
+    else:
+        inverse = None
+    max_restarts = max(1, (max_iterations or 20 * restart) // restart)
+    solution = None if initial is None else np.asarray(initial, dtype=np.float64)
+    residual = math.inf
+    for _attempt in range(4):
+        solution, _ = scipy.sparse.linalg.gmres(
+            operator, rhs, x0=solution, M=inverse, rtol=0.5 * tolerance, atol=0.0,
+            restart=restart, maxiter=max_restarts,
+        )
+        residual = float(np.linalg.norm(apply(solution) - rhs)) / norm_rhs
+        if residual <= tolerance:
+            return solution, count[0]
+    raise SolverError(
+        f"GMRES did not converge in {count[0]} iterations: relative residual "
+        f"{residual:.3e} > tolerance {tolerance:.1e}"
+    )
 
 
 def direct_solve(matrix: np.ndarray, rhs: np.ndarray, *, symmetric: bool) -> np.ndarray:

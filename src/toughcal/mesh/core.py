@@ -14,6 +14,7 @@ first bad cell.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -232,8 +233,14 @@ class Mesh:
         """Per-cell edges as (n_cells, max_corners, 2) start and end points and a validity mask.
 
         Padding corners have ``mask = False`` and zero-length edges (start = end = first corner).
+        Computed on first use and kept (read-only).
         """
-        return _cell_edges(self.vertices, self.cells, self.corner_counts)
+        return self._edge_arrays
+
+    @functools.cached_property
+    def _edge_arrays(self):
+        arrays = _cell_edges(self.vertices, self.cells, self.corner_counts)
+        return tuple(_readonly(array) for array in arrays)
 
     def _check_grid(self):
         grid = self.grid
