@@ -7,8 +7,23 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from toughcal.elasticity import kernels, make_operator, operator_kinds, solvers
-from toughcal.mesh import Mesh, rotated_grid, square_grid
+from toughcal.elasticity import (
+    _compiled,
+    kernels,
+    make_operator,
+    operator_kinds,
+    operators,
+    solvers,
+)
+from toughcal.mesh import (
+    Mesh,
+    perturbed_grid,
+    read_mesh,
+    rotated_grid,
+    square_grid,
+    triangle_mesh,
+    voronoi_mesh,
+)
 from toughcal.validation import InputError, SolverError
 
 YOUNGS_PLANE_STRAIN = 20e9
@@ -167,14 +182,23 @@ def _reference_matrix(mesh):
 MESHES = {
     "square": lambda: square_grid(2.0, 34.0),  # 17 x 17
     "rotated": lambda: rotated_grid(1.5, (20.0, 14.0), rotation=0.4),
-    "triangles": lambda: _split_grid_into_triangles(1.0, 11.0),
+    "split squares": lambda: _split_grid_into_triangles(1.0, 11.0),
+    # Large enough (about 40 d across) that the precorrected FFT's far field (beyond 6 d) matters.
+    "triangles": lambda: triangle_mesh(1.0, 40.0, seed=1),
+    "polygons": lambda: voronoi_mesh(1.0, (40.0, 30.0), seed=2),
+    "perturbed": lambda: perturbed_grid(1.0, 35.0, 0.25, seed=3),
 }
 # (operator kind, mesh name, relative agreement with the reference it must reach)
 CONTRACT_CASES = [
     ("dense", "square", 1e-12),
+    ("dense", "split squares", 1e-12),
     ("dense", "triangles", 1e-12),
     ("fft", "square", 1e-10),
     ("fft", "rotated", 1e-10),
+    ("pfft", "triangles", 1e-6),
+    ("pfft", "polygons", 1e-6),
+    ("pfft", "perturbed", 1e-6),
+    ("pfft", "square", 1e-6),
 ]
 
 
@@ -209,9 +233,12 @@ def test_operator_contract(kind, mesh_name, tolerance, meshes_and_references):
     assert block.shape == (40, 25)
     assert np.abs(block - reference[np.ix_(rows, cols)]).max() <= tolerance * scale
     assert np.abs(operator.diagonal() - reference.diagonal()).max() <= tolerance * scale
-    # symmetric flag honest: the reference must then be symmetric.
+    # symmetric flag honest: an operator that claims symmetry (and so uses CG) must be right.
     asymmetry = np.abs(reference - reference.T).max() / scale
-    assert operator.symmetric == (asymmetry <= 1e-12)
+    if operator.symmetric:
+        assert asymmetry <= 1e-12
+    if kind in ("fft", "dense") and mesh.grid is not None:
+        assert operator.symmetric  # uniform grids are symmetric and must get CG
     # Solve on a disc, direct and iterative paths, against the reference's direct solve.
     subset = rng.permutation(_disc(mesh))
     tractions = 1e6 * (1.0 + 0.3 * np.sin(mesh.centroids[subset, 1]))
@@ -321,3 +348,106 @@ def test_stress_ahead_of_the_disc_matches_sneddon(disc_series):
         assert entry["stress"] < 2.5 * entry["d_over_R"]
     # ... and decreasing at first order (fitted exponent, same +-0.2 band).
     assert 0.8 < _rate(disc_series, "stress") < 1.2
+
+
+def test_compiled_and_numpy_kernels_agree():
+    if not _compiled.AVAILABLE:
+        pytest.skip("numba is not installed")
+    mesh = voronoi_mesh(1.0, 12.0, seed=1)  # polygons with padding: exercises the masks
+    starts, ends, mask = mesh.edges()
+    targets = np.vstack([mesh.centroids, mesh.centroids + 0.31])
+    fast = kernels.cell_factor_matrix(targets, starts, ends, mask, compiled=True)
+    slow = kernels.cell_factor_matrix(targets, starts, ends, mask, compiled=False)
+    # Same formula and branch, different evaluation order: a few ulps of the largest entry.
+    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-14 * np.abs(slow).max())
+    rows = np.arange(len(targets)) % mesh.n_cells
+    cols = (7 * np.arange(len(targets))) % mesh.n_cells
+    pairs = kernels.cell_factor_pairs(targets, starts, ends, mask, np.arange(len(targets)), cols)
+    pairs_numpy = kernels.cell_factor_pairs(
+        targets, starts, ends, mask, np.arange(len(targets)), cols, compiled=False
+    )
+    np.testing.assert_allclose(pairs, fast[np.arange(len(targets)), cols], rtol=1e-14)
+    np.testing.assert_allclose(pairs_numpy, pairs, rtol=1e-13)
+    assert rows.size == len(targets)
+
+
+def test_auto_uses_the_fast_operator_for_large_unstructured_meshes(monkeypatch):
+    mesh = triangle_mesh(1.0, 20.0)
+    assert make_operator(mesh, YOUNGS_PLANE_STRAIN).kind == "dense"
+    monkeypatch.setattr(operators, "DENSE_AUTO_LIMIT", mesh.n_cells - 1)
+    assert make_operator(mesh, YOUNGS_PLANE_STRAIN).kind == "pfft"
+    assert make_operator(square_grid(1.0, 201.0), YOUNGS_PLANE_STRAIN).kind == "fft"
+
+
+def test_imported_inclined_mesh_gives_the_same_solution(tmp_path):
+    meshio = pytest.importorskip("meshio")
+    original = triangle_mesh(1.0, 14.0, seed=3)
+    tilt = np.array([[1.0, 0.0, 0.0], [0.0, 0.6, -0.8], [0.0, 0.8, 0.6]])
+    points = np.c_[original.vertices, np.zeros(original.n_vertices)] @ tilt.T + [5.0, 0.0, 9.0]
+    path = tmp_path / "inclined.vtu"
+    meshio.write(path, meshio.Mesh(points, [("triangle", original.cells)]))
+    imported = read_mesh(path)
+    subsets = []
+    for mesh in (original, imported):
+        centre = mesh.centroids[np.argmin(np.linalg.norm(original.centroids, axis=1))]
+        subsets.append(np.flatnonzero(np.linalg.norm(mesh.centroids - centre, axis=1) < 4.0))
+    assert np.array_equal(*subsets)
+    solutions = [
+        make_operator(mesh, YOUNGS_PLANE_STRAIN).solve(subsets[0], np.full(subsets[0].size, 1e6))
+        for mesh in (original, imported)
+    ]
+    # A rigid motion changes only round-off in the geometry (1e-14 m on 10 m): 1e-10 relative.
+    np.testing.assert_allclose(solutions[1], solutions[0], rtol=1e-10)
+
+
+def _triangle_disc(radius_in_cells):
+    spacing, pressure = 1.0, 1e6
+    radius = radius_in_cells * spacing
+    mesh = triangle_mesh(spacing, 2 * radius + 3 * spacing, seed=11)
+    operator = make_operator(mesh, YOUNGS_PLANE_STRAIN, kind="dense")
+    distance = np.linalg.norm(mesh.centroids, axis=1)
+    broken = np.flatnonzero(distance < radius)
+    openings = operator.solve(broken, np.full(broken.size, pressure))
+    equivalent = math.sqrt(mesh.areas[broken].sum() / math.pi)
+    centre = np.argmin(distance[broken])
+    return {
+        "d_over_R": mesh.element_size / equivalent,
+        "centre": openings[centre] / (8 * pressure * equivalent / (math.pi * YOUNGS_PLANE_STRAIN))
+        - 1,
+        "volume": (openings * mesh.areas[broken]).sum()
+        / (16 * pressure * equivalent**3 / (3 * YOUNGS_PLANE_STRAIN)) - 1,
+    }
+
+
+def test_disc_on_triangles_converges_at_first_order():
+    series = [_triangle_disc(n) for n in (12, 17, 24, 30)]
+    at_17 = series[1]
+    # Issue 3 acceptance: within 3% (centre) and 5% (volume) at R = 17 d on triangles.
+    assert abs(at_17["centre"]) < 0.03
+    assert abs(at_17["volume"]) < 0.05
+    for key in ("centre", "volume"):
+        assert 0.8 < _rate(series, key) < 1.2, key  # first order, same band as on squares
+
+
+@pytest.mark.slow
+def test_stress_ahead_of_a_disc_on_triangles():
+    # Measured: within 2.5 d/R from R = 17 d (0.134 < 0.147, 0.089 < 0.104); at 8 d and 12 d the
+    # jagged front puts single cells at r = 1.2 R slightly above (0.33 vs 0.31, 0.22 vs 0.21).
+    results = []
+    for n in (17, 24):
+        spacing, pressure, radius = 1.0, 1e6, float(n)
+        mesh = triangle_mesh(spacing, 2 * 3.2 * radius)
+        operator = make_operator(mesh, YOUNGS_PLANE_STRAIN)
+        distance = np.linalg.norm(mesh.centroids, axis=1)
+        broken = np.flatnonzero(distance < radius)
+        full = np.zeros(mesh.n_cells)
+        full[broken] = operator.solve(broken, np.full(broken.size, pressure))
+        stress = -operator.matvec(full)
+        equivalent = math.sqrt(mesh.areas[broken].sum() / math.pi)
+        ahead = (distance >= 1.2 * equivalent) & (distance <= 3.0 * equivalent)
+        rho = distance[ahead] / equivalent
+        sneddon = (2 * pressure / math.pi) * (1 / np.sqrt(rho**2 - 1) - np.arcsin(1 / rho))
+        error = np.max(np.abs(stress[ahead] - sneddon) / sneddon)
+        assert error < 2.5 * mesh.element_size / equivalent
+        results.append(error)
+    assert results[1] < results[0]

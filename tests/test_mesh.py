@@ -5,7 +5,18 @@ import math
 import numpy as np
 import pytest
 
-from toughcal.mesh import GridInfo, Mesh, PlaneTransform, grid_cell_count, square_grid
+from toughcal.mesh import (
+    GridInfo,
+    Mesh,
+    PlaneTransform,
+    grid_cell_count,
+    perturbed_grid,
+    read_mesh,
+    rotated_grid,
+    square_grid,
+    triangle_mesh,
+    voronoi_mesh,
+)
 from toughcal.validation import InputError
 
 UNIT_SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
@@ -122,3 +133,155 @@ def test_plane_transform_round_trip_and_normal():
     np.testing.assert_allclose(transform.normal, [0.0, -math.sin(0.3), math.cos(0.3)], atol=1e-15)
     with pytest.raises(InputError, match="orthonormal"):
         PlaneTransform(origin=np.zeros(3), basis=np.array([[1.0, 1.0], [0.0, 1.0], [0.0, 0.0]]))
+
+
+# -- variants of the grid -----------------------------------------------------------------------
+def test_rotated_grid_is_the_square_grid_rotated_about_the_centre():
+    angle, centre = 0.37, np.array([2.0, -1.0])
+    square = square_grid(1.5, 12.0, center=centre)
+    rotated = rotated_grid(1.5, 12.0, angle, center=centre)
+    rotation = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    expected = centre + (square.centroids - centre) @ rotation.T
+    np.testing.assert_allclose(rotated.centroids, expected, atol=1e-12)  # round-off of a rotation
+    np.testing.assert_allclose(rotated.areas, 1.5**2, rtol=1e-12)
+    assert rotated.kind == "rotated" and rotated.grid.rotation == angle
+    assert len(rotated.faces) == len(square.faces)
+
+
+def test_perturbed_grid_jitter_bounds_and_determinism():
+    fraction, d = 0.25, 2.0
+    mesh = perturbed_grid(d, 30.0, fraction, seed=5, center=(1.0, 1.0))
+    again = perturbed_grid(d, 30.0, fraction, seed=5, center=(1.0, 1.0))
+    other = perturbed_grid(d, 30.0, fraction, seed=6, center=(1.0, 1.0))
+    reference = square_grid(d, 30.0, center=(1.0, 1.0))
+    np.testing.assert_array_equal(mesh.vertices, again.vertices)  # same seed, same bits
+    assert not np.array_equal(mesh.vertices, other.vertices)
+    shift = np.linalg.norm(mesh.vertices - reference.vertices, axis=1)
+    assert shift.max() <= fraction * d * (1 + 1e-12)
+    assert shift.max() > 0.8 * fraction * d  # the jitter really reaches its bound (1000 draws)
+    # The domain is unchanged (boundary vertices slide along it): total area exact to round-off.
+    assert mesh.total_area == pytest.approx(reference.total_area, rel=1e-12)
+    central = reference.grid.cell_index(7, 7)
+    np.testing.assert_allclose(mesh.centroids[central], [1.0, 1.0], atol=1e-12)
+    assert mesh.kind == "perturbed" and mesh.grid is None
+    with pytest.raises(InputError, match="fraction"):
+        perturbed_grid(d, 30.0, 0.6)
+
+
+# -- unstructured meshes ------------------------------------------------------------------------
+def _minimum_angles(mesh):
+    corners = mesh.vertices[mesh.cells[:, :3]]
+    angles = []
+    for k in range(3):
+        u = corners[:, (k + 1) % 3] - corners[:, k]
+        v = corners[:, (k + 2) % 3] - corners[:, k]
+        cosine = np.einsum("ij,ij->i", u, v) / np.linalg.norm(u, axis=1) / np.linalg.norm(v, axis=1)
+        angles.append(np.degrees(np.arccos(cosine)))
+    return np.min(angles, axis=0)
+
+
+def test_delaunay_triangles_quality_size_and_centred_cell():
+    centre = (3.0, -2.0)
+    mesh = triangle_mesh(1.0, 30.0, center=centre, seed=2)
+    assert mesh.kind == "triangles" and mesh.cells.shape[1] == 3
+    # The domain is covered exactly (convex hull = the square).
+    assert mesh.total_area == pytest.approx(900.0, rel=1e-12)
+    # Target size: the boundary strip makes the mean area differ from d^2 by a few percent.
+    assert mesh.element_size == pytest.approx(1.0, rel=0.05)
+    angles = _minimum_angles(mesh)
+    # Jittered hexagonal lattice: 99% of triangles keep a minimum angle above 25 degrees (60
+    # unjittered); the worst, at the boundary strip, above 10.
+    assert np.percentile(angles, 1) > 25.0 and angles.min() > 10.0
+    distance = np.linalg.norm(mesh.centroids - np.asarray(centre), axis=1)
+    assert distance.min() < 1e-12  # the injection point is a cell centroid
+    again = triangle_mesh(1.0, 30.0, center=centre, seed=2)
+    np.testing.assert_array_equal(mesh.vertices, again.vertices)
+
+
+@pytest.mark.parametrize("backend", ["triangle", "gmsh"])
+def test_optional_triangle_backends(backend):
+    pytest.importorskip(backend)
+    mesh = triangle_mesh(1.0, 20.0, backend=backend)
+    assert mesh.total_area == pytest.approx(400.0, rel=1e-9)
+    assert mesh.element_size == pytest.approx(1.0, rel=0.1)  # calibrated target size
+    assert _minimum_angles(mesh).min() > 20.0  # quality meshers guarantee ~30 degrees
+
+
+def test_voronoi_polygons_cover_the_domain_with_a_regular_central_hexagon():
+    mesh = voronoi_mesh(2.0, (40.0, 30.0), center=(1.0, 1.0), seed=4)
+    assert mesh.kind == "polygons"
+    assert mesh.total_area == pytest.approx(1200.0, rel=1e-10)  # exact clipping by mirroring
+    assert mesh.element_size == pytest.approx(2.0, rel=0.05)
+    central = np.argmin(np.linalg.norm(mesh.centroids - [1.0, 1.0], axis=1))
+    np.testing.assert_allclose(mesh.centroids[central], [1.0, 1.0], atol=1e-12)
+    assert mesh.corner_counts[central] == 6
+    assert mesh.areas[central] == pytest.approx(4.0, rel=1e-12)  # regular hexagon of area d^2
+    assert (mesh.corner_counts >= 3).all() and mesh.cells.shape[1] >= 6
+
+
+# -- import -------------------------------------------------------------------------------------
+def _inclined(points2, angle=0.7, turn=0.3, offset=(100.0, 200.0, -50.0)):
+    tilt = np.array([[1, 0, 0], [0, math.cos(angle), -math.sin(angle)],
+                     [0, math.sin(angle), math.cos(angle)]])
+    spin = np.array([[math.cos(turn), -math.sin(turn), 0], [math.sin(turn), math.cos(turn), 0],
+                     [0, 0, 1]])
+    points3 = np.c_[points2, np.zeros(len(points2))]
+    return points3 @ (spin @ tilt).T + np.asarray(offset)
+
+
+@pytest.mark.parametrize("suffix", [".vtu", ".msh", ".vtk"])
+def test_read_inclined_planar_mesh(tmp_path, suffix):
+    meshio = pytest.importorskip("meshio")
+    original = triangle_mesh(1.0, 8.0)
+    points = _inclined(original.vertices)
+    # Half the cells written clockwise: either winding is accepted.
+    cells = original.cells.copy()
+    cells[::2] = cells[::2, ::-1]
+    path = tmp_path / f"fracture{suffix}"
+    extra = {"file_format": "gmsh22"} if suffix == ".msh" else {}
+    meshio.write(path, meshio.Mesh(points, [("triangle", cells), ("line", cells[:3, :2])]),
+                 **extra)
+    mesh = read_mesh(path)
+    assert mesh.kind == "imported" and mesh.n_cells == original.n_cells
+    # Rigid motion: areas, adjacency and edge lengths are preserved to round-off.
+    np.testing.assert_allclose(mesh.areas, original.areas, rtol=1e-10)
+    assert mesh.faces.tolist() == original.faces.tolist()
+    np.testing.assert_allclose(mesh.transform.to_global(mesh.vertices), points, atol=1e-10)
+    normal = mesh.transform.normal
+    assert normal[2] >= 0  # the documented orientation of the local frame
+    tilt = np.array([0.0, -math.sin(0.7), math.cos(0.7)])  # tilt @ e_z
+    spin = np.array([[math.cos(0.3), -math.sin(0.3), 0], [math.sin(0.3), math.cos(0.3), 0],
+                     [0, 0, 1]])
+    expected_normal = spin @ tilt
+    np.testing.assert_allclose(abs(normal @ expected_normal), 1.0, atol=1e-12)
+
+
+def test_read_flat_mesh_keeps_its_coordinates(tmp_path):
+    meshio = pytest.importorskip("meshio")
+    original = square_grid(1.0, 5.0, center=(10.0, 20.0))
+    path = tmp_path / "flat.vtu"
+    meshio.write(path, meshio.Mesh(np.c_[original.vertices, np.zeros(original.n_vertices)],
+                                   [("quad", original.cells)]))
+    mesh = read_mesh(path)
+    np.testing.assert_allclose(mesh.vertices, original.vertices, atol=1e-12)
+    np.testing.assert_allclose(mesh.centroids, original.centroids, atol=1e-12)
+
+
+def test_read_mesh_refuses_non_planar_and_unsupported(tmp_path):
+    meshio = pytest.importorskip("meshio")
+    original = triangle_mesh(1.0, 8.0)
+    points = _inclined(original.vertices)
+    bad_vertex = int(original.cells[40, 1])
+    points[bad_vertex] += 0.05 * np.array([0.0, -math.sin(0.7), math.cos(0.7)])
+    path = tmp_path / "bent.vtu"
+    meshio.write(path, meshio.Mesh(points, [("triangle", original.cells)]))
+    with pytest.raises(InputError, match="out-of-plane distance") as caught:
+        read_mesh(path)
+    assert "cells[" in str(caught.value)
+    # Quadratic cells and files without surface cells.
+    path = tmp_path / "lines.vtu"
+    meshio.write(path, meshio.Mesh(points, [("line", original.cells[:, :2])]))
+    with pytest.raises(InputError, match="no surface cells"):
+        read_mesh(path)
+    with pytest.raises(InputError, match="existing file"):
+        read_mesh(tmp_path / "missing.vtu")
