@@ -1,0 +1,85 @@
+"""Shared fixtures."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+#: Upper bounds (seconds) on starting the loopback dask cluster; far above the ~5 s it takes
+#: on a loaded 2-core machine, so that only a real failure trips them.
+_DASK_START_TIMEOUT = 60.0
+_DASK_STOP_TIMEOUT = 10.0
+
+
+def _stop(processes: list[subprocess.Popen]) -> None:
+    """SIGTERM the process groups together, then SIGKILL what is left after a bounded wait."""
+    for process in processes:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGTERM)
+    deadline = time.monotonic() + _DASK_STOP_TIMEOUT
+    for process in processes:
+        try:
+            process.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait(timeout=_DASK_STOP_TIMEOUT)
+
+
+@pytest.fixture(scope="session")
+def dask_scheduler_address(tmp_path_factory):
+    """Address of a real dask scheduler with two single-threaded workers on 127.0.0.1.
+
+    Started as separate ``python -m dask scheduler`` / ``python -m dask worker`` processes, as
+    on a cluster (port 0: the scheduler picks a free port and writes it to a scheduler file),
+    with bounded start-up and shutdown; everything is stopped at the end of the session.
+    """
+    import distributed
+
+    directory = tmp_path_factory.mktemp("dask-cluster")
+    scheduler_file = directory / "scheduler.json"
+    environment = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+                       MKL_NUM_THREADS="1")
+    processes: list[subprocess.Popen] = []
+
+    def launch(name: str, *arguments: str) -> subprocess.Popen:
+        log = open(directory / f"{name}.log", "wb")  # noqa: SIM115 - closed with the process
+        process = subprocess.Popen(
+            [sys.executable, "-m", "dask", *arguments], stdout=log, stderr=subprocess.STDOUT,
+            env=environment, cwd=directory, start_new_session=True)
+        log.close()
+        processes.append(process)
+        return process
+
+    try:
+        scheduler = launch("scheduler", "scheduler", "--host", "127.0.0.1", "--port", "0",
+                           "--no-dashboard", "--scheduler-file", str(scheduler_file),
+                           "--idle-timeout", "900s")
+        deadline = time.monotonic() + _DASK_START_TIMEOUT
+        address = None
+        while address is None:
+            if scheduler.poll() is not None:
+                pytest.fail("dask scheduler exited: "
+                            + (directory / "scheduler.log").read_text(errors="replace"))
+            if time.monotonic() > deadline:
+                pytest.fail(f"dask scheduler not up within {_DASK_START_TIMEOUT:g} s")
+            try:
+                address = json.loads(scheduler_file.read_text())["address"]
+            except (FileNotFoundError, json.JSONDecodeError, KeyError):
+                time.sleep(0.1)
+        for index in range(2):
+            launch(f"worker-{index}", "worker", address, "--nthreads", "1", "--no-nanny",
+                   "--host", "127.0.0.1", "--no-dashboard", "--death-timeout", "60s",
+                   "--name", f"test-worker-{index}")
+        with distributed.Client(address, timeout=_DASK_START_TIMEOUT,
+                                set_as_default=False) as client:
+            client.wait_for_workers(2, timeout=_DASK_START_TIMEOUT)
+        yield address
+    finally:
+        _stop(processes[1:])  # workers first: a worker whose scheduler vanishes mid-close hangs
+        _stop(processes[:1])
