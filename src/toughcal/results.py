@@ -192,7 +192,8 @@ class GrowthHistory:
         Returns arrays over levels: ``time``, ``volume``, ``radius_before`` (R_eq before the
         level's first break), ``radius_after`` (after its last), ``radius`` (the midpoint
         sqrt((A_before + A_after)/(2 pi)), the unbiased staircase sample), ``net_pressure``
-        (at which the level's first cells broke) and ``last_event``.
+        (at which the level's first cells broke), ``distance`` (mean distance of the level's
+        breaking cells from the injection point) and ``last_event``.
         """
         area = self.event_broken_area()
         events = np.arange(1, self.n_events + 1)
@@ -216,6 +217,15 @@ class GrowthHistory:
         last = np.concatenate((first[1:] - 1, [self.n_events]))
         before = area[first - 1]
         after = area[last]
+        level_of_event = np.zeros(self.n_events + 1, dtype=np.int64)
+        level_of_event[first] = 1
+        level_of_event = np.cumsum(level_of_event) - 1  # event -> level index (event 0: -1)
+        cells = np.flatnonzero(self.break_event >= 1)
+        offsets = self.centroids[cells] - self.injection_point
+        level = level_of_event[self.break_event[cells]]
+        distance = np.bincount(
+            level, weights=np.hypot(offsets[:, 0], offsets[:, 1]), minlength=first.size
+        ) / np.maximum(np.bincount(level, minlength=first.size), 1)
         return {
             "time": self.event_time[first],
             "volume": self.event_volume[first],
@@ -223,6 +233,7 @@ class GrowthHistory:
             "radius_after": equivalent_radius(after),
             "radius": equivalent_radius(0.5 * (before + after)),
             "net_pressure": self.event_net_pressure[first],
+            "distance": distance,
             "last_event": last,
         }
 

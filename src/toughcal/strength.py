@@ -22,6 +22,7 @@ from .validation import InputError, check_positive
 
 __all__ = [
     "STRENGTH_COLUMNS",
+    "strength_field",
     "uniform_strength",
     "read_strength_field",
     "strength_csv_text",
@@ -36,6 +37,43 @@ def uniform_strength(mesh, toughness: float, factor: float = 1.0) -> np.ndarray:
     toughness = check_positive("toughness", toughness, "Pa m^1/2")
     factor = check_positive("strength_factor", factor)
     return np.full(mesh.n_cells, factor * toughness / math.sqrt(mesh.element_size))
+
+
+def strength_field(
+    mesh,
+    rock,
+    injection_point=(0.0, 0.0),
+    ahead_pressure: str = "fracture",
+    corrected: bool = False,
+    relation=None,
+) -> np.ndarray:
+    """Per-element calibrated tensile strength (Pa) for a radial fracture from ``injection_point``.
+
+    Element j gets the relation of its mesh family evaluated at its distance r_j from the
+    injection point (``toughcal.calibration.relation``): assignable before the run, as a distinct
+    element code needs. ``corrected`` adds the per-element geometric correction. In the pore
+    convention the values may be negative (the honest strength of that convention).
+    """
+    from .calibration.relation import load_relation, mesh_family
+
+    relation = relation or load_relation()
+    offsets = mesh.centroids - np.asarray(injection_point, dtype=float)
+    distance = np.hypot(offsets[:, 0], offsets[:, 1])
+    if corrected:
+        raise InputError(
+            "strength",
+            "corrected",
+            "the geometric correction is not in this version yet: use uniform or calibrated",
+        )
+    return relation.tensile_strength(
+        mesh_family(mesh),
+        rock.toughness,
+        mesh.element_size,
+        distance,
+        ahead_pressure,
+        rock.confining_stress,
+        rock.pore_pressure,
+    )
 
 
 def strength_csv_text(mesh, strength: np.ndarray) -> str:

@@ -36,11 +36,13 @@ K_VERTEX_EXPONENT = 0.4
 
 
 def level_ratios(history: GrowthHistory, reference_radius: Callable) -> dict[str, np.ndarray]:
-    """Per break level: ``scaled_radius`` R_k/d (staircase midpoint) and ``ratio`` R_k/R_ref(t_k)."""
+    """Per break level: ``scaled_radius`` R_k/d (staircase midpoint), ``scaled_distance`` (mean
+    distance of the breaking cells from the injection point / d) and ``ratio`` R_k/R_ref(t_k)."""
     levels = history.volume_levels()
     reference = np.asarray(reference_radius(levels["time"]), dtype=float)
     return {
         "scaled_radius": levels["radius"] / history.element_size,
+        "scaled_distance": levels["distance"] / history.element_size,
         "ratio": levels["radius"] / reference,
         "ratio_before": levels["radius_before"] / reference,
         "ratio_after": levels["radius_after"] / reference,

@@ -53,6 +53,7 @@ class StrengthSpec:
     rule: str = "uniform"
     factor: float = 1.0
     field_path: str | None = None
+    relation_path: str | None = None
 
     def __post_init__(self) -> None:
         if self.rule not in STRENGTH_RULES:
@@ -100,15 +101,26 @@ def _uniform(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.
 
 
 def _calibrated(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
-    from ..strength import strength_field
-
-    return strength_field(mesh, case.rock, run.injection_point, run.ahead_pressure, corrected=False)
+    return _relation_strength(mesh, case, spec, run, corrected=False)
 
 
 def _corrected(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
+    return _relation_strength(mesh, case, spec, run, corrected=True)
+
+
+def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
+    from ..calibration.relation import load_relation
     from ..strength import strength_field
 
-    return strength_field(mesh, case.rock, run.injection_point, run.ahead_pressure, corrected=True)
+    relation = load_relation(spec.relation_path)
+    return strength_field(
+        mesh,
+        case.rock,
+        run.injection_point,
+        run.ahead_pressure,
+        corrected=corrected,
+        relation=relation,
+    )
 
 
 _STRENGTH_BUILDERS: dict[str, Callable[..., np.ndarray]] = {

@@ -1,0 +1,111 @@
+"""``toughcal calibrate``: run the sweeps that produce the strength relation and verify it."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+from ..validation import InputError
+
+__all__ = ["register"]
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "calibrate",
+        help="run the calibration sweeps, fit the strength relation and verify it",
+        description="Fit sigma_t = a(d/r) K_Ic/sqrt(d) per mesh family from uniform-strength "
+        "runs (the strength scaling law gives each break level's centring factor), then verify "
+        "the relation on square grids for several parameter sets and both pressure conventions. "
+        "Resumable: re-running with the same --store skips finished runs.",
+    )
+    parser.add_argument(
+        "--store",
+        default="toughcal-calibration/store.sqlite",
+        metavar="PATH",
+        help="SQLite sweep store (created; resumed if it exists)",
+    )
+    parser.add_argument(
+        "--output",
+        default="toughcal-calibration",
+        metavar="DIR",
+        help="relation.json, verification.md/.json and figures go here",
+    )
+    parser.add_argument(
+        "--workers", type=int, default=2, metavar="N", help="local worker processes (default 2)"
+    )
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="dask.distributed scheduler, e.g. tcp://HOST:PORT (overrides --workers)",
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="small sweep (R = 20 d, two families) for a first look or a test",
+    )
+    parser.add_argument(
+        "--final-radius-cells",
+        type=float,
+        default=None,
+        metavar="R/d",
+        help="fracture size of every run in element sizes (default 40; quick 20)",
+    )
+    parser.add_argument(
+        "--install-relation",
+        action="store_true",
+        help="also copy relation.json into the package (maintainers)",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from ..calibration.pipeline import CalibrationPlan, run_calibration
+    from ..calibration.relation import relation_data_path
+    from ..calibration.sweep import SweepInterrupted
+
+    if args.workers < 0:
+        raise InputError("workers", args.workers, "must be >= 0")
+    plan = CalibrationPlan.quick() if args.quick else CalibrationPlan()
+    if args.final_radius_cells is not None:
+        if not 12.0 <= args.final_radius_cells <= 200.0:
+            raise InputError("final_radius_cells", args.final_radius_cells, "must be in [12, 200]")
+        plan = replace(plan, final_radius_cells=args.final_radius_cells)
+    command = (
+        "toughcal " + " ".join(shlex.quote(part) for part in sys.argv[1:])
+        if sys.argv[1:2] == ["calibrate"]
+        else "toughcal calibrate"
+    )
+    try:
+        result = run_calibration(
+            plan,
+            args.store,
+            args.output,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=not args.quiet,
+            command=command,
+        )
+    except SweepInterrupted as interrupted:
+        print(f"toughcal: {interrupted}", file=sys.stderr)
+        return 130
+    output = Path(args.output)
+    for name, family in sorted(result.relation.families.items()):
+        fit = family.fit
+        print(
+            f"{name:10s} a = {family.strength.limit:.4f} (1 + {family.strength.slope:.3f} d/r)   "
+            f"p_c factor {family.pressure.limit:.4f} (1 + {family.pressure.slope:.3f} d/r)   "
+            f"residual rms {100 * fit['rms_relative_residual']:.2f} % over {fit['levels']} levels"
+        )
+    print(f"wrote {output / 'relation.json'}, {output / 'verification.md'} and figures")
+    if args.install_relation:
+        target = relation_data_path()
+        target.write_bytes((output / "relation.json").read_bytes())
+        print(f"installed the relation in {target}")
+    return 0

@@ -1,0 +1,258 @@
+"""``toughcal strength``: the calibrated tensile strength for a user's parameters (or mesh)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from ..validation import InputError, check_positive
+from .common import add_case_arguments, parse_point, print_json
+
+__all__ = ["register", "scalar_strength"]
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "strength",
+        help="the calibrated tensile strength sigma_t (and a) for your parameters or mesh",
+        description="sigma_t = a(d/R) K_Ic/sqrt(d) from the calibrated relation (fracture "
+        "convention), or the honest pore-convention strength sigma_t - (sigma0 - p_pore) - p_c; "
+        "with --mesh FILE, per-element strengths for your fracture-plane mesh.",
+    )
+    add_case_arguments(parser)
+    parser.add_argument(
+        "--element-size",
+        type=float,
+        default=None,
+        metavar="D",
+        help="element size d (m) (with --mesh FILE: from the mesh)",
+    )
+    parser.add_argument(
+        "--fracture-radius",
+        type=float,
+        default=None,
+        metavar="R",
+        help="fracture radius at which the strength applies (m); default the "
+        "K-vertex radius at --time when the case allows, else the limit d/R -> 0",
+    )
+    parser.add_argument(
+        "--mesh",
+        default="square",
+        metavar="FAMILY|FILE",
+        help="mesh family (square, perturbed, triangles, polygons) or a mesh file",
+    )
+    parser.add_argument(
+        "--ahead-pressure",
+        choices=("fracture", "pore"),
+        default="fracture",
+        help="pressure acting in the element ahead in your code (default fracture)",
+    )
+    parser.add_argument(
+        "--injection-point",
+        default="0,0",
+        metavar="X,Y",
+        help="injection point for --mesh FILE (m)",
+    )
+    parser.add_argument(
+        "--strength",
+        choices=("calibrated", "corrected"),
+        default=None,
+        help="per-element rule for --mesh FILE (default corrected)",
+    )
+    parser.add_argument(
+        "--output",
+        default=None,
+        metavar="FILE.csv",
+        help="with --mesh FILE: write the per-element strengths (CSV, VTU, script)",
+    )
+    parser.add_argument(
+        "--relation",
+        default=None,
+        metavar="FILE.json",
+        help="a relation written by toughcal calibrate (default: the packaged one)",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(handler=run)
+
+
+def _relation_and_family(args):
+    from ..calibration.relation import RELATION_FAMILIES, load_relation
+
+    relation = load_relation(args.relation)
+    family = {"rotated": "square"}.get(args.mesh, args.mesh)
+    if family not in RELATION_FAMILIES:
+        raise InputError(
+            "mesh", args.mesh, f"must be one of {', '.join(RELATION_FAMILIES)} or a file"
+        )
+    return relation, family
+
+
+def _case_values(args):
+    """Toughness, confining stress, pore pressure and, with a full --case, its K-vertex radius."""
+    if getattr(args, "case", None):
+        from ..reference.radial import KVertex
+        from .common import resolve_case
+
+        case = resolve_case(args)
+        rock = case.rock
+        return (
+            rock.toughness,
+            rock.confining_stress,
+            rock.pore_pressure,
+            float(KVertex(case).radius(case.time)),
+        )
+    toughness = args.toughness
+    if toughness is None and args.scaled_toughness is not None:
+        from ..materials import toughness_from_scaled
+
+        toughness = toughness_from_scaled(args.scaled_toughness)
+    if toughness is None:
+        raise InputError(
+            "toughness", None, "is required: give --toughness K_IC (Pa m^1/2) or --case"
+        )
+    toughness = check_positive("toughness", toughness, "Pa m^1/2")
+    confining = args.confining_stress or 0.0
+    pore = args.pore_pressure or 0.0
+    for name, value in (("confining_stress", confining), ("pore_pressure", pore)):
+        if value < 0:
+            raise InputError(name, value, "must be >= 0 Pa (a positive magnitude)")
+    return toughness, float(confining), float(pore), None
+
+
+def scalar_strength(args) -> dict:
+    """The numbers ``toughcal strength`` prints for a scalar element size."""
+    relation, family = _relation_and_family(args)
+    toughness, confining, pore, k_radius = _case_values(args)
+    if args.element_size is None:
+        raise InputError("element_size", None, "is required: give --element-size D (m)")
+    d = check_positive("element_size", args.element_size, "m")
+    if args.fracture_radius is not None:
+        radius = check_positive("fracture_radius", args.fracture_radius, "m")
+        source = "given"
+    elif k_radius is not None:
+        radius, source = k_radius, "K vertex at the case's time"
+    else:
+        radius, source = math.inf, "limit d/R -> 0"
+    if radius < 8.0 * d:
+        raise InputError(
+            "fracture_radius",
+            radius,
+            f"must be at least 8 element sizes ({8 * d:g} m): the relation is fitted "
+            "for R/d >= 8, and coarser fractures are not resolved",
+        )
+    factor = float(relation.strength_factor(family, d, radius))
+    strength = float(
+        relation.tensile_strength(
+            family, toughness, d, radius, args.ahead_pressure, confining, pore
+        )
+    )
+    document = {
+        "tensile_strength": strength,
+        "strength_factor": factor,
+        "radius_error_band": relation_error_band(relation, family, radius / d),
+        "toughness": toughness,
+        "element_size": d,
+        "fracture_radius": None if math.isinf(radius) else radius,
+        "fracture_radius_source": source,
+        "mesh_family": family,
+        "ahead_pressure": args.ahead_pressure,
+        "fracture_convention_strength": factor * toughness / math.sqrt(d),
+        "relation": {
+            "strength_factor_limit": relation.family(family).strength.limit,
+            "strength_factor_slope": relation.family(family).strength.slope,
+        },
+    }
+    if args.ahead_pressure == "pore":
+        document.update(
+            confining_stress=confining,
+            pore_pressure=pore,
+            breaking_net_pressure=float(
+                relation.breaking_net_pressure(family, toughness, d, radius)
+            )
+            if math.isfinite(radius)
+            else 0.0,
+            pore_group=(confining - pore) * math.sqrt(d) / toughness,
+        )
+    return document
+
+
+def relation_error_band(relation, family: str, scaled_radius: float) -> list[float] | None:
+    """The verified radius-error band of the relation in the window containing R/d."""
+    verification = relation.provenance.get("verification", {}).get(family)
+    if not verification:
+        return None
+    for row in verification:
+        if row["window_low"] <= scaled_radius < row["window_high"]:
+            return [row["band_low"], row["band_high"]]
+    # Beyond the verified windows: the band of the largest one (the error shrinks with d/R).
+    last = max(verification, key=lambda row: row["window_high"])
+    return [last["band_low"], last["band_high"]] if scaled_radius >= last["window_high"] else None
+
+
+def _print(document) -> None:
+    print(
+        f"tensile strength sigma_t = {document['tensile_strength']:.6g} Pa "
+        f"({document['ahead_pressure']} convention, {document['mesh_family']} mesh)"
+    )
+    print(
+        f"strength factor a = {document['strength_factor']:.4f}  "
+        f"(sigma_t = a K_Ic/sqrt(d) in the fracture convention: "
+        f"{document['fracture_convention_strength']:.6g} Pa)"
+    )
+    radius = document["fracture_radius"]
+    print(
+        f"at R = {radius:.4g} m ({document['fracture_radius_source']}), d = "
+        f"{document['element_size']:g} m"
+        if radius
+        else "at d/R -> 0 (give --fracture-radius for a finite fracture), "
+        f"d = {document['element_size']:g} m"
+    )
+    band = document["radius_error_band"]
+    if band:
+        print(
+            f"expected radius error band against the K vertex: [{100 * band[0]:+.2f}, "
+            f"{100 * band[1]:+.2f}] %"
+        )
+
+
+def run(args: argparse.Namespace) -> int:
+    if (
+        args.mesh not in ("square", "rotated", "perturbed", "triangles", "polygons")
+        or Path(args.mesh).is_file()
+    ):
+        return _run_mesh(args)
+    document = scalar_strength(args)
+    if args.json:
+        print_json(document)
+    else:
+        _print(document)
+    if document["tensile_strength"] < 0:
+        print(
+            "toughcal: the honest tensile strength of the pore convention is negative "
+            f"({document['tensile_strength']:.4g} Pa): the element ahead must overcome "
+            "(sigma0 - p_pore) + p_net more than the toughness requires. A code that cannot take "
+            "a negative strength cannot honour K_Ic with this convention; use the fracture "
+            "convention (fluid pressure in the element ahead).",
+            file=sys.stderr,
+        )
+        return 2
+    return 0
+
+
+def _run_mesh(args: argparse.Namespace) -> int:
+    """Per-element strengths for a user's mesh file (CSV, VTU and a distinct element script)."""
+    try:
+        from ..export import mesh_strengths
+    except ImportError:
+        raise InputError(
+            "mesh",
+            args.mesh,
+            "per-element strengths for a mesh file are not "
+            "available in this version: give a mesh family",
+        ) from None
+    if not Path(args.mesh).is_file():
+        raise InputError("mesh", args.mesh, "must be a mesh family or an existing mesh file")
+    point = parse_point("injection_point", args.injection_point)
+    return mesh_strengths.run(args, point)
