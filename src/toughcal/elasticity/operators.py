@@ -10,11 +10,14 @@ Back ends (choose with :func:`make_operator`):
 - ``"dense"``: :class:`DenseOperator`, the full matrix from the edge-sum kernel. The reference.
 - ``"fft"``: :class:`GridOperator` for uniform square grids (also rotated): C is block Toeplitz,
   a table of C(i - i', j - j') is computed once and applied by zero-padded FFT (scipy.fft).
+- ``"pfft"``: :class:`~toughcal.elasticity.precorrected.PrecorrectedFFTOperator` for large
+  unstructured meshes (background-grid FFT far field, exact sparse near field).
 
 The protocol (:class:`ElasticityOperator`): ``matvec``, ``block``, ``diagonal`` and ``solve`` on a
 subset of cells with zero opening elsewhere. Solves take the dense direct path for subsets of up to
 ``direct_solve_limit`` cells and iterate otherwise (CG if the operator is symmetric, GMRES if not,
-Jacobi-preconditioned, warm-started from ``initial``).
+warm-started from ``initial``; CG with Jacobi, GMRES with an incomplete LU of the exact near
+field, :meth:`ElasticityOperator.near_field_preconditioner`).
 """
 
 from __future__ import annotations
@@ -95,6 +98,10 @@ class ElasticityOperator(ABC):
         full[subset] = openings
         return self.matvec(full)[subset]
 
+    def restricted_apply(self, subset: np.ndarray):
+        """A function v -> C[subset][:, subset] @ v for repeated use (iterative solves)."""
+        return lambda vector: self.subset_matvec(subset, vector)
+
     def solve(self, subset, tractions, initial=None, tolerance: float = 1e-12) -> np.ndarray:
         """Openings on ``subset`` that produce ``tractions`` there, zero opening elsewhere.
 
@@ -120,9 +127,7 @@ class ElasticityOperator(ABC):
             matrix = self.block(subset, subset)
             return solvers.direct_solve(matrix, tractions, symmetric=self.symmetric)
         inverse_diagonal = 1.0 / self.diagonal()[subset]
-
-        def apply(vector):
-            return self.subset_matvec(subset, vector)
+        apply = self.restricted_apply(subset)
 
         if self.symmetric:
             solution, _ = solvers.conjugate_gradient(
@@ -244,6 +249,10 @@ class DenseOperator(ElasticityOperator):
 
     def subset_matvec(self, subset, openings):
         return self.matrix[np.ix_(subset, subset)] @ openings
+
+    def restricted_apply(self, subset):
+        block = self.matrix[np.ix_(subset, subset)]  # extracted once per solve
+        return lambda vector: block @ vector
 
     def block(self, rows, cols):
         rows = self._check_indices(rows, "rows")
