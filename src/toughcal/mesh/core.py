@@ -323,7 +323,9 @@ def _check_padding(cells: np.ndarray, n_vertices: int) -> np.ndarray:
 
 def _check_duplicate_vertices(vertices, cells, corner_counts):
     """Refuse distinct vertex indices at the same position used by cells."""
-    used = np.unique(cells[cells >= 0])
+    is_used = np.zeros(len(vertices), dtype=bool)
+    is_used[cells[cells >= 0]] = True
+    used = np.flatnonzero(is_used)
     points = vertices[used]
     extent = float(np.ptp(points, axis=0).max()) if len(points) > 1 else 0.0
     if len(points) < 2 or extent == 0.0:
