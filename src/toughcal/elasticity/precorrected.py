@@ -155,6 +155,7 @@ class PrecorrectedFFTOperator(ElasticityOperator):
                 "near_cells", near_cells, f"must be >= stencil - 1 = {self.stencil - 1}"
             )
         self.symmetric = False
+        self.workers = workers
         self._edges = mesh.edges()
         self._build_grid()
         self._build_near_field()
@@ -203,7 +204,7 @@ class PrecorrectedFFTOperator(ElasticityOperator):
         table[gx - 1, gy - 1] = 0.0
         self._kernel_table_centre = (gx - 1, gy - 1)
         self._kernel_table = table
-        self._convolve = ToeplitzConvolver(table)
+        self._convolve = ToeplitzConvolver(table, workers=self.workers)
 
     def _grid_pair_values(self, indptr, rows, cols, *, compiled: bool | None = None):
         """The grid's (far-field) approximation of G for near pairs (CSR order by rows)."""
