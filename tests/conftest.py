@@ -43,8 +43,12 @@ def dask_scheduler_address(tmp_path_factory):
 
     directory = tmp_path_factory.mktemp("dask-cluster")
     scheduler_file = directory / "scheduler.json"
-    environment = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
-                       MKL_NUM_THREADS="1")
+    # No thread-pinning variables here: the sweep's task wrapper must pin threads by itself.
+    # The workers import point functions from toughcal and from tests/ (as a cluster's workers
+    # must import the sweep's point function).
+    tests = os.path.dirname(os.path.abspath(__file__))
+    environment = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        filter(None, [tests, os.environ.get("PYTHONPATH")])))
     processes: list[subprocess.Popen] = []
 
     def launch(name: str, *arguments: str) -> subprocess.Popen:

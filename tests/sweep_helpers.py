@@ -68,6 +68,18 @@ def picky_point(parameters: dict) -> dict:
     return {"value": 0.5 * parameters["seed"]}
 
 
+def thread_point(parameters: dict) -> dict:
+    """How many threads the BLAS libraries loaded here would use, and the pinning variables."""
+    import numpy  # noqa: F401 - load BLAS if the worker has not yet
+    from threadpoolctl import threadpool_info
+
+    from toughcal.calibration.sweep import THREAD_LIMIT_VARIABLES
+
+    return {"blas_threads": [pool["num_threads"] for pool in threadpool_info()],
+            "environment": {name: os.environ.get(name) for name in THREAD_LIMIT_VARIABLES},
+            "pid": os.getpid()}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("store")

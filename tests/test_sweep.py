@@ -195,6 +195,24 @@ def test_one_and_two_workers_give_identical_tables(local_tables):
     assert workers[0] == {f"{os.uname().nodename}:{os.getpid()}"} != workers[1]
 
 
+def _assert_points_ran_pinned(table: list[dict], processes: int) -> None:
+    assert {row["status"] for row in table} == {"finished"}, table[0]["error"]
+    for row in table:
+        assert row["result_blas_threads"] and set(row["result_blas_threads"]) == {1}
+        assert set(row["result_environment"].values()) == {"1"}
+    assert len({row["result_pid"] for row in table}) == processes
+
+
+def test_local_worker_processes_run_with_one_blas_thread(tmp_path):
+    # Without the pinning, OpenBLAS on this machine uses one thread per core, and demo_point's
+    # results then differ in the last bits (checked by hand: 0.5000004623478183 against
+    # ...184 for one point): the pinning is what the identical-tables test relies on.
+    grid = ParameterGrid({"seed": [0, 1, 2, 3]})
+    table = run_sweep(grid, "sweep_helpers:thread_point", tmp_path / "threads.sqlite",
+                      workers=2, progress=False)
+    _assert_points_ran_pinned(table, processes=2)
+
+
 def test_resume_skips_finished_points(tmp_path):
     path = tmp_path / "resume.sqlite"
     half = ParameterGrid({"seed": [0, 1, 2]}, fixed={"size": 50})
@@ -470,6 +488,14 @@ def test_a_real_dask_cluster_gives_the_local_table(tmp_path, dask_scheduler_addr
     # Both workers took part, and neither is this process.
     assert len({row["worker"] for row in table}) == 2
     assert f"{os.uname().nodename}:{os.getpid()}" not in {row["worker"] for row in table}
+
+
+def test_dask_workers_run_with_one_blas_thread(tmp_path, dask_scheduler_address):
+    # The fixture's workers start without any pinning variable: the task wrapper pins.
+    grid = ParameterGrid({"seed": [0, 1, 2, 3]})
+    table = run_sweep(grid, "sweep_helpers:thread_point", tmp_path / "threads.sqlite",
+                      scheduler=dask_scheduler_address, progress=False)
+    _assert_points_ran_pinned(table, processes=2)
 
 
 def test_an_unreachable_scheduler_is_an_input_error(tmp_path, monkeypatch):

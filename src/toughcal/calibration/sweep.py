@@ -481,7 +481,7 @@ class SweepInterrupted(KeyboardInterrupt):
     """
 
     def __init__(self, store_path: Path, signal_name: str, finished: int, total: int):
-        self.store_path = Path(store_path)
+        self.store_path = Path(store_path).resolve()
         self.signal_name = signal_name
         self.finished = finished
         self.total = total
