@@ -132,6 +132,7 @@ def test_grid_order_and_keys_are_the_same_in_another_process():
         ({3: [1]}, None, "parameter name"),
         ({"": [1]}, None, "parameter name"),
         ({"a": [1]}, {"a": 2}, "fixed"),
+        (ParameterGrid({"a": [1]}), {"a": 2}, "fixed"),
         ({"a": [1]}, {"b": float("nan")}, "b"),
         ("a=1", None, "grid"),
         ([{"a": [1]}, 5], None, "grid"),

@@ -24,6 +24,15 @@ Example::
     with SweepStore("runs/calibration.sqlite") as store:
         table = run_sweep(grid, "toughcal.calibration.points:growth_point", store, workers=2)
 
+Execution: ``workers >= 1`` runs every point in spawned worker processes, also for one worker,
+so that the computing environment (fresh interpreter, pinned threads, the coordinator's state
+out of reach) is the same for any worker count and a crashing point cannot take the store's
+writer down; the cost is about a second of start-up per sweep. ``workers=0`` runs the points in
+this process through a trivial executor with the same submit/wait code, for debuggers and
+profilers. Spawned workers re-import the main module: run sweeps from a script with an
+``if __name__ == "__main__":`` guard, a console script, ``python -c`` or a notebook, not from
+standard input.
+
 Determinism: every point runs under a BLAS thread limit of one (``threadpoolctl`` plus
 ``OMP_NUM_THREADS``/``OPENBLAS_NUM_THREADS``/``MKL_NUM_THREADS``/... = 1 in worker processes), so
 a point's results are bit-identical whatever the number of workers. scipy.fft uses one worker
@@ -147,10 +156,7 @@ class ParameterGrid:
                 if not isinstance(mapping, Mapping):
                     raise InputError("grid", mapping, "each entry must be a mapping of name -> "
                                      "list of values")
-                names = sorted(canonical_parameters(dict.fromkeys(mapping, 0)))
-                clash = sorted(set(names) & set(constant))
-                if clash:
-                    raise InputError("fixed", clash, "a fixed parameter may not also be swept")
+                names = sorted(canonical_parameters(dict.fromkeys(mapping, 0)))  # checks names
                 value_lists = [_value_list(name, mapping[name]) for name in names]
                 for combination in itertools.product(*value_lists):
                     points.append(dict(zip(names, combination, strict=True)))
@@ -158,6 +164,9 @@ class ParameterGrid:
         self._keys: list[str] = []
         seen: set[str] = set()
         for point in points:
+            clash = sorted(set(point) & set(constant))
+            if clash:
+                raise InputError("fixed", clash, "a fixed parameter may not also be swept")
             canonical = canonical_parameters({**point, **constant})
             key = point_key(canonical)
             if key not in seen:
@@ -573,7 +582,9 @@ def _outcome_of(future: cf.Future, key: str) -> PointOutcome:
     if isinstance(error, cf.BrokenExecutor):
         text = ("the worker process died while this point was running (this point, or one "
                 "running beside it, crashed the process: out of memory, a segfault, an "
-                "external kill)\n" + text)
+                "external kill), or the worker could not start (spawned workers re-import the "
+                "main module: run from a file with an `if __name__ == '__main__':` guard, not "
+                "from standard input)\n" + text)
     now = time.time()
     return PointOutcome(key=key, status="failed", results=None, error=text, started=now,
                         finished=now, duration=0.0, worker="")
