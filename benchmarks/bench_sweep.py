@@ -4,7 +4,7 @@ Run: .venv/bin/python benchmarks/bench_sweep.py [--points N] [--repeats R]
 Writes benchmarks/results/sweep.md.
 
 The point function is toughcal.calibration.demo:demo_point with fixed parameters (size 400,
-20 fresh draws: ~0.5 s of single-threaded LAPACK on this machine), so the workload is the same
+40 fresh draws: ~0.5 s of single-threaded LAPACK on this machine), so the workload is the same
 on every run and every machine. Each configuration writes a fresh store; the wall time includes
 starting the worker processes and committing every result (synchronous=FULL), i.e. what a user
 waits for. A second table measures the coordinator's own cost per point: registering the points
@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--points", type=int, default=16)
     parser.add_argument("--size", type=int, default=400)
-    parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=40)
     parser.add_argument("--store-points", type=int, default=2000)
     parser.add_argument("--output", type=Path, default=RESULTS)
     arguments = parser.parse_args(argv)
@@ -121,9 +121,13 @@ def main(argv: list[str] | None = None) -> int:
                      f"{row['mean_point']:.3f} | {row['efficiency']:.2f} | "
                      f"{'yes' if row['identical'] else 'NO'} |")
     speedup = throughput[2]["rate"] / throughput[1]["rate"]
+    stretch = throughput[2]["mean_point"] / throughput[1]["mean_point"]
     lines += [
         "",
-        f"Speed-up of 2 workers over 1: {speedup:.2f}.",
+        f"Speed-up of 2 workers over 1: {speedup:.2f} (ideal 2 on an idle 2-core machine). The "
+        f"mean point time measured on the workers is {stretch:.2f} times longer with 2 workers "
+        "than with 1; a ratio above 1 means the two workers did not each have a core to "
+        "themselves (other jobs, or the coordinator), which lowers the speed-up by that factor.",
         "",
         "Coordinator cost (SQLite WAL, synchronous=FULL, one transaction per point):",
         "",
