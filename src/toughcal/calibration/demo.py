@@ -38,7 +38,7 @@ def demo_point(parameters: Mapping[str, object]) -> dict[str, object]:
     Parameters (all optional): ``size`` (integer in [2, 4000], default 200), ``seed`` (integer
     >= 0, default 0), ``shift`` (> 0, default 1), ``repeats`` (integer in [1, 1000], default 1),
     ``label`` (a string echoed back). Unknown names raise ``InputError``. Costs about
-    ``repeats * (size / 400)^3 * 0.1`` s on one core.
+    ``repeats * (size / 400)^3 * 0.015`` s on one idle core of the development machine.
 
     Closed forms a caller can check: every eigenvalue lies in ``[shift, shift + 4 (1 + eps)]``
     for large ``size`` (Marchenko-Pastur law at aspect ratio 1) and the trace has mean
