@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from toughcal.calibration.fit import level_ratios, window_centring_factors
+from toughcal.calibration.fit import window_centring_factors
 from toughcal.calibration.pipeline import constant_factor_errors
 from toughcal.calibration.points import growth_point
 from toughcal.calibration.relation import (
@@ -38,8 +38,12 @@ def test_uniform_factor_rescales_time_exactly():
     levels = {key: np.asarray(value) for key, value in first["levels"].items()}
     predicted = constant_factor_errors(levels, 0.8, ((10.0, 12.0),))
     measured = [
-        np.mean(np.asarray(second["levels"]["ratio"])[(levels["scaled_radius"] >= 10) &
-                                                       (levels["scaled_radius"] < 12)]) - 1
+        np.mean(
+            np.asarray(second["levels"]["ratio"])[
+                (levels["scaled_radius"] >= 10) & (levels["scaled_radius"] < 12)
+            ]
+        )
+        - 1
     ]
     np.testing.assert_allclose(predicted, measured, rtol=1e-10)
 
@@ -49,7 +53,9 @@ def test_window_centring_factor_centres_the_window():
     the K vertex to round-off (1e-9 of the radius)."""
     run = growth_point({"final_radius_cells": 12.0})
     levels = {key: np.asarray(value) for key, value in run["levels"].items()}
-    factor = window_centring_factors(levels["scaled_radius"], levels["ratio"], 1.0, ((8.0, 12.0),))[0]
+    factor = window_centring_factors(levels["scaled_radius"], levels["ratio"], 1.0, ((8.0, 12.0),))[
+        0
+    ]
     centred = growth_point({"final_radius_cells": 12.0, "strength_factor": factor})
     ratio = np.asarray(centred["levels"]["ratio"])
     inside = (levels["scaled_radius"] >= 8) & (levels["scaled_radius"] < 12)
@@ -91,10 +97,14 @@ def test_packaged_relation_reproduces_a_fresh_run():
     radius; that is what the fit's residuals allow over a 5-d window."""
     run = growth_point({"final_radius_cells": 15.0})
     levels = {key: np.asarray(value) for key, value in run["levels"].items()}
-    measured = window_centring_factors(levels["scaled_distance"], levels["ratio"], 1.0, ((10, 15),))[0]
+    measured = window_centring_factors(
+        levels["scaled_distance"], levels["ratio"], 1.0, ((10, 15),)
+    )[0]
     relation = load_relation()
     inside = (levels["scaled_distance"] >= 10) & (levels["scaled_distance"] < 15)
-    predicted = float(np.mean(relation.strength_factor("square", 1.0, levels["scaled_distance"][inside])))
+    predicted = float(
+        np.mean(relation.strength_factor("square", 1.0, levels["scaled_distance"][inside]))
+    )
     assert predicted == pytest.approx(measured, rel=0.01)
 
 
@@ -103,15 +113,22 @@ def test_calibrated_strength_centres_the_radius_on_square_grids():
     within 1 % of the K vertex in the 10-15 and 15-20 windows, for two parameter sets two
     decades apart (the dimensionless model is the same, so the errors agree to round-off)."""
     first = growth_point({"final_radius_cells": 20.0, "strength": "calibrated"})
-    second = growth_point({
-        "final_radius_cells": 20.0, "strength": "calibrated", "plane_strain_modulus": 50e9,
-        "toughness": 9.4e6, "injection_rate": 0.1, "element_size": 3.0,
-    })
+    second = growth_point(
+        {
+            "final_radius_cells": 20.0,
+            "strength": "calibrated",
+            "plane_strain_modulus": 50e9,
+            "toughness": 9.4e6,
+            "injection_rate": 0.1,
+            "element_size": 3.0,
+        }
+    )
     for run in (first, second):
         for window in run["windows"][:2]:
             assert abs(window["mean"]) < 0.01
     np.testing.assert_allclose(
-        [w["mean"] for w in first["windows"][:2]], [w["mean"] for w in second["windows"][:2]],
+        [w["mean"] for w in first["windows"][:2]],
+        [w["mean"] for w in second["windows"][:2]],
         rtol=1e-8,
     )
 
@@ -121,17 +138,31 @@ def test_pore_convention_relation_centres_the_radius(group):
     """Pore convention: the honest strength sigma_t - (sigma0 - p_pore) - p_c(r) reproduces the
     fracture-convention criterion at the break, so the radius is centred whatever
     G = (sigma0 - p_pore) sqrt(d)/K_Ic; 1 % as for the fracture convention."""
-    run = growth_point({
-        "final_radius_cells": 20.0, "strength": "calibrated", "ahead_pressure": "pore",
-        "confining_stress": group * TOUGHNESS,
-    })
+    run = growth_point(
+        {
+            "final_radius_cells": 20.0,
+            "strength": "calibrated",
+            "ahead_pressure": "pore",
+            "confining_stress": group * TOUGHNESS,
+        }
+    )
     for window in run["windows"][:2]:
         assert abs(window["mean"]) < 0.01
 
 
 def test_strength_cli_prints_the_interface_fields(capsys):
-    code = main(["strength", "--toughness", "0.94e6", "--element-size", "2", "--fracture-radius",
-                 "40", "--json"])
+    code = main(
+        [
+            "strength",
+            "--toughness",
+            "0.94e6",
+            "--element-size",
+            "2",
+            "--fracture-radius",
+            "40",
+            "--json",
+        ]
+    )
     assert code == 0
     document = json.loads(capsys.readouterr().out)
     for name in ("tensile_strength", "strength_factor", "radius_error_band"):
@@ -145,8 +176,18 @@ def test_strength_cli_prints_the_interface_fields(capsys):
 
 def test_strength_cli_says_so_when_the_honest_strength_is_negative(capsys):
     """The paper's set-up in the pore convention: about -9 MPa (PHYSICS.md section 4)."""
-    code = main(["strength", "--case", "toughness", "--element-size", "2", "--ahead-pressure",
-                 "pore", "--json"])
+    code = main(
+        [
+            "strength",
+            "--case",
+            "toughness",
+            "--element-size",
+            "2",
+            "--ahead-pressure",
+            "pore",
+            "--json",
+        ]
+    )
     captured = capsys.readouterr()
     assert code == 2
     assert "negative" in captured.err
