@@ -112,6 +112,20 @@ def verification_points(plan: CalibrationPlan, relation_path: str) -> list[dict[
                     "confining_stress": stress,
                 }
             )
+    # The naive use of the fracture relation in a pore-convention code, for contrast.
+    combination = plan.combinations[0]
+    for group in plan.pore_groups:
+        stress = group * combination["toughness"] / math.sqrt(combination["element_size"])
+        points.append(
+            {
+                **common,
+                **combination,
+                "mesh": "square",
+                "ahead_pressure": "pore",
+                "confining_stress": stress,
+                "strength_convention": "fracture",
+            }
+        )
     for family in plan.families:
         if family == "square":
             continue
@@ -187,10 +201,13 @@ def constant_factor_errors(
     return errors
 
 
-def best_constant_factor(levels: dict[str, np.ndarray], windows) -> float:
-    """The uniform factor that centres the mean over all the windows together."""
+def best_constant_factor(levels: dict[str, np.ndarray], windows) -> float | None:
+    """The uniform factor that centres the mean over all the windows together (None: no level
+    in the windows)."""
     low, high = windows[0][0], windows[-1][1]
     inside = (levels["scaled_radius"] >= low) & (levels["scaled_radius"] < high)
+    if not np.any(inside):
+        return None
     centring = levels["factor_used"][inside] * levels["ratio"][inside] ** (1 / K_VERTEX_EXPONENT)
     weights = (centring / levels["factor_used"][inside]) ** K_VERTEX_EXPONENT
     return float(
@@ -224,6 +241,10 @@ def verification_table(
             "mesh": family,
             "seed": parameters.get("seed", 0),
             "ahead_pressure": parameters.get("ahead_pressure", "fracture"),
+            "rule": "relation"
+            if parameters.get("strength_convention", "") != "fracture"
+            or parameters.get("ahead_pressure", "fracture") == "fracture"
+            else "fracture relation in a pore code (naive)",
             "pore_group": group,
             "plane_strain_modulus": parameters.get("plane_strain_modulus"),
             "toughness": parameters.get("toughness"),
@@ -236,9 +257,9 @@ def verification_table(
                 [window.get("band_low"), window.get("band_high")] for window in results["windows"]
             ],
         }
-        if family in baseline:
+        best = best_constant_factor(baseline[family], windows) if family in baseline else None
+        if best is not None:
             levels = baseline[family]
-            best = best_constant_factor(levels, windows)
             row["uniform_a1"] = constant_factor_errors(levels, 1.0, windows)
             row["best_constant_factor"] = best
             row["best_constant"] = constant_factor_errors(levels, best, windows)
@@ -253,7 +274,7 @@ def verification_bands(
     runs and the widest staircase band (what ``toughcal strength`` reports as the error band)."""
     bands: dict[str, list[dict[str, float]]] = {}
     for family in sorted({row["mesh"] for row in table if "relation" in row}):
-        rows = [row for row in table if row.get("mesh") == family and "relation" in row]
+        rows = [row for row in table if row.get("mesh") == family and row.get("rule") == "relation"]
         entries = []
         for index, (low, high) in enumerate(windows):
             means = [row["relation"][index] for row in rows if row["relation"][index] is not None]
@@ -404,7 +425,9 @@ def verification_markdown(table: Sequence[dict[str, Any]], plan: CalibrationPlan
                 cells.append("")
             else:
                 cells.append(f"{_percent(mean)} [{_percent(band[0])}, {_percent(band[1])}]")
-        lines.append(common + "relation | " + " | ".join(cells) + f" | {row['circularity']:.3f} |")
+        lines.append(
+            common + f"{row['rule']} | " + " | ".join(cells) + f" | {row['circularity']:.3f} |"
+        )
         if "uniform_a1" in row and row["ahead_pressure"] == "fracture":
             lines.append(
                 common + "a = 1 | " + " | ".join(_percent(v) for v in row["uniform_a1"]) + " | |"

@@ -8,7 +8,6 @@ against the K vertex, circularity and apparent-toughness spread.
 from __future__ import annotations
 
 import math
-import time as clock
 from typing import Any
 
 import numpy as np
@@ -38,6 +37,7 @@ POINT_DEFAULTS: dict[str, Any] = {
     "confining_stress": 0.0,
     "pore_pressure": 0.0,
     "relation": "",
+    "strength_convention": "",
 }
 
 
@@ -87,13 +87,12 @@ def growth_point(parameters: dict[str, Any]) -> dict[str, Any]:
             rule=values["strength"],
             factor=values["strength_factor"],
             relation_path=values["relation"] or None,
+            convention=values["strength_convention"] or None,
         ),
         ahead_pressure=values["ahead_pressure"],
         final_radius=final_radius,
     )
-    started = clock.perf_counter()
     history = run_toughness(case, spec)
-    wall_time = clock.perf_counter() - started
     vertex = KVertex(case)
     levels = level_ratios(history, vertex.radius)
     raw = history.volume_levels()
@@ -115,7 +114,6 @@ def growth_point(parameters: dict[str, Any]) -> dict[str, Any]:
         "events": history.n_events,
         "element_size": history.element_size,
         "n_cells": history.n_cells,
-        "wall_time": wall_time,
         "final_radius": history.final_equivalent_radius,
         "final_time": history.final_time,
         "circularity": history.circularity(),

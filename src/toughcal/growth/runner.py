@@ -54,11 +54,16 @@ class StrengthSpec:
     factor: float = 1.0
     field_path: str | None = None
     relation_path: str | None = None
+    #: Convention the calibrated strength is computed for (None: the run's own). Setting it to
+    #: "fracture" in a pore-convention run reproduces the naive use of the fracture relation.
+    convention: str | None = None
 
     def __post_init__(self) -> None:
         if self.rule not in STRENGTH_RULES:
             raise InputError("strength", self.rule, f"must be one of {', '.join(STRENGTH_RULES)}")
         check_positive("strength_factor", self.factor)
+        if self.convention not in (None, "fracture", "pore"):
+            raise InputError("convention", self.convention, "must be 'fracture' or 'pore'")
         if (self.rule == "field") != (self.field_path is not None):
             raise InputError(
                 "strength_field", self.field_path, "is given with --strength-field only"
@@ -117,7 +122,7 @@ def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
         mesh,
         case.rock,
         run.injection_point,
-        run.ahead_pressure,
+        spec.convention or run.ahead_pressure,
         corrected=corrected,
         relation=relation,
     )
