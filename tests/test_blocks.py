@@ -322,3 +322,22 @@ def test_growth_driver_runs_on_the_block_model(small_joint, small_full_joint):
     np.testing.assert_allclose(quarter.event_volume, full.event_volume, rtol=1e-8)
     assert np.all(np.diff(quarter.event_volume[1:]) >= 0.0)
     assert quarter.circularity() > 0.7
+
+
+def test_overlaid_split_is_uniform_and_softer():
+    """The mean of the four body-diagonal splits: every joint node's tributary area is the cell
+    area (the centre included), and the block is less stiff than with one split, so the opening
+    comes closer to Sneddon (measured at N = 6: -1.1 % against -2.0 % with one split)."""
+    mirrored = build_block_joint(_settings(fine=7, block_size=40.0))
+    overlaid = build_block_joint(_settings(fine=7, block_size=40.0, tetrahedra="overlaid"))
+    np.testing.assert_allclose(overlaid.tributary_areas, overlaid.contact_areas, rtol=1e-12)
+    one = pressurised_penny_openings(mirrored, 4.5)
+    mean = pressurised_penny_openings(overlaid, 4.5)
+    sneddon = 8.0 * one.equivalent_radius / (math.pi * PLANE_STRAIN)
+    assert one.center_opening < mean.center_opening < sneddon
+    # Each overlay is a conforming P1 mesh, so the mean stiffness is SPD and the grid's symmetry
+    # (here: the quadrant's diagonal x <-> y) holds to round-off.
+    node_of = {tuple(step): k for k, step in enumerate(overlaid.node_steps)}
+    swap = [node_of[(b, a)] for a, b in overlaid.node_steps]
+    np.testing.assert_allclose(mean.openings[swap], mean.openings, rtol=0,
+                               atol=1e-10 * mean.openings.max())

@@ -28,6 +28,7 @@ from ..validation import InputError, check_in_range, check_positive
 
 __all__ = [
     "graded_coordinates",
+    "BODY_DIAGONALS",
     "block_tet_mesh",
     "node_grid_indices",
     "nested_dissection_order",
@@ -87,13 +88,25 @@ def graded_coordinates(
     return result
 
 
-def block_tet_mesh(x_coordinates, y_coordinates, z_coordinates, quarter: bool):
+#: The four body diagonals of a hexahedron, as the (x, y) orientation of the quadrant's split:
+#: (1, 1) joins the corner nearest the joint centre to the farthest (the default, symmetric
+#: about x = y); the others are its images under x -> -x, y -> -y or both.
+BODY_DIAGONALS = ((1, 1), (-1, 1), (1, -1), (-1, -1))
+
+
+def block_tet_mesh(
+    x_coordinates, y_coordinates, z_coordinates, quarter: bool, diagonal=(1, 1)
+):
     """Tetrahedral mesh (``skfem.MeshTet``) of the block from non-negative coordinate arrays.
 
     ``x_coordinates`` and ``y_coordinates`` start at 0 (the joint centre), ``z_coordinates`` at 0
     (the joint). ``quarter=True`` returns the quadrant ``x, y >= 0`` only (for problems symmetric
     about ``x = 0`` and ``y = 0``); otherwise the quadrant is mirrored into the full block.
+    ``diagonal`` (one of :data:`BODY_DIAGONALS`) picks the body diagonal around which the
+    quadrant's hexahedra are split (built on the reflected coordinates and reflected back).
     """
+    if tuple(diagonal) not in BODY_DIAGONALS:
+        raise InputError("diagonal", diagonal, f"must be one of {BODY_DIAGONALS}")
     from skfem import MeshTet
 
     for name, values in (
@@ -104,16 +117,22 @@ def block_tet_mesh(x_coordinates, y_coordinates, z_coordinates, quarter: bool):
         values = np.asarray(values, dtype=float)
         if values.ndim != 1 or values.size < 2 or values[0] != 0.0 or np.any(np.diff(values) <= 0):
             raise InputError(name, values.shape, "must be increasing coordinates starting at 0")
+    sx, sy = diagonal
+    x = np.asarray(x_coordinates, dtype=float)
+    y = np.asarray(y_coordinates, dtype=float)
     mesh = MeshTet.init_tensor(
-        np.asarray(x_coordinates, dtype=float),
-        np.asarray(y_coordinates, dtype=float),
-        np.asarray(z_coordinates, dtype=float),
+        x if sx > 0 else -x[::-1], y if sy > 0 else -y[::-1], np.asarray(z_coordinates, float)
     )
+    if sx < 0:
+        mesh = mesh.mirrored((1.0, 0.0, 0.0))
+    if sy < 0:
+        mesh = mesh.mirrored((0.0, 1.0, 0.0))
     if not quarter:
-        # Joining meshes rounds coordinates to 1e-8 m (to merge the mirror planes' nodes); snap
-        # them back onto the lattice so that the mesh is exactly symmetric and graded as asked.
+        # Joining meshes rounds coordinates to 1e-8 m (to merge the mirror planes' nodes); the
+        # snap below puts them back onto the lattice, exactly symmetric and graded as asked.
         mesh = mesh + mesh.mirrored((1.0, 0.0, 0.0))
         mesh = mesh + mesh.mirrored((0.0, 1.0, 0.0))
+    if sx < 0 or sy < 0 or not quarter:
         indices = node_grid_indices(mesh.p, x_coordinates, y_coordinates, z_coordinates)
         exact = np.stack(
             [

@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -59,6 +59,7 @@ import scipy.sparse.linalg as sparse_linalg
 
 from ..validation import InputError, SolverError, check_in_range, check_positive
 from .blockmesh import (
+    BODY_DIAGONALS,
     block_tet_mesh,
     graded_coordinates,
     nested_dissection_order,
@@ -68,6 +69,7 @@ from .incremental import IncrementalLU
 
 __all__ = [
     "SYMMETRIES",
+    "TETRAHEDRA",
     "DEFAULT_JOINT_STIFFNESS_RATIO",
     "DEFAULT_BLOCK_SIZE_RATIO",
     "DEFAULT_GROWTH_RATIO",
@@ -85,6 +87,12 @@ __all__ = [
 
 #: ``"quarter"``: solve on the quadrant x, y >= 0 (symmetric problems); ``"none"``: full block.
 SYMMETRIES = ("quarter", "none")
+#: ``"mirrored"``: each hexahedron of the tensor mesh split into six tetrahedra around the body
+#: diagonal pointing away from the joint centre (mirrored quadrant by quadrant); ``"overlaid"``:
+#: the stiffness averaged over the four splits around the four body diagonals (the "mixed
+#: discretisation" of distinct element and finite difference codes, free of the single split's
+#: preferred directions, at 1.8 times the matrix non-zeros).
+TETRAHEDRA = ("mirrored", "overlaid")
 #: Default normal stiffness of the contacts, as k_n d / E' (a stiff joint; see the module tests).
 DEFAULT_JOINT_STIFFNESS_RATIO = 100.0
 #: Default block width in fracture radii: every far face 8 radii from the fracture centre.
@@ -104,9 +112,10 @@ class BlockSettings:
     the fracture region spans joint nodes -nx..nx by -ny..ny (in steps of d) around the centre;
     block_size (m): full lateral width of the block, whose depth is block_size/2 (the two blocks
     together form a cube); growth_ratio: geometric growth of the element size from the fracture
-    region to the far faces (in the plane and in depth, from d at the joint);
-    youngs_modulus (Pa) and poisson_ratio; joint_stiffness k_n (Pa/m); symmetry (see
-    :data:`SYMMETRIES`).
+    region to the far faces (in the plane, and in depth beyond a height equal to the fracture
+    region's half-width); joint_growth_ratio: growth of the layer thickness above the joint up
+    to that height, from d; youngs_modulus (Pa) and poisson_ratio; joint_stiffness k_n (Pa/m);
+    symmetry (see :data:`SYMMETRIES`); tetrahedra (see :data:`TETRAHEDRA`).
     """
 
     element_size: float
@@ -118,6 +127,7 @@ class BlockSettings:
     growth_ratio: float = DEFAULT_GROWTH_RATIO
     symmetry: str = "quarter"
     joint_growth_ratio: float = DEFAULT_JOINT_GROWTH_RATIO
+    tetrahedra: str = "mirrored"
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -155,6 +165,10 @@ class BlockSettings:
             "joint_growth_ratio",
             check_in_range("joint_growth_ratio", self.joint_growth_ratio, 1.0, 3.0),
         )
+        if self.tetrahedra not in TETRAHEDRA:
+            raise InputError(
+                "tetrahedra", self.tetrahedra, f"must be one of {', '.join(TETRAHEDRA)}"
+            )
         if self.symmetry not in SYMMETRIES:
             raise InputError("symmetry", self.symmetry, f"must be one of {', '.join(SYMMETRIES)}")
         # The fracture region plus one ring of fine nodes must fit inside the block.
@@ -336,11 +350,31 @@ def build_block_joint(settings: BlockSettings) -> BlockJoint:
     stiffness, basis = assemble_elastic_stiffness(
         mesh, settings.youngs_modulus, settings.poisson_ratio
     )
+    tributary = joint_tributary_areas(mesh)
+    tetrahedra = int(mesh.nelements)
+    if settings.tetrahedra == "overlaid":
+        # Mixed discretisation: the mean stiffness of the four splits around the four body
+        # diagonals, all on the same nodes (renumbered onto the first mesh's).
+        lattice = {key: k for k, key in enumerate(zip(ix, iy, iz, strict=True))}
+        for diagonal in BODY_DIAGONALS[1:]:
+            other = block_tet_mesh(x, y, z, quarter=quarter, diagonal=diagonal)
+            jx, jy, jz = node_grid_indices(other.p, x, y, z)
+            renumber = np.fromiter(
+                (lattice[key] for key in zip(jx, jy, jz, strict=True)), np.int64, jx.size
+            )
+            overlay = replace(mesh, t=renumber[other.t])
+            overlay_stiffness, _ = assemble_elastic_stiffness(
+                overlay, settings.youngs_modulus, settings.poisson_ratio
+            )
+            stiffness = stiffness + overlay_stiffness
+            tributary = tributary + joint_tributary_areas(overlay)
+            tetrahedra += int(other.nelements)
+        stiffness = (stiffness / len(BODY_DIAGONALS)).tocsr()
+        tributary = tributary / len(BODY_DIAGONALS)
     assembled = time.perf_counter()
     dofs = basis.nodal_dofs  # (3, n_nodes)
     on_joint = iz == 0
     in_region = on_joint & (np.abs(ix) <= nx) & (np.abs(iy) <= ny)
-    tributary = joint_tributary_areas(mesh)
     # Contact springs of the joint nodes outside the fracture region stay in the sparse matrix.
     outside = np.flatnonzero(on_joint & ~in_region)
     area_outside = tributary[outside]
@@ -367,7 +401,7 @@ def build_block_joint(settings: BlockSettings) -> BlockJoint:
         {
             "symmetry": settings.symmetry,
             "nodes": int(mesh.nvertices),
-            "tetrahedra": int(mesh.nelements),
+            "tetrahedra": tetrahedra,
             "lattice": (int(x.size), int(y.size), int(z.size)),
             "block_half_width": float(half_width),
             "block_depth": float(depth),
@@ -442,15 +476,17 @@ class BlockResponse:
         if np.unique(cells).size != cells.size or np.any(np.isin(cells, self._order)):
             raise InputError("cells", "repeated", "each cell can break only once")
         nodes = self._node[cells]
-        np.add.at(self._broken_images, nodes, 1)
+        images = self._broken_images.copy()
+        np.add.at(images, nodes, 1)
         touched = np.unique(nodes)
-        partial = touched[self._broken_images[touched] < self._multiplicity[touched]]
+        partial = touched[images[touched] < self._multiplicity[touched]]
         if partial.size:
             raise SolverError(
                 f"the quarter-symmetric block model needs a broken set symmetric about the "
                 f"injection point's x and y axes; joint node {self.joint.node_steps[partial[0]]} "
                 "has broken and intact mirror images (use symmetry='none')"
             )
+        self._broken_images = images
         new_nodes = touched
         old = self._broken_nodes
         column = self._capacitance[np.ix_(old, new_nodes)] if old.size else None
@@ -604,12 +640,15 @@ def build_block_response(
     *,
     growth_ratio: float = DEFAULT_GROWTH_RATIO,
     symmetry: str = "quarter",
+    tetrahedra: str = "mirrored",
 ) -> BlockResponse:
     """The block-and-joint back end for ``mesh`` (a square grid) and ``case``, for the CLI.
 
     block_size (m): full width of the block (default 16 times the K-vertex radius at the case's
     final time, i.e. far faces 8 radii away, and at least 4 times the fracture-plane mesh width);
-    joint_stiffness k_n (Pa/m; default :data:`DEFAULT_JOINT_STIFFNESS_RATIO` E'/d).
+    joint_stiffness k_n (Pa/m; default :data:`DEFAULT_JOINT_STIFFNESS_RATIO` E'/d). ``symmetry``
+    must be ``"none"`` unless the injection point is the grid's central cell and the strength
+    field is symmetric about its axes (the response raises ``SolverError`` otherwise).
     """
     from ..materials import plane_strain_modulus
 
@@ -634,5 +673,6 @@ def build_block_response(
         joint_stiffness=joint_stiffness,
         growth_ratio=growth_ratio,
         symmetry=symmetry,
+        tetrahedra=tetrahedra,
     )
     return BlockResponse(mesh, build_block_joint(settings))

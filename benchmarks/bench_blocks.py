@@ -1,0 +1,299 @@
+"""Block-and-joint model (issue 11): static penny check, joint stiffness, toughness-case growth.
+
+    .venv/bin/python benchmarks/bench_blocks.py                      # all parts, defaults
+    .venv/bin/python benchmarks/bench_blocks.py --parts growth --element-sizes 4 2
+    .venv/bin/python benchmarks/bench_blocks.py --strength-rule toughcal.strength:some_rule
+
+Writes ``benchmarks/results/blocks.md``. Each configuration runs in a fresh subprocess so that
+its peak resident memory is its own. The strength rule is a parameter: ``--strength-factor A``
+(uniform sigma_t = A K_Ic/sqrt(d), default A = 1) or ``--strength-rule MODULE:FUNCTION``, a
+callable ``(mesh, case) -> per-cell tensile strength (Pa)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import math
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results" / "blocks.md"
+
+
+def _peak_megabytes() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _case():
+    from toughcal.cases import BUILTIN_CASES, build_case
+
+    return build_case(dict(BUILTIN_CASES["toughness"]), name="toughness")
+
+
+def _strength(rule: str | None, factor: float, mesh, case) -> np.ndarray:
+    if rule:
+        module, _, name = rule.partition(":")
+        return np.asarray(getattr(importlib.import_module(module), name)(mesh, case), dtype=float)
+    return np.full(mesh.n_cells, factor * case.rock.toughness / math.sqrt(mesh.element_size))
+
+
+def run_penny(radius_steps: int, stiffness_ratio: float) -> dict:
+    from toughcal.elasticity.blocks import (
+        BlockSettings,
+        build_block_joint,
+        pressurised_penny_openings,
+    )
+
+    youngs, poisson = 1.0, 0.3
+    modulus = youngs / (1 - poisson**2)
+    fine = math.ceil(1.25 * radius_steps) + 2
+    settings = BlockSettings(
+        element_size=1.0,
+        fine_steps=(fine, fine),
+        block_size=17.0 * (radius_steps + 0.5),
+        youngs_modulus=youngs,
+        poisson_ratio=poisson,
+        joint_stiffness=stiffness_ratio * modulus,
+    )
+    started = time.perf_counter()
+    joint = build_block_joint(settings)
+    result = pressurised_penny_openings(joint, radius_steps + 0.5)
+    elapsed = time.perf_counter() - started
+    radius = result.equivalent_radius
+    statistics = joint.statistics
+    return {
+        "radius_steps": radius_steps,
+        "stiffness_ratio": stiffness_ratio,
+        "equivalent_radius": radius,
+        "block_half_width_over_radius": statistics["block_half_width"] / radius,
+        "lattice": statistics["lattice"],
+        "free_dofs": statistics["free_dofs"],
+        "factor_nonzeros": statistics["factor_nonzeros"],
+        "factor_seconds": statistics["factor_seconds"],
+        "seconds": elapsed,
+        "peak_megabytes": _peak_megabytes(),
+        "center_error": result.center_opening / (8 * radius / (math.pi * modulus)) - 1.0,
+        "volume_error": result.volume / (16 * radius**3 / (3 * modulus)) - 1.0,
+    }
+
+
+def run_growth(model: str, element_size: float, rule: str | None, factor: float) -> dict:
+    from toughcal.elasticity import make_operator
+    from toughcal.elasticity.blocks import _k_vertex_radius, build_block_response
+    from toughcal.growth.response import DirectResponse
+    from toughcal.growth.toughness import ToughnessGrowthSettings, grow_toughness_dominated
+    from toughcal.materials import plane_strain_modulus
+    from toughcal.mesh import square_grid
+
+    case = _case()
+    reference = _k_vertex_radius(case)
+    mesh = square_grid(element_size, 2.5 * reference)
+    started = time.perf_counter()
+    if model.startswith("blocks"):
+        tetrahedra = "overlaid" if model == "blocks-overlaid" else "mirrored"
+        response = build_block_response(mesh, case, tetrahedra=tetrahedra)
+        details = response.joint.statistics
+    else:
+        response = DirectResponse(make_operator(mesh, plane_strain_modulus(case.rock)))
+        details = {}
+    built = time.perf_counter()
+    settings = ToughnessGrowthSettings(
+        injection_rate=case.injection.injection_rate,
+        final_time=case.time,
+        confining_stress=case.rock.confining_stress,
+        pore_pressure=case.rock.pore_pressure,
+    )
+    strength = _strength(rule, factor, mesh, case)
+    history = grow_toughness_dominated(mesh, response, strength, settings)
+    grown = time.perf_counter()
+    radius = history.final_equivalent_radius
+    events = history.n_events
+    return {
+        "model": model,
+        "element_size": element_size,
+        "cells": mesh.n_cells,
+        "reference_radius": reference,
+        "equivalent_radius": radius,
+        "radius_error": radius / reference - 1.0,
+        "circularity": history.circularity(),
+        "status": history.status,
+        "broken": int(np.count_nonzero(history.break_event >= 0)),
+        "events": events,
+        "build_seconds": built - started,
+        "grow_seconds": grown - built,
+        "seconds_per_event": (grown - built) / max(events, 1),
+        "response_megabytes": getattr(response, "nbytes", 0) / 2**20,
+        "peak_megabytes": _peak_megabytes(),
+        "free_dofs": details.get("free_dofs"),
+        "factor_nonzeros": details.get("factor_nonzeros"),
+        "factor_seconds": details.get("factor_seconds"),
+        "block_half_width": details.get("block_half_width"),
+        "net_pressure": history.final_net_pressure,
+    }
+
+
+def _subprocess(arguments: list[str]) -> dict:
+    command = [sys.executable, str(Path(__file__).resolve()), "--single", *arguments]
+    output = subprocess.run(command, check=True, capture_output=True, text=True).stdout
+    return json.loads(output.strip().splitlines()[-1])
+
+
+def _markdown(penny, stiffness, growth, command, strength_label) -> str:
+    import numpy
+
+    lines = [
+        "## Block-and-joint model (issue 11)",
+        "",
+        f"Command: `{command}`",
+        "",
+        f"Machine: {os.cpu_count()} cores ({platform.processor() or platform.machine()}), "
+        f"Python {platform.python_version()}, numpy {numpy.__version__}. Timings are wall "
+        "clock on a shared machine; memory is the peak resident set of the subprocess.",
+        "",
+        "Model: quarter block (x, y >= 0; exact mirror symmetry of the mesh), P1 tetrahedra "
+        "(scikit-fem), far faces fixed, growth ratio 1.3 in the plane, 1.05 in depth up to the "
+        "fracture region's half-width then 1.3; contacts at joint nodes, k_n d/E' = 100 unless "
+        "stated. `blocks-overlaid`: the stiffness averaged over the four body-diagonal splits "
+        "of each hexahedron (mixed discretisation) instead of one split.",
+        "",
+    ]
+    if penny:
+        lines += [
+            "### Static check: uniformly pressurised penny (Sneddon, PHYSICS.md section 3)",
+            "",
+            "Disc of joint nodes within (N + 1/2) d; fracture region 1.25 N + 2 nodes; block "
+            "17 R_eq wide (far faces about 8.5 R_eq away). Errors of the centre opening and the "
+            "volume against Sneddon at R_eq.",
+            "",
+            "| N | R_eq/d | L/R_eq | lattice | free dofs | factor nnz | factor (s) | total (s) "
+            "| peak (MB) | centre-opening error | volume error |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for row in penny:
+            lines.append(
+                f"| {row['radius_steps']} | {row['equivalent_radius']:.3f} "
+                f"| {row['block_half_width_over_radius']:.2f} | {tuple(row['lattice'])} "
+                f"| {row['free_dofs']} | {row['factor_nonzeros']:.3g} "
+                f"| {row['factor_seconds']:.1f} | {row['seconds']:.1f} "
+                f"| {row['peak_megabytes']:.0f} | {100 * row['center_error']:+.2f} % "
+                f"| {100 * row['volume_error']:+.2f} % |"
+            )
+        if len(penny) >= 3:
+            steps = np.array([row["radius_steps"] for row in penny], dtype=float)
+            errors = np.abs([row["center_error"] for row in penny])
+            slope = np.polyfit(np.log(steps), np.log(errors), 1)[0]
+            lines += ["", f"Fitted rate of the centre-opening error: |error| ~ N^{slope:.2f}."]
+        lines.append("")
+    if stiffness:
+        lines += [
+            "### Joint stiffness",
+            "",
+            "Same static check at N = 8, varying k_n d/E'.",
+            "",
+            "| k_n d/E' | centre-opening error | volume error |",
+            "|---|---|---|",
+        ]
+        for row in stiffness:
+            lines.append(
+                f"| {row['stiffness_ratio']:g} | {100 * row['center_error']:+.2f} % "
+                f"| {100 * row['volume_error']:+.2f} % |"
+            )
+        lines.append("")
+    if growth:
+        lines += [
+            "### Toughness case, event-driven growth to t = 1000 s",
+            "",
+            f"E' = 5e9 Pa, K' = 3e6 Pa m^1/2, Q0 = 0.01 m^3/s; strength: {strength_label}; "
+            "fracture-pressure convention ahead of the front; square grid 2.5 R_K wide; block "
+            "16 R_K wide (far faces 8 R_K away). Radius error of R_eq against the K vertex "
+            "R_K = 0.8546 (E' Q0 t/K')^(2/5); circularity = min/max of 16 sector radii.",
+            "",
+            "| model | d (m) | cells | R_eq (m) | R_K (m) | radius error | circularity | broken "
+            "| events | build (s) | growth (s) | per event (ms) | response (MB) | peak (MB) "
+            "| free dofs |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for row in growth:
+            lines.append(
+                f"| {row['model']} | {row['element_size']:g} | {row['cells']} "
+                f"| {row['equivalent_radius']:.2f} | {row['reference_radius']:.2f} "
+                f"| {100 * row['radius_error']:+.2f} % | {row['circularity']:.3f} "
+                f"| {row['broken']} | {row['events']} | {row['build_seconds']:.1f} "
+                f"| {row['grow_seconds']:.2f} | {1e3 * row['seconds_per_event']:.2f} "
+                f"| {row['response_megabytes']:.1f} | {row['peak_megabytes']:.0f} "
+                f"| {row['free_dofs'] or '-'} |"
+            )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--parts", nargs="+", default=["penny", "stiffness", "growth"])
+    parser.add_argument("--penny-steps", nargs="+", type=int, default=[4, 6, 8, 12, 16])
+    parser.add_argument("--stiffness-ratios", nargs="+", type=float, default=[10, 30, 100, 1000])
+    parser.add_argument("--element-sizes", nargs="+", type=float, default=[4.0, 2.0])
+    parser.add_argument("--models", nargs="+", default=["blocks", "ddm"])
+    parser.add_argument("--strength-factor", type=float, default=1.0)
+    parser.add_argument("--strength-rule", default=None, help="MODULE:FUNCTION (mesh, case)")
+    parser.add_argument("--output", type=Path, default=RESULTS)
+    parser.add_argument("--single", nargs="+", help=argparse.SUPPRESS)
+    arguments = parser.parse_args(argv)
+    if arguments.single:
+        kind, *rest = arguments.single
+        if kind == "penny":
+            result = run_penny(int(rest[0]), float(rest[1]))
+        else:
+            rule = rest[2] if rest[2] != "-" else None
+            result = run_growth(rest[0], float(rest[1]), rule, float(rest[3]))
+        print(json.dumps(result))
+        return 0
+    penny, stiffness, growth = [], [], []
+    if "penny" in arguments.parts:
+        for steps in arguments.penny_steps:
+            penny.append(_subprocess(["penny", str(steps), "100"]))
+            print(penny[-1], flush=True)
+    if "stiffness" in arguments.parts:
+        for ratio in arguments.stiffness_ratios:
+            stiffness.append(_subprocess(["penny", "8", repr(ratio)]))
+            print(stiffness[-1], flush=True)
+    if "growth" in arguments.parts:
+        for size in arguments.element_sizes:
+            for model in arguments.models:
+                growth.append(
+                    _subprocess(
+                        [
+                            "growth",
+                            model,
+                            repr(size),
+                            arguments.strength_rule or "-",
+                            repr(arguments.strength_factor),
+                        ]
+                    )
+                )
+                print(growth[-1], flush=True)
+    label = (
+        f"`{arguments.strength_rule}`"
+        if arguments.strength_rule
+        else f"uniform sigma_t = {arguments.strength_factor:g} K_Ic/sqrt(d)"
+    )
+    command = "python benchmarks/bench_blocks.py " + " ".join(argv or sys.argv[1:])
+    text = _markdown(penny, stiffness, growth, command.strip(), label)
+    arguments.output.parent.mkdir(parents=True, exist_ok=True)
+    arguments.output.write_text(text + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
