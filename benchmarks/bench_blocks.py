@@ -87,7 +87,52 @@ def run_penny(radius_steps: int, stiffness_ratio: float) -> dict:
     }
 
 
-def run_growth(model: str, element_size: float, rule: str | None, factor: float) -> dict:
+def _k_vertex_function(case):
+    from toughcal.elasticity.blocks import _k_vertex_radius
+
+    return lambda time: np.array([_k_vertex_radius(case.with_time(float(t))) for t in time])
+
+
+def _calibrate_factor(model, mesh, case, response, settings, k_vertex) -> dict:
+    """Bisection on a uniform A for a zero mean radius error over break levels with R/d >= 5.
+
+    The same condensed block (or DDM operator) serves every trial: only the response's growing
+    factor is rebuilt.
+    """
+    from toughcal.elasticity.blocks import BlockResponse
+    from toughcal.growth.response import DirectResponse
+    from toughcal.growth.toughness import grow_toughness_dominated
+
+    def error(factor: float) -> float:
+        fresh = (
+            BlockResponse(mesh, response.joint)
+            if model.startswith("blocks")
+            else DirectResponse(response.operator)
+        )
+        strength = np.full(
+            mesh.n_cells, factor * case.rock.toughness / math.sqrt(mesh.element_size)
+        )
+        history = grow_toughness_dominated(mesh, fresh, strength, settings)
+        (row,) = history.radius_errors(k_vertex, ((5.0, 1e9),))
+        return row["mean"]
+
+    low, high = 0.3, 1.5
+    error_low, error_high = error(low), error(high)
+    if not error_low > 0.0 > error_high:
+        return {"factor": None, "bracket": (error_low, error_high)}
+    for _ in range(14):
+        middle = 0.5 * (low + high)
+        value = error(middle)
+        if value > 0.0:
+            low = middle
+        else:
+            high = middle
+    return {"factor": 0.5 * (low + high), "interval": (low, high)}
+
+
+def run_growth(
+    model: str, element_size: float, rule: str | None, factor: float, calibrate: bool = False
+) -> dict:
     from toughcal.elasticity import make_operator
     from toughcal.elasticity.blocks import _k_vertex_radius, build_block_response
     from toughcal.growth.response import DirectResponse
@@ -118,7 +163,18 @@ def run_growth(model: str, element_size: float, rule: str | None, factor: float)
     grown = time.perf_counter()
     radius = history.final_equivalent_radius
     events = history.n_events
+    k_vertex = _k_vertex_function(case)
+    windows = [
+        row for row in history.radius_errors(k_vertex, ((5.0, 10.0), (10.0, 15.0), (15.0, 20.0),
+                                                        (20.0, 30.0)))
+        if row["count"]
+    ]
+    calibrated = None
+    if calibrate and rule is None:
+        calibrated = _calibrate_factor(model, mesh, case, response, settings, k_vertex)
     return {
+        "windows": windows,
+        "calibrated_factor": calibrated,
         "model": model,
         "element_size": element_size,
         "cells": mesh.n_cells,
@@ -148,13 +204,13 @@ def _subprocess(arguments: list[str]) -> dict:
     return json.loads(output.strip().splitlines()[-1])
 
 
-def _markdown(penny, stiffness, growth, command, strength_label) -> str:
+def _markdown(penny, stiffness, growth, command) -> str:
     import numpy
 
     lines = [
         "## Block-and-joint model (issue 11)",
         "",
-        f"Command: `{command}`",
+        f"Commands: `{command}`",
         "",
         f"Machine: {os.cpu_count()} cores ({platform.processor() or platform.machine()}), "
         f"Python {platform.python_version()}, numpy {numpy.__version__}. Timings are wall "
@@ -213,19 +269,22 @@ def _markdown(penny, stiffness, growth, command, strength_label) -> str:
         lines += [
             "### Toughness case, event-driven growth to t = 1000 s",
             "",
-            f"E' = 5e9 Pa, K' = 3e6 Pa m^1/2, Q0 = 0.01 m^3/s; strength: {strength_label}; "
+            "E' = 5e9 Pa, K' = 3e6 Pa m^1/2, Q0 = 0.01 m^3/s; strength A=a: uniform "
+            "sigma_t = a K_Ic/sqrt(d), else the named rule; "
             "fracture-pressure convention ahead of the front; square grid 2.5 R_K wide; block "
             "16 R_K wide (far faces 8 R_K away). Radius error of R_eq against the K vertex "
             "R_K = 0.8546 (E' Q0 t/K')^(2/5); circularity = min/max of 16 sector radii.",
             "",
-            "| model | d (m) | cells | R_eq (m) | R_K (m) | radius error | circularity | broken "
-            "| events | build (s) | growth (s) | per event (ms) | response (MB) | peak (MB) "
-            "| free dofs |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "| model | strength | d (m) | cells | R_eq (m) | R_K (m) | radius error | circularity "
+            "| broken | events | build (s) | growth (s) | per event (ms) | response (MB) "
+            "| peak (MB) | free dofs |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
+        growth = sorted(growth, key=lambda row: (-row["element_size"], row["model"]))
         for row in growth:
             lines.append(
-                f"| {row['model']} | {row['element_size']:g} | {row['cells']} "
+                f"| {row['model']} | {row.get('strength', '-')} | {row['element_size']:g} "
+                f"| {row['cells']} "
                 f"| {row['equivalent_radius']:.2f} | {row['reference_radius']:.2f} "
                 f"| {100 * row['radius_error']:+.2f} % | {row['circularity']:.3f} "
                 f"| {row['broken']} | {row['events']} | {row['build_seconds']:.1f} "
@@ -233,13 +292,48 @@ def _markdown(penny, stiffness, growth, command, strength_label) -> str:
                 f"| {row['response_megabytes']:.1f} | {row['peak_megabytes']:.0f} "
                 f"| {row['free_dofs'] or '-'} |"
             )
+        lines += [
+            "",
+            "Radius error by window of R_eq/d: mean of R_eq/R_K - 1 over the break levels in "
+            "the window (staircase midpoints), with the band (min before, max after a break).",
+            "",
+            "| model | d (m) | window R/d | levels | mean | band |",
+            "|---|---|---|---|---|---|",
+        ]
+        for row in growth:
+            for window in row.get("windows", []):
+                lines.append(
+                    f"| {row['model']} | {row['element_size']:g} "
+                    f"| {window['window_low']:g}-{window['window_high']:g} | {window['count']} "
+                    f"| {100 * window['mean']:+.2f} % | {100 * window['band_low']:+.2f} % to "
+                    f"{100 * window['band_high']:+.2f} % |"
+                )
+        calibrated = [row for row in growth if row.get("calibrated_factor")]
+        if calibrated:
+            lines += [
+                "",
+                "Uniform A that centres the mean radius error over all break levels with "
+                "R_eq/d >= 5 on the K vertex (bisection, 14 halvings from [0.3, 1.5]):",
+                "",
+                "| model | d (m) | A |",
+                "|---|---|---|",
+            ]
+            for row in calibrated:
+                value = row["calibrated_factor"].get("factor")
+                text = f"{value:.4f}" if value else "not bracketed"
+                lines.append(f"| {row['model']} | {row['element_size']:g} | {text} |")
         lines.append("")
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--parts", nargs="+", default=["penny", "stiffness", "growth"])
+    parser.add_argument(
+        "--parts",
+        nargs="+",
+        default=["penny", "stiffness", "growth"],
+        help="parts to run (penny, stiffness, growth); 'none' only re-renders the record",
+    )
     parser.add_argument("--penny-steps", nargs="+", type=int, default=[4, 6, 8, 12, 16])
     parser.add_argument("--stiffness-ratios", nargs="+", type=float, default=[10, 30, 100, 1000])
     parser.add_argument("--element-sizes", nargs="+", type=float, default=[4.0, 2.0])
@@ -247,6 +341,9 @@ def main(argv=None) -> int:
     parser.add_argument("--strength-factor", type=float, default=1.0)
     parser.add_argument("--strength-rule", default=None, help="MODULE:FUNCTION (mesh, case)")
     parser.add_argument("--output", type=Path, default=RESULTS)
+    parser.add_argument(
+        "--calibrate", action="store_true", help="also bisect a uniform A onto the K vertex"
+    )
     parser.add_argument("--single", nargs="+", help=argparse.SUPPRESS)
     arguments = parser.parse_args(argv)
     if arguments.single:
@@ -255,7 +352,7 @@ def main(argv=None) -> int:
             result = run_penny(int(rest[0]), float(rest[1]))
         else:
             rule = rest[2] if rest[2] != "-" else None
-            result = run_growth(rest[0], float(rest[1]), rule, float(rest[3]))
+            result = run_growth(rest[0], float(rest[1]), rule, float(rest[3]), rest[4] == "1")
         print(json.dumps(result))
         return 0
     penny, stiffness, growth = [], [], []
@@ -278,17 +375,41 @@ def main(argv=None) -> int:
                             repr(size),
                             arguments.strength_rule or "-",
                             repr(arguments.strength_factor),
+                            "1" if arguments.calibrate else "0",
                         ]
                     )
                 )
                 print(growth[-1], flush=True)
-    label = (
-        f"`{arguments.strength_rule}`"
-        if arguments.strength_rule
-        else f"uniform sigma_t = {arguments.strength_factor:g} K_Ic/sqrt(d)"
-    )
+    # Parts not run this time are taken from the previous run's record (same directory), so
+    # that one results file holds every part; the record says which command produced each.
+    record_path = arguments.output.with_suffix(".json")
+    record = json.loads(record_path.read_text()) if record_path.exists() else {}
     command = "python benchmarks/bench_blocks.py " + " ".join(argv or sys.argv[1:])
-    text = _markdown(penny, stiffness, growth, command.strip(), label)
+    for name, rows in (("penny", penny), ("stiffness", stiffness)):
+        if name in arguments.parts:
+            record[name] = {"command": command.strip(), "rows": rows}
+    if "growth" in arguments.parts:
+        # Growth rows accumulate over runs: a new row replaces the one of the same model, size
+        # and strength rule.
+        def key(row):
+            return (row["model"], row["element_size"], row.get("strength"))
+
+        for row in growth:
+            row["strength"] = arguments.strength_rule or f"A={arguments.strength_factor:g}"
+            row["command"] = command.strip()
+        fresh = {key(row) for row in growth}
+        kept = [row for row in record.get("growth", {}).get("rows", []) if key(row) not in fresh]
+        record["growth"] = {"command": command.strip(), "rows": kept + growth}
+    record_path.parent.mkdir(parents=True, exist_ok=True)
+    record_path.write_text(json.dumps(record, indent=1) + "\n")
+    penny = record.get("penny", {}).get("rows", [])
+    stiffness = record.get("stiffness", {}).get("rows", [])
+    growth = record.get("growth", {}).get("rows", [])
+    commands = sorted(
+        {part["command"] for part in record.values()}
+        | {row["command"] for row in record.get("growth", {}).get("rows", [])}
+    )
+    text = _markdown(penny, stiffness, growth, "`, `".join(commands))
     arguments.output.parent.mkdir(parents=True, exist_ok=True)
     arguments.output.write_text(text + "\n")
     print(text)

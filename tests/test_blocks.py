@@ -263,9 +263,10 @@ def _penny_errors(radius_steps: int):
 
 def test_penny_opening_coarse():
     # Measured (benchmarks/results/blocks.md, defaults): centre-opening error -3.0 % (N = 4),
-    # -2.0 % (6), -1.7 % (8), ... -x % (20): the stiffness of P1 tetrahedra and of the graded
-    # mesh, decreasing with N. At N = 6 it must be within 2.5 % (measured -1.97 %) and the
-    # volume within 1 % (measured +0.42 %).
+    # -2.0 % (6), -1.7 % (8), -1.2 % (12), -1.1 % (16), -1.0 % (20), |error| ~ N^-0.68 (the
+    # stiffness of P1 tetrahedra and of the graded mesh); volume +1.5 %, +0.4 %, -0.2 %, ...,
+    # -0.15 %. At N = 6 the opening must be within 2.5 % (measured -1.97 %; the fitted rate
+    # predicts 2.0 % from the N = 4 value) and the volume within 1 % (measured +0.42 %).
     opening_error, volume_error = _penny_errors(6)
     assert abs(opening_error) < 0.025
     assert abs(volume_error) < 0.01
