@@ -1,0 +1,139 @@
+"""``toughcal grow`` in-process: interface fields, outputs, strength rules, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from toughcal.cli import main
+from toughcal.results import GrowthHistory
+
+FIELDS = (
+    "time",
+    "equivalent_radius",
+    "reference_radius",
+    "k_vertex_radius",
+    "radius_error",
+    "circularity",
+    "net_pressure",
+    "broken_elements",
+    "element_size",
+)
+SMALL = ["--case", "toughness", "--element-size", "4", "--time", "300"]
+
+
+def _grow(capsys, *arguments):
+    code = main(["grow", *SMALL, "--json", *arguments])
+    captured = capsys.readouterr()
+    return code, (json.loads(captured.out) if code == 0 else captured.err)
+
+
+def test_json_has_the_interface_fields_and_the_k_vertex_reference(capsys):
+    code, document = _grow(capsys)
+    assert code == 0
+    for name in FIELDS:
+        assert name in document
+    # K vertex at t = 300 s for the paper's toughness case: 0.8546 (E' Q0 t/K')^(2/5).
+    expected = 0.8546 * (5e9 * 0.01 * 300 / 3e6) ** 0.4
+    assert document["k_vertex_radius"] == pytest.approx(expected, rel=1e-4)
+    assert document["radius_error"] == pytest.approx(
+        document["equivalent_radius"] / document["reference_radius"] - 1, rel=1e-12
+    )
+
+
+def test_outputs_are_written_and_reload(tmp_path, capsys):
+    code, document = _grow(capsys, "--output", str(tmp_path))
+    assert code == 0
+    history = GrowthHistory.load(tmp_path / "history.npz")
+    assert history.final_equivalent_radius == pytest.approx(document["equivalent_radius"])
+    assert (
+        json.loads((tmp_path / "summary.json").read_text())["broken_elements"]
+        == document["broken_elements"]
+    )
+    assert (tmp_path / "figure.png").stat().st_size > 10_000
+
+
+def test_calibrated_strength_brings_the_radius_to_the_k_vertex(capsys):
+    """The paper's toughness case at d = 2 m to t = 1000 s (R ~ 21 d): a = 1 misses by ~ -8.7 %,
+    the calibrated relation is within 1.5 % (the final time falls anywhere on a staircase step,
+    whose half-height at R = 21 d is ~1.5 %: the band of the verification table)."""
+    arguments = ["grow", "--case", "toughness", "--element-size", "2", "--json"]
+    assert main(arguments) == 0
+    uniform = json.loads(capsys.readouterr().out)
+    assert main([*arguments, "--strength", "calibrated"]) == 0
+    calibrated = json.loads(capsys.readouterr().out)
+    assert uniform["radius_error"] < -0.05
+    assert abs(calibrated["radius_error"]) < 0.015
+
+
+def test_strength_field_round_trip(tmp_path, capsys):
+    """A per-element field written for the mesh and read back gives the same run as the rule."""
+    from toughcal.mesh import square_grid
+    from toughcal.strength import uniform_strength, write_strength_csv
+
+    code, reference = _grow(capsys, "--strength-factor", "0.9", "--domain-size", "100")
+    mesh = square_grid(4.0, 100.0)
+    toughness = 3e6 / np.sqrt(32 / np.pi)  # the built-in case's K' = 3e6
+    path = write_strength_csv(tmp_path / "field.csv", mesh, uniform_strength(mesh, toughness, 0.9))
+    code, document = _grow(capsys, "--strength-field", str(path), "--domain-size", "100")
+    assert code == 0
+    assert document["equivalent_radius"] == reference["equivalent_radius"]
+
+
+@pytest.mark.parametrize(
+    "arguments, parameter",
+    [
+        (["--element-size", "-1"], "element_size"),
+        (["--mesh", "hexagons"], "mesh"),
+        (["--injection-point", "1;2"], "injection_point"),
+        (["--strength-factor", "0"], "strength_factor"),
+        (["--domain-size", "10"], "domain_size"),
+        (["--strength-field", "/nonexistent.csv"], "strength_field"),
+        (["--final-radius", "nan"], "final_radius"),
+    ],
+)
+def test_bad_input_exits_2_naming_the_parameter(arguments, parameter, capsys):
+    code = main(["grow", *SMALL, *arguments])
+    error = capsys.readouterr().err.strip()
+    assert code == 2
+    assert parameter in error and "\n" not in error and "Traceback" not in error
+
+
+def test_ctrl_c_keeps_the_history_so_far_and_says_where(tmp_path):
+    """SIGINT to a real ``toughcal grow`` process: exit 130, a loadable history on disk, and the
+    path on stderr."""
+    output = tmp_path / "run"
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "toughcal",
+            "grow",
+            "--case",
+            "toughness",
+            "--element-size",
+            "0.7",
+            "--output",
+            str(output),
+            "--quiet",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(6.0)  # set-up and some events
+    process.send_signal(signal.SIGINT)
+    _, error = process.communicate(timeout=120)
+    assert process.returncode == 130, error
+    history = GrowthHistory.load(output / "history.npz")
+    assert history.status == "interrupted"
+    assert history.n_events > 0
+    assert str(output / "history.npz") in error
+    assert os.path.getsize(output / "summary.json") > 0
