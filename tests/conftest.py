@@ -87,3 +87,4 @@ def dask_scheduler_address(tmp_path_factory):
     finally:
         _stop(processes[1:])  # workers first: a worker whose scheduler vanishes mid-close hangs
         _stop(processes[:1])
+

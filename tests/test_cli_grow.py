@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pytest
 
+from process_helpers import default_sigint
 from toughcal.cli import main
 from toughcal.results import GrowthHistory
 
@@ -127,6 +128,7 @@ def test_ctrl_c_keeps_the_history_so_far_and_says_where(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=default_sigint,
     )
     time.sleep(6.0)  # set-up and some events
     process.send_signal(signal.SIGINT)

@@ -24,6 +24,7 @@ import pytest
 from threadpoolctl import threadpool_limits
 
 import sweep_helpers
+from process_helpers import default_sigint
 from sweep_helpers import SWEEP_GRID, call_counts
 from toughcal.calibration.demo import demo_point
 from toughcal.calibration.store import BOOKKEEPING_COLUMNS, canonical_json, results_json
@@ -349,7 +350,8 @@ def _start_runner(store: Path, call_log: Path) -> subprocess.Popen:
                                                               os.environ.get("PYTHONPATH")]))
     return subprocess.Popen([sys.executable, str(TESTS / "sweep_helpers.py"), str(store),
                              "--workers", "2"], env=environment, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)
 
 
 def _wait_for_finished(store: Path, runner: subprocess.Popen, count: int) -> None:
