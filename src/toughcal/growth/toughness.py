@@ -29,9 +29,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from ..results import GrowthHistory, equivalent_radius
+from ..threads import single_threaded
 from ..validation import InputError, SolverError, check_nonnegative, check_positive
 from .response import ElasticResponse
 
@@ -186,11 +186,11 @@ def grow_toughness_dominated(
     every ``checkpoint_interval`` seconds of wall time, so that a killed run leaves its finished
     events on disk.
 
-    BLAS runs on one thread here: the work is a sequence of memory-bound triangular sweeps, for
-    which threads only add contention, and one thread makes the result bit-for-bit reproducible
-    whatever the machine's core count.
+    BLAS and numba run on one thread here (``toughcal.threads.single_threaded``): the work is a
+    sequence of small memory-bound operations, for which threads only add contention, and one
+    thread makes the result bit-for-bit reproducible whatever the machine's core count.
     """
-    with threadpool_limits(limits=1, user_api="blas"):
+    with single_threaded():
         return _grow(
             mesh,
             response,
