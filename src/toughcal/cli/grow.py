@@ -9,6 +9,7 @@ import time as clock
 from pathlib import Path
 
 from ..growth.runner import (
+    MODELS,
     RESPONSE_KINDS,
     StrengthSpec,
     ToughnessRunSpec,
@@ -124,6 +125,27 @@ def add_grow_arguments(parser: argparse.ArgumentParser) -> None:
         default="auto",
         help="elastic back end: incremental direct factor or iterative (auto)",
     )
+    group.add_argument(
+        "--model",
+        choices=MODELS,
+        default="ddm",
+        help="elasticity: ddm (displacement discontinuities, default) or blocks "
+        "(two elastic blocks of tetrahedra joined by contacts)",
+    )
+    group.add_argument(
+        "--block-size",
+        type=float,
+        default=None,
+        metavar="L",
+        help="--model blocks: full width of the block (m; default 16 x the K-vertex radius)",
+    )
+    group.add_argument(
+        "--joint-stiffness",
+        type=float,
+        default=None,
+        metavar="KN",
+        help="--model blocks: contact normal stiffness k_n (Pa/m; default 100 E'/d)",
+    )
 
 
 def run_spec_from_args(args: argparse.Namespace) -> ToughnessRunSpec:
@@ -152,6 +174,9 @@ def run_spec_from_args(args: argparse.Namespace) -> ToughnessRunSpec:
         injection_point=parse_point("injection_point", args.injection_point),
         final_radius=args.final_radius,
         response=args.response,
+        model=args.model,
+        block_size=args.block_size,
+        joint_stiffness=args.joint_stiffness,
     )
 
 

@@ -39,6 +39,7 @@ __all__ = [
 #: Expected broken cells above which "auto" chooses the iterative back end (memory of the factor).
 DIRECT_LIMIT = 20_000
 RESPONSE_KINDS = ("auto", "direct", "iterative")
+MODELS = ("ddm", "blocks")
 
 
 @dataclass(frozen=True)
@@ -81,8 +82,18 @@ class ToughnessRunSpec:
     final_radius: float | None = None
     snapshot_times: tuple[float, ...] = ()
     response: str = "auto"
+    #: Elasticity model: "ddm" (displacement discontinuities) or "blocks" (block-and-joint FEM).
+    model: str = "ddm"
+    block_size: float | None = None
+    joint_stiffness: float | None = None
 
     def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise InputError("model", self.model, f"must be one of {', '.join(MODELS)}")
+        if self.block_size is not None:
+            check_positive("block_size", self.block_size, "m")
+        if self.joint_stiffness is not None:
+            check_positive("joint_stiffness", self.joint_stiffness, "Pa/m")
         if self.ahead_pressure not in AHEAD_PRESSURE_CONVENTIONS:
             raise InputError("ahead_pressure", self.ahead_pressure, "must be 'fracture' or 'pore'")
         if self.response not in RESPONSE_KINDS:
@@ -154,20 +165,8 @@ def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
     """Build (mesh, response, strength, settings) for a run."""
     spec = resolve_run_spec(case, spec)
     mesh = build_mesh(spec.mesh, spec.injection_point)
-    modulus = plane_strain_modulus(case.rock)
-    operator = make_operator(mesh, modulus)
     strength = _STRENGTH_BUILDERS[spec.strength.rule](mesh, case, spec.strength, spec)
-    d = mesh.element_size
-    reference = float(KVertex(case).radius(case.time))
-    stop = min(reference, spec.final_radius) if spec.final_radius else reference
-    expected = int(1.3 * math.pi * (stop / d) ** 2) + 64
-    kind = spec.response
-    if kind == "auto":
-        kind = "direct" if expected <= DIRECT_LIMIT else "iterative"
-    if kind == "direct":
-        response = DirectResponse(operator, capacity=min(expected, mesh.n_cells))
-    else:
-        response = IterativeResponse(operator)
+    response = _RESPONSE_BUILDERS[spec.model](mesh, case, spec)
     settings = ToughnessGrowthSettings(
         injection_rate=case.injection.injection_rate,
         final_time=case.time,
@@ -179,6 +178,42 @@ def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
         snapshot_times=tuple(t for t in spec.snapshot_times if t < case.time),
     )
     return mesh, response, strength, settings, spec
+
+
+def _expected_broken(mesh, case: Case, spec: ToughnessRunSpec) -> int:
+    reference = float(KVertex(case).radius(case.time))
+    stop = min(reference, spec.final_radius) if spec.final_radius else reference
+    return int(1.3 * math.pi * (stop / mesh.element_size) ** 2) + 64
+
+
+def _ddm_response(mesh, case: Case, spec: ToughnessRunSpec):
+    operator = make_operator(mesh, plane_strain_modulus(case.rock))
+    expected = _expected_broken(mesh, case, spec)
+    kind = spec.response
+    if kind == "auto":
+        kind = "direct" if expected <= DIRECT_LIMIT else "iterative"
+    if kind == "direct":
+        return DirectResponse(operator, capacity=min(expected, mesh.n_cells))
+    return IterativeResponse(operator)
+
+
+def _block_response(mesh, case: Case, spec: ToughnessRunSpec):
+    """The block-and-joint back end; the quarter model when the problem has the grid's symmetry
+    (injection at the central cell of an axis-aligned grid, strength a function of distance)."""
+    from ..elasticity.blocks import build_block_response
+
+    symmetric = (
+        mesh.kind == "square"
+        and tuple(spec.injection_point) == (0.0, 0.0)
+        and spec.strength.rule in ("uniform", "calibrated")
+    )
+    return build_block_response(
+        mesh, case, spec.block_size, spec.joint_stiffness,
+        symmetry="quarter" if symmetric else "none",
+    )
+
+
+_RESPONSE_BUILDERS: dict[str, Callable] = {"ddm": _ddm_response, "blocks": _block_response}
 
 
 def run_toughness(
@@ -202,6 +237,7 @@ def run_toughness(
         "injection_point": list(spec.injection_point),
         "final_radius": spec.final_radius,
         "response": type(response).__name__,
+        "elasticity_model": spec.model,
     }
     return grow_toughness_dominated(
         mesh, response, strength, settings, metadata=metadata, progress=progress
