@@ -46,13 +46,16 @@ def strength_field(
     ahead_pressure: str = "fracture",
     corrected: bool = False,
     relation=None,
+    family: str | None = None,
 ) -> np.ndarray:
     """Per-element calibrated tensile strength (Pa) for a radial fracture from ``injection_point``.
 
     Element j gets the relation of its mesh family evaluated at its distance r_j from the
     injection point (``toughcal.calibration.relation``): assignable before the run, as a distinct
-    element code needs. ``corrected`` adds the per-element geometric correction. In the pore
-    convention the values may be negative (the honest strength of that convention).
+    element code needs. ``family`` overrides the mesh family (``relation_family(mesh, model)``:
+    ``"blocks"`` for the block-and-joint model). ``corrected`` adds the per-element geometric
+    correction. In the pore convention the values may be negative (the honest strength of that
+    convention).
     """
     from .calibration.relation import load_relation, mesh_family
 
@@ -66,7 +69,7 @@ def strength_field(
             "the geometric correction is not in this version yet: use uniform or calibrated",
         )
     return relation.tensile_strength(
-        mesh_family(mesh),
+        family or mesh_family(mesh),
         rock.toughness,
         mesh.element_size,
         distance,

@@ -10,6 +10,12 @@
    G = (sigma0 - p_pore) d^(1/2)/K_Ic), and on the other families; each window of R/d reports the
    radius error against the K vertex with its staircase band, beside a = 1 and the best constant
    a (both from the fit runs through the scaling law, which is exact for uniform strengths).
+
+The elasticity models to calibrate are ``plan.models``: ``ddm`` (the displacement-discontinuity
+model, one family per mesh family; the default) and ``blocks`` (the block-and-joint model, family
+``blocks``: square grids, a = 1 runs to ``plan.block_radius_cells`` final radii, the block 16
+radii wide; verified by one calibrated run in each convention). Block runs take minutes and up to
+about 6 GB each (R = 22 d), so they run ``plan.block_workers`` at a time (default one).
 """
 
 from __future__ import annotations
@@ -25,11 +31,15 @@ from typing import Any
 import numpy as np
 
 from ..results import RADIUS_WINDOWS
+from ..validation import InputError
 from .fit import K_VERTEX_EXPONENT, fit_relation
+from .points import POINT_DEFAULTS
 from .relation import FamilyRelation, LinearFactor, StrengthRelation
 
 __all__ = [
+    "CALIBRATION_MODELS",
     "CalibrationPlan",
+    "point_family",
     "fit_points",
     "verification_points",
     "fit_from_rows",
@@ -66,16 +76,56 @@ class CalibrationPlan:
     minimum_scaled_radius: float = 8.0
     windows: tuple[tuple[float, float], ...] = RADIUS_WINDOWS
     relation_path: str = ""
+    #: Elasticity models to calibrate (see :data:`CALIBRATION_MODELS`).
+    models: tuple[str, ...] = ("ddm",)
+    #: Final radii (in element sizes) of the block model's a = 1 fit runs; the largest one is
+    #: also that of its verification runs.
+    block_radius_cells: tuple[float, ...] = (12.0, 22.0)
+    #: Block runs at a time (each needs up to ~6 GB at R = 22 d).
+    block_workers: int = 1
+
+    def __post_init__(self) -> None:
+        models = tuple(self.models)
+        if not models or any(model not in CALIBRATION_MODELS for model in models):
+            raise InputError(
+                "models", ",".join(models), f"must be a list of {', '.join(CALIBRATION_MODELS)}"
+            )
+        object.__setattr__(self, "models", tuple(dict.fromkeys(models)))
+        radii = tuple(float(value) for value in self.block_radius_cells)
+        if "blocks" in models and (not radii or min(radii) < 10.0 or max(radii) > 30.0):
+            raise InputError(
+                "block_radius_cells",
+                radii,
+                "must be one or more final radii in [10, 30] element sizes (a block run at "
+                "R = 30 d needs about 12 GB)",
+            )
+        object.__setattr__(self, "block_radius_cells", tuple(sorted(set(radii))))
+        if self.block_workers < 0:
+            raise InputError("block_workers", self.block_workers, "must be >= 0")
 
     @classmethod
-    def quick(cls) -> CalibrationPlan:
+    def quick(cls, models: tuple[str, ...] = ("ddm",)) -> CalibrationPlan:
         return cls(
             final_radius_cells=20.0,
             families=("square", "triangles"),
             seeds=(0,),
             combinations=COMBINATIONS[:2],
             pore_groups=(1.0,),
+            models=models,
+            block_radius_cells=(12.0,),
         )
+
+
+#: ``ddm``: the displacement-discontinuity model (families ``plan.families``); ``blocks``: the
+#: block-and-joint model (family ``blocks``).
+CALIBRATION_MODELS = ("ddm", "blocks")
+
+
+def point_family(parameters: dict[str, Any]) -> str:
+    """The relation family a sweep point belongs to: its mesh family, or ``blocks``."""
+    if parameters.get("model", "ddm") == "blocks":
+        return "blocks"
+    return parameters["mesh"]
 
 
 def _family_seeds(plan: CalibrationPlan, family: str) -> Sequence[int]:
@@ -83,16 +133,54 @@ def _family_seeds(plan: CalibrationPlan, family: str) -> Sequence[int]:
 
 
 def fit_points(plan: CalibrationPlan) -> list[dict[str, Any]]:
-    """Uniform-strength runs (a = 1, fracture convention) for the fit, one per family and seed."""
-    return [
-        {"mesh": family, "seed": seed, "final_radius_cells": plan.final_radius_cells}
-        for family in plan.families
-        for seed in _family_seeds(plan, family)
-    ]
+    """Uniform-strength runs (a = 1, fracture convention) for the fit: one per DDM family and
+    seed; for the block model one per final radius (square grids)."""
+    points: list[dict[str, Any]] = []
+    if "ddm" in plan.models:
+        points += [
+            {"mesh": family, "seed": seed, "final_radius_cells": plan.final_radius_cells}
+            for family in plan.families
+            for seed in _family_seeds(plan, family)
+        ]
+    if "blocks" in plan.models:
+        points += [
+            {"mesh": "square", "model": "blocks", "final_radius_cells": radius}
+            for radius in plan.block_radius_cells
+        ]
+    return points
+
+
+def _block_verification_points(plan: CalibrationPlan, relation_path: str) -> list[dict[str, Any]]:
+    """The block model with its calibrated relation: the fracture convention, and the pore
+    convention at the first non-zero pore group G, at the largest fit radius (the point
+    defaults, d = 1 m: the fracture-convention model depends on them only through R/d)."""
+    common = {
+        "mesh": "square",
+        "model": "blocks",
+        "strength": "calibrated",
+        "relation": relation_path,
+        "final_radius_cells": max(plan.block_radius_cells),
+    }
+    points = [dict(common)]
+    if plan.pore_groups:
+        group = next((value for value in plan.pore_groups if value > 0), plan.pore_groups[0])
+        toughness = POINT_DEFAULTS["toughness"]
+        stress = group * toughness / math.sqrt(POINT_DEFAULTS["element_size"])
+        points.append({**common, "ahead_pressure": "pore", "confining_stress": stress})
+    return points
 
 
 def verification_points(plan: CalibrationPlan, relation_path: str) -> list[dict[str, Any]]:
     """Runs with the calibrated relation (see the module docstring)."""
+    points: list[dict[str, Any]] = []
+    if "ddm" in plan.models:
+        points += _ddm_verification_points(plan, relation_path)
+    if "blocks" in plan.models:
+        points += _block_verification_points(plan, relation_path)
+    return points
+
+
+def _ddm_verification_points(plan: CalibrationPlan, relation_path: str) -> list[dict[str, Any]]:
     points: list[dict[str, Any]] = []
     common = {
         "strength": "calibrated",
@@ -143,15 +231,33 @@ def fit_from_rows(
 ) -> tuple[StrengthRelation, dict[str, dict[str, np.ndarray]]]:
     """Fit every family's strength and pressure factors from the fit sweep's records.
 
+    Per family and seed the largest run (final radius) enters the fit; a smaller run of the same
+    family and seed repeats the larger run's first levels (the problem is self-similar in R/d;
+    only the block's far faces, at a fixed number of final radii, differ), so it is not pooled
+    (that would count those levels twice) but compared: ``fit["self_similarity"]`` records the
+    largest relative difference of the level ratios R/R_K over the common levels (each run's
+    last, truncated level excluded).
+
     Returns the relation and, per family, the pooled level data (for figures and residuals).
     """
     families: dict[str, FamilyRelation] = {}
     pooled: dict[str, dict[str, np.ndarray]] = {}
-    by_family: dict[str, list[dict[str, np.ndarray]]] = {}
+    by_key: dict[tuple[str, int], list[tuple[float, dict[str, np.ndarray]]]] = {}
     for record in records:
         if record["status"] != "finished":
             continue
-        by_family.setdefault(record["parameters"]["mesh"], []).append(_levels(record["results"]))
+        parameters = record["parameters"]
+        key = (point_family(parameters), int(parameters.get("seed", 0)))
+        size = float(parameters.get("final_radius_cells", 0.0))
+        by_key.setdefault(key, []).append((size, _levels(record["results"])))
+    by_family: dict[str, list[dict[str, np.ndarray]]] = {}
+    checks: dict[str, list[tuple[float, float, dict, dict]]] = {}
+    for (family, _seed), runs in sorted(by_key.items()):
+        runs = sorted(runs, key=lambda run: run[0])
+        size, levels = runs[-1]
+        by_family.setdefault(family, []).append(levels)
+        for small_size, small in runs[:-1]:
+            checks.setdefault(family, []).append((small_size, size, small, levels))
     for family, runs in sorted(by_family.items()):
         distance = np.concatenate([run["scaled_distance"] for run in runs])
         ratio = np.concatenate([run["ratio"] for run in runs])
@@ -177,6 +283,7 @@ def fit_from_rows(
                     1.0 / strength_fit.x_range[1],
                     1.0 / strength_fit.x_range[0],
                 ],
+                **_self_similarity(checks.get(family, [])),
             },
         )
         pooled[family] = {
@@ -186,6 +293,34 @@ def fit_from_rows(
         }
     relation = StrengthRelation(families=families, provenance=provenance)
     return relation, pooled
+
+
+def _self_similarity(checks) -> dict[str, Any]:
+    """Level-by-level comparison of smaller runs with the largest one (see fit_from_rows)."""
+    if not checks:
+        return {}
+    compared = 0
+    difference = 0.0
+    sizes: set[float] = set()
+    for small_size, large_size, small, large in checks:
+        sizes.update((small_size, large_size))
+        count = min(small["ratio"].size, large["ratio"].size) - 1  # the last level is truncated
+        if count <= 0:
+            continue
+        same = np.abs(small["scaled_radius"][:count] - large["scaled_radius"][:count]) < 1e-9
+        if not np.all(same):
+            count = int(np.argmin(same))  # the histories part: compare what they share
+        if count:
+            ratio = small["ratio"][:count] / large["ratio"][:count] - 1.0
+            difference = max(difference, float(np.max(np.abs(ratio))))
+            compared += count
+    return {
+        "self_similarity": {
+            "final_radius_cells": sorted(sizes),
+            "levels_compared": compared,
+            "max_relative_difference": difference,
+        }
+    }
 
 
 def constant_factor_errors(
@@ -223,22 +358,30 @@ def verification_table(
     """One row per verification run: its window errors with the relation, beside a = 1 and the
     best constant a of the same mesh family (from the fit runs)."""
     baseline: dict[str, dict[str, np.ndarray]] = {}
+    baseline_size: dict[str, float] = {}
     for record in fit_records:
-        if record["status"] == "finished" and record["parameters"].get("seed", 0) == 0:
-            baseline[record["parameters"]["mesh"]] = _levels(record["results"])
+        parameters = record["parameters"]
+        if record["status"] == "finished" and parameters.get("seed", 0) == 0:
+            # One baseline per family: the seed-0 run, the largest one if there are several.
+            family = point_family(parameters)
+            size = float(parameters.get("final_radius_cells", 0.0))
+            if size >= baseline_size.get(family, -1.0):
+                baseline[family] = _levels(record["results"])
+                baseline_size[family] = size
     rows = []
     for record in verification_records:
         parameters = record["parameters"]
         if record["status"] != "finished":
             rows.append({"parameters": parameters, "status": record["status"]})
             continue
-        family = parameters["mesh"]
+        family = point_family(parameters)
         results = record["results"]
         group = (parameters.get("confining_stress", 0.0) - parameters.get("pore_pressure", 0.0)) * (
             math.sqrt(parameters.get("element_size", 1.0)) / parameters.get("toughness", 0.94e6)
         )
         row = {
             "mesh": family,
+            "model": parameters.get("model", "ddm"),
             "seed": parameters.get("seed", 0),
             "ahead_pressure": parameters.get("ahead_pressure", "fracture"),
             "rule": "relation"
@@ -352,24 +495,31 @@ def run_calibration(
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     function = "toughcal.calibration.points:growth_point"
-    fit_grid = ParameterGrid(_as_grid(fit_points(plan)))
+
+    def sweep(points: list[dict[str, Any]], store) -> list[dict[str, Any]]:
+        """Run the DDM points with ``workers``, the block points ``plan.block_workers`` at a time
+        (memory); one store, records in point order."""
+        block = [point for point in points if point.get("model") == "blocks"]
+        other = [point for point in points if point.get("model") != "blocks"]
+        records: list[dict[str, Any]] = []
+        for group, count in ((other, workers), (block, min(workers, plan.block_workers))):
+            if not group:
+                continue
+            grid = ParameterGrid(_as_grid(group))
+            run_sweep(grid, function, store, workers=count, scheduler=scheduler, progress=progress)
+            records += store.records(grid)
+        return records
+
     with SweepStore(store_path) as store:
-        run_sweep(
-            fit_grid, function, store, workers=workers, scheduler=scheduler, progress=progress
-        )
-        fit_records = store.records(fit_grid)
+        fit_records = sweep(fit_points(plan), store)
         relation, pooled = fit_from_rows(fit_records, plan, provenance(command))
         relation_path = output / "relation.json"
         atomic_write_bytes(
             relation_path, json.dumps(to_jsonable(relation.as_dict()), indent=2).encode()
         )
-        verify_grid = ParameterGrid(
-            _as_grid(verification_points(plan, str(relation_path.resolve())))
+        verification_records = sweep(
+            verification_points(plan, str(relation_path.resolve())), store
         )
-        run_sweep(
-            verify_grid, function, store, workers=workers, scheduler=scheduler, progress=progress
-        )
-        verification_records = store.records(verify_grid)
     table = verification_table(fit_records, verification_records, plan.windows)
     relation = StrengthRelation(
         families=relation.families,

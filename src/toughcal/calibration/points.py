@@ -3,6 +3,11 @@
 :func:`growth_point` takes a flat parameter dictionary (JSON-compatible, so sweeps can hash and
 store it) and returns the run's numbers: the per-level staircase (for fits), the window errors
 against the K vertex, circularity and apparent-toughness spread.
+
+``model`` selects the elasticity back end: ``ddm`` (displacement discontinuities, default) or
+``blocks`` (the block-and-joint model, square grids only: :mod:`toughcal.elasticity.blocks`),
+whose block is ``block_size_radii`` final radii wide (default 16: far faces 8 radii from the
+fracture centre) with contacts of normal stiffness ``joint_stiffness_ratio`` E'/d (default 100).
 """
 
 from __future__ import annotations
@@ -15,10 +20,10 @@ import numpy as np
 from ..materials import Case, Fluid, Injection, Rock, scaled_toughness
 from ..mesh.factory import MeshSpec
 from ..reference.radial import KVertex
-from ..validation import InputError
+from ..validation import InputError, check_positive
 from .fit import level_ratios
 
-__all__ = ["POINT_DEFAULTS", "growth_point", "point_case"]
+__all__ = ["BLOCK_PARAMETERS", "POINT_DEFAULTS", "growth_point", "point_case"]
 
 #: Defaults of a calibration point (the paper's toughness case, square grid, R = 40 d).
 POINT_DEFAULTS: dict[str, Any] = {
@@ -38,7 +43,12 @@ POINT_DEFAULTS: dict[str, Any] = {
     "pore_pressure": 0.0,
     "relation": "",
     "strength_convention": "",
+    "model": "ddm",
+    "block_size_radii": 16.0,
+    "joint_stiffness_ratio": 100.0,
 }
+#: Parameters that only the block-and-joint model reads.
+BLOCK_PARAMETERS = ("block_size_radii", "joint_stiffness_ratio")
 
 
 def point_case(parameters: dict[str, Any]) -> Case:
@@ -72,9 +82,25 @@ def growth_point(parameters: dict[str, Any]) -> dict[str, Any]:
     if unknown:
         raise InputError(unknown[0], parameters[unknown[0]], "is not a calibration-point parameter")
     values = {**POINT_DEFAULTS, **parameters}
+    model = values["model"]
+    if model == "ddm":
+        given = [name for name in BLOCK_PARAMETERS if name in parameters]
+        if given:
+            raise InputError(given[0], parameters[given[0]], "applies to model 'blocks' only")
     case = point_case(values)
     d = float(values["element_size"])
     final_radius = values["final_radius_cells"] * d
+    block_options = {}
+    if model == "blocks":
+        block_options = {
+            "block_size": check_positive("block_size_radii", values["block_size_radii"])
+            * final_radius,
+            "joint_stiffness": check_positive(
+                "joint_stiffness_ratio", values["joint_stiffness_ratio"]
+            )
+            * values["plane_strain_modulus"]
+            / d,
+        }
     spec = ToughnessRunSpec(
         mesh=MeshSpec(
             kind=values["mesh"],
@@ -91,6 +117,8 @@ def growth_point(parameters: dict[str, Any]) -> dict[str, Any]:
         ),
         ahead_pressure=values["ahead_pressure"],
         final_radius=final_radius,
+        model=model,
+        **block_options,
     )
     history = run_toughness(case, spec)
     vertex = KVertex(case)
@@ -110,6 +138,7 @@ def growth_point(parameters: dict[str, Any]) -> dict[str, Any]:
     filled = toughness_by_sector[toughness_by_sector > 0]
     spread = float(filled.max() / filled.min() - 1.0) if filled.size > 1 else None
     return {
+        "model": model,
         "status": history.status,
         "events": history.n_events,
         "element_size": history.element_size,

@@ -11,7 +11,10 @@ For an element j of size d at distance r_j from the injection point (docs/calibr
   breaks the element at r (the penny relation K_I = 2 p (R/pi)^(1/2) with its discrete
   correction ``c(x) = c_inf (1 + e x)``).
 
-a_inf, b (and c_inf, e) depend on the mesh family (the geometry of the discrete front); they are
+a_inf, b (and c_inf, e) depend on the mesh family (the geometry of the discrete front) and on the
+elasticity model that computes the stress ahead (the displacement-discontinuity model samples it
+at the next centroid; the block-and-joint model averages it over a contact's tributary area, so
+it has its own family ``blocks``, square grids in the block model: docs/blocks.md); they are
 fitted by ``toughcal calibrate`` and stored, with their provenance and residuals, in the package
 data file ``data/strength_relation.json``.
 """
@@ -32,15 +35,22 @@ from ..validation import InputError, check_nonnegative, check_positive
 
 __all__ = [
     "RELATION_FAMILIES",
+    "MODEL_FAMILIES",
     "LinearFactor",
     "FamilyRelation",
     "StrengthRelation",
     "load_relation",
+    "merge_relations",
+    "family_provenance",
     "mesh_family",
+    "relation_family",
     "relation_data_path",
 ]
 
+#: Families of the displacement-discontinuity model (one per mesh family).
 RELATION_FAMILIES = ("square", "perturbed", "triangles", "polygons")
+#: Elasticity models and, for the ones with their own calibration, the family name.
+MODEL_FAMILIES = {"blocks": "blocks"}
 _MESH_KIND_FAMILY = {
     "square": "square",
     "rotated": "square",
@@ -169,6 +179,50 @@ class StrengthRelation:
             ) from None
 
 
+def merge_relations(base: StrengthRelation, update: StrengthRelation) -> StrengthRelation:
+    """``base`` with the families of ``update`` added (same-named families replaced).
+
+    Provenance stays honest per family: the top-level fields (command, date, version, commit)
+    remain those of ``base``'s own calibration run and describe every family that has no entry
+    in ``provenance["families"]``; each family of ``update`` gets an entry there with
+    ``update``'s top-level fields, and its verification bands replace ``base``'s for that family.
+    """
+    provenance = {key: value for key, value in base.provenance.items()}
+    own = {
+        key: value
+        for key, value in update.provenance.items()
+        if key not in ("verification", "families")
+    }
+    origins = dict(base.provenance.get("families", {}))
+    verification = dict(base.provenance.get("verification", {}))
+    added = update.provenance.get("verification", {})
+    for name in update.families:
+        origins[name] = dict(update.provenance.get("families", {}).get(name, own))
+        verification.pop(name, None)
+        if name in added:
+            verification[name] = added[name]
+    provenance["families"] = dict(sorted(origins.items()))
+    provenance["verification"] = dict(sorted(verification.items()))
+    return StrengthRelation(
+        families={**base.families, **update.families},
+        provenance=provenance,
+        schema_version=max(base.schema_version, update.schema_version),
+    )
+
+
+def family_provenance(relation: StrengthRelation, family: str) -> dict[str, Any]:
+    """Where ``family``'s coefficients came from (see :func:`merge_relations`)."""
+    relation.family(family)
+    entry = relation.provenance.get("families", {}).get(family)
+    if entry is not None:
+        return dict(entry)
+    return {
+        key: value
+        for key, value in relation.provenance.items()
+        if key not in ("verification", "families")
+    }
+
+
 def _safe_distance(distance: np.ndarray, element_size: float) -> np.ndarray:
     """Distances below one element size (the initial disc) are clamped: the relation is fitted
     for r >= 8 d and only its trend matters there."""
@@ -203,3 +257,21 @@ def mesh_family(mesh) -> str:
         return family
     corners = int(np.max(np.count_nonzero(mesh.cells >= 0, axis=1)))
     return {3: "triangles", 4: "perturbed"}.get(corners, "polygons")
+
+
+def relation_family(mesh, model: str = "ddm") -> str:
+    """The relation family of a run: the mesh family for the displacement-discontinuity model
+    (``ddm``); ``blocks`` for the block-and-joint model, which has only square grids (an
+    axis-aligned grid is required; other meshes raise :class:`InputError`)."""
+    if model == "ddm":
+        return mesh_family(mesh)
+    if model not in MODEL_FAMILIES:
+        raise InputError("model", model, f"must be one of ddm, {', '.join(MODEL_FAMILIES)}")
+    grid = getattr(mesh, "grid", None)
+    if mesh.kind != "square" or grid is None or abs(grid.rotation) > 1e-12:
+        raise InputError(
+            "mesh",
+            mesh.kind,
+            f"the {model} relation family is calibrated on axis-aligned square grids only",
+        )
+    return MODEL_FAMILIES[model]

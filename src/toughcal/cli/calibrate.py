@@ -55,24 +55,40 @@ def register(subparsers) -> None:
         help="fracture size of every run in element sizes (default 40; quick 20)",
     )
     parser.add_argument(
+        "--models",
+        default="ddm",
+        metavar="LIST",
+        help="elasticity models to calibrate, comma-separated: ddm (displacement "
+        "discontinuities, the four mesh families; default), blocks (the block-and-joint model, "
+        "square grids; a = 1 runs to R = 12 d and 22 d, one at a time: several minutes and "
+        "up to ~6 GB each)",
+    )
+    parser.add_argument(
         "--install-relation",
         action="store_true",
-        help="also copy relation.json into the package (maintainers)",
+        help="also merge relation.json into the package's relation (maintainers): its families "
+        "replace the packaged ones of the same name, the others and their provenance stay",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    import json
     from dataclasses import replace
 
     from ..calibration.pipeline import CalibrationPlan, run_calibration
-    from ..calibration.relation import relation_data_path
+    from ..calibration.relation import load_relation, merge_relations, relation_data_path
     from ..calibration.sweep import SweepInterrupted
+    from ..results import atomic_write_bytes
+    from .common import to_jsonable
 
     if args.workers < 0:
         raise InputError("workers", args.workers, "must be >= 0")
-    plan = CalibrationPlan.quick() if args.quick else CalibrationPlan()
+    models = tuple(part.strip() for part in args.models.split(",") if part.strip())
+    plan = (
+        CalibrationPlan.quick(models=models) if args.quick else CalibrationPlan(models=models)
+    )
     if args.final_radius_cells is not None:
         if not 12.0 <= args.final_radius_cells <= 200.0:
             raise InputError("final_radius_cells", args.final_radius_cells, "must be in [12, 200]")
@@ -106,6 +122,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {output / 'relation.json'}, {output / 'verification.md'} and figures")
     if args.install_relation:
         target = relation_data_path()
-        target.write_bytes((output / "relation.json").read_bytes())
-        print(f"installed the relation in {target}")
+        merged = merge_relations(load_relation(target), load_relation(output / "relation.json"))
+        text = json.dumps(to_jsonable(merged.as_dict()), indent=2)
+        atomic_write_bytes(target, text.encode())
+        print(
+            f"installed the families {', '.join(sorted(result.relation.families))} in {target}"
+        )
     return 0

@@ -44,6 +44,14 @@ def register(subparsers) -> None:
         help="mesh family (square, perturbed, triangles, polygons) or a mesh file",
     )
     parser.add_argument(
+        "--model",
+        choices=("ddm", "blocks"),
+        default="ddm",
+        help="the model's way of computing the stress ahead: ddm (stress at the next element's "
+        "centroid, default) or blocks (block-and-joint contacts, square grids: the blocks "
+        "family of the relation)",
+    )
+    parser.add_argument(
         "--ahead-pressure",
         choices=("fracture", "pore"),
         default="fracture",
@@ -78,9 +86,18 @@ def register(subparsers) -> None:
 
 
 def _relation_and_family(args):
-    from ..calibration.relation import RELATION_FAMILIES, load_relation
+    from ..calibration.relation import MODEL_FAMILIES, RELATION_FAMILIES, load_relation
 
     relation = load_relation(args.relation)
+    model = getattr(args, "model", "ddm")
+    if model != "ddm":
+        if args.mesh != "square":
+            raise InputError(
+                "mesh", args.mesh, f"must be square with --model {model} (its only mesh family)"
+            )
+        family = MODEL_FAMILIES[model]
+        relation.family(family)  # a relation file without the family: clear error
+        return relation, family
     family = {"rotated": "square"}.get(args.mesh, args.mesh)
     if family not in RELATION_FAMILIES:
         raise InputError(
@@ -157,6 +174,7 @@ def scalar_strength(args) -> dict:
         "fracture_radius": None if math.isinf(radius) else radius,
         "fracture_radius_source": source,
         "mesh_family": family,
+        "model": getattr(args, "model", "ddm"),
         "ahead_pressure": args.ahead_pressure,
         "fracture_convention_strength": factor * toughness / math.sqrt(d),
         "relation": {
@@ -194,7 +212,7 @@ def relation_error_band(relation, family: str, scaled_radius: float) -> list[flo
 def _print(document) -> None:
     print(
         f"tensile strength sigma_t = {document['tensile_strength']:.6g} Pa "
-        f"({document['ahead_pressure']} convention, {document['mesh_family']} mesh)"
+        f"({document['ahead_pressure']} convention, {document['mesh_family']} family)"
     )
     print(
         f"strength factor a = {document['strength_factor']:.4f}  "

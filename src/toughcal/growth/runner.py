@@ -32,6 +32,7 @@ __all__ = [
     "DIRECT_LIMIT",
     "resolve_run_spec",
     "prepare_toughness_run",
+    "mirror_symmetric_strength",
     "run_toughness",
     "toughness_summary",
 ]
@@ -125,7 +126,7 @@ def _corrected(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> n
 
 
 def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
-    from ..calibration.relation import load_relation
+    from ..calibration.relation import load_relation, relation_family
     from ..strength import strength_field
 
     relation = load_relation(spec.relation_path)
@@ -136,6 +137,7 @@ def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
         spec.convention or run.ahead_pressure,
         corrected=corrected,
         relation=relation,
+        family=relation_family(mesh, run.model),
     )
 
 
@@ -166,7 +168,12 @@ def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
     spec = resolve_run_spec(case, spec)
     mesh = build_mesh(spec.mesh, spec.injection_point)
     strength = _STRENGTH_BUILDERS[spec.strength.rule](mesh, case, spec.strength, spec)
-    response = _RESPONSE_BUILDERS[spec.model](mesh, case, spec)
+    symmetric = False
+    if spec.model == "blocks":
+        exact = mirror_symmetric_strength(mesh, strength, spec.injection_point)
+        if exact is not None:
+            strength, symmetric = exact, True
+    response = _RESPONSE_BUILDERS[spec.model](mesh, case, spec, symmetric)
     settings = ToughnessGrowthSettings(
         injection_rate=case.injection.injection_rate,
         final_time=case.time,
@@ -197,23 +204,49 @@ def _ddm_response(mesh, case: Case, spec: ToughnessRunSpec):
     return IterativeResponse(operator)
 
 
-def _block_response(mesh, case: Case, spec: ToughnessRunSpec):
-    """The block-and-joint back end; the quarter model when the problem has the grid's symmetry
-    (injection at the central cell of an axis-aligned grid, strength a function of distance)."""
+def mirror_symmetric_strength(mesh, strength: np.ndarray, injection_point) -> np.ndarray | None:
+    """The strength averaged over its mirror images about the injection point's x and y axes, if
+    the problem has that symmetry; else None.
+
+    The symmetry holds for an axis-aligned square grid with an odd number of cells per side whose
+    central cell is centred on the injection point, and a strength field equal to its mirror
+    images within the growth driver's tie tolerance (1e-9 relative). The average differs from
+    ``strength`` by round-off only and makes the symmetry exact, which the quarter block model
+    needs (mirror images must break together).
+    """
+    grid = getattr(mesh, "grid", None)
+    if mesh.kind != "square" or grid is None or abs(grid.rotation) > 1e-12:
+        return None
+    nx, ny = grid.shape
+    if nx % 2 == 0 or ny % 2 == 0:
+        return None
+    centre = np.asarray(grid.origin) + np.array([nx // 2, ny // 2]) * grid.spacing
+    if np.hypot(*(centre - np.asarray(injection_point, dtype=float))) > 1e-9 * grid.spacing:
+        return None
+    values = np.asarray(strength, dtype=float).reshape(nx, ny)
+    images = (values, values[::-1, :], values[:, ::-1], values[::-1, ::-1])
+    scale = np.max(np.abs(values))
+    if any(np.max(np.abs(image - values)) > 1e-9 * scale for image in images[1:]):
+        return None
+    return (0.25 * (images[0] + images[1] + images[2] + images[3])).ravel()
+
+
+def _block_response(mesh, case: Case, spec: ToughnessRunSpec, symmetric: bool):
+    """The block-and-joint back end; the quarter model when the problem has the grid's mirror
+    symmetry (see :func:`mirror_symmetric_strength`)."""
     from ..elasticity.blocks import build_block_response
 
-    symmetric = (
-        mesh.kind == "square"
-        and tuple(spec.injection_point) == (0.0, 0.0)
-        and spec.strength.rule in ("uniform", "calibrated")
-    )
     return build_block_response(
         mesh, case, spec.block_size, spec.joint_stiffness,
         symmetry="quarter" if symmetric else "none",
     )
 
 
-_RESPONSE_BUILDERS: dict[str, Callable] = {"ddm": _ddm_response, "blocks": _block_response}
+def _ddm_builder(mesh, case: Case, spec: ToughnessRunSpec, symmetric: bool):
+    return _ddm_response(mesh, case, spec)
+
+
+_RESPONSE_BUILDERS: dict[str, Callable] = {"ddm": _ddm_builder, "blocks": _block_response}
 
 
 def run_toughness(

@@ -39,32 +39,38 @@ def plot_strength_factor(relation, pooled, axes) -> None:
 
 
 def plot_radius_errors(table, windows, axes) -> None:
-    """Square-grid window errors: a = 1, best constant a, the relation (both conventions)."""
+    """Square-grid window errors (the displacement-discontinuity model's square family and the
+    block model's ``blocks`` family): a = 1, best constant a, the relation (both conventions)."""
     centres = np.array([(low + high) / 2 for low, high in windows])
     shown = set()
     for row in table:
-        if row.get("mesh") != "square" or "relation" not in row:
+        family = row.get("mesh")
+        if family not in ("square", "blocks") or "relation" not in row:
             continue
+        prefix = "blocks: " if family == "blocks" else ""
+        colour = "C3" if family == "blocks" else None
         values = np.array([np.nan if v is None else 100 * v for v in row["relation"]])
-        label = f"relation, {row['ahead_pressure']}" + (
+        label = f"{prefix}relation, {row['ahead_pressure']}" + (
             f" G={row['pore_group']:.2g}" if row["ahead_pressure"] == "pore" else ""
         )
-        axes.plot(centres, values, "o-", ms=3, lw=0.8, label=label if label not in shown else None)
+        axes.plot(centres, values, "o-", ms=3, lw=0.8, color=colour,
+                  label=label if label not in shown else None)
         shown.add(label)
-        if "uniform_a1" in row and "a1" not in shown:
+        if "uniform_a1" in row and f"{family}-a1" not in shown:
+            style = "r" if family == "blocks" else "k"
             axes.plot(
                 centres,
                 [100 * v if v is not None else np.nan for v in row["uniform_a1"]],
-                "ks--",
-                label="a = 1",
+                f"{style}s--",
+                label=f"{prefix}a = 1",
             )
             axes.plot(
                 centres,
                 [100 * v if v is not None else np.nan for v in row["best_constant"]],
-                "k^:",
-                label=f"best constant a = {row['best_constant_factor']:.3f}",
+                f"{style}^:",
+                label=f"{prefix}best constant a = {row['best_constant_factor']:.3f}",
             )
-            shown.add("a1")
+            shown.add(f"{family}-a1")
     axes.axhspan(-1, 1, color="g", alpha=0.08, label="+-1 %")
     axes.set_xlabel("R / d (window centre)")
     axes.set_ylabel("radius error against the K vertex (%)")
