@@ -228,7 +228,9 @@ def mirror_symmetric_strength(mesh, strength: np.ndarray, injection_point) -> np
     scale = np.max(np.abs(values))
     if any(np.max(np.abs(image - values)) > 1e-9 * scale for image in images[1:]):
         return None
-    return (0.25 * (images[0] + images[1] + images[2] + images[3])).ravel()
+    # Grouped in pairs of mirror images, so that the sum is itself exactly symmetric (floating
+    # point addition is commutative, not associative).
+    return (0.25 * ((images[0] + images[1]) + (images[2] + images[3]))).ravel()
 
 
 def _block_response(mesh, case: Case, spec: ToughnessRunSpec, symmetric: bool):

@@ -30,7 +30,7 @@ def plot_strength_factor(relation, pooled, axes) -> None:
             label=f"{family}: {fit.limit:.4f} (1 + {fit.slope:.3f} d/r)",
         )
     axes.axhline(
-        1 / np.sqrt(2), color="0.5", ls=":", label="straight front, plane strain: 1/sqrt(2)"
+        1 / np.sqrt(2), color="0.5", ls=":", label="DDM, straight front, plane strain: 1/sqrt(2)"
     )
     axes.set_xlabel("d / r")
     axes.set_ylabel("a that centres the level on the K vertex")
