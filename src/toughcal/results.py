@@ -78,12 +78,20 @@ def circularity(radii: np.ndarray) -> float:
     return float(np.min(radii)) / largest if largest > 0 else 0.0
 
 
+def _default_file_mode() -> int:
+    """The mode ``open`` would give a new file: 0666 minus the process umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same directory and a rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
+        os.chmod(temporary, _default_file_mode())  # mkstemp makes 0600; a file gets 0666 - umask
         with os.fdopen(handle, "wb") as stream:
             stream.write(data)
             stream.flush()

@@ -187,10 +187,13 @@ def constant_factor_errors(
     return errors
 
 
-def best_constant_factor(levels: dict[str, np.ndarray], windows) -> float:
-    """The uniform factor that centres the mean over all the windows together."""
+def best_constant_factor(levels: dict[str, np.ndarray], windows) -> float | None:
+    """The uniform factor that centres the mean over all the windows together (None when the
+    run has no break level in the windows, e.g. a front that reached the mesh boundary first)."""
     low, high = windows[0][0], windows[-1][1]
     inside = (levels["scaled_radius"] >= low) & (levels["scaled_radius"] < high)
+    if not np.any(inside):
+        return None
     centring = levels["factor_used"][inside] * levels["ratio"][inside] ** (1 / K_VERTEX_EXPONENT)
     weights = (centring / levels["factor_used"][inside]) ** K_VERTEX_EXPONENT
     return float(
@@ -236,9 +239,9 @@ def verification_table(
                 [window.get("band_low"), window.get("band_high")] for window in results["windows"]
             ],
         }
-        if family in baseline:
+        best = best_constant_factor(baseline[family], windows) if family in baseline else None
+        if best is not None:
             levels = baseline[family]
-            best = best_constant_factor(levels, windows)
             row["uniform_a1"] = constant_factor_errors(levels, 1.0, windows)
             row["best_constant_factor"] = best
             row["best_constant"] = constant_factor_errors(levels, best, windows)

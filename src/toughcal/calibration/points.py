@@ -64,8 +64,10 @@ def point_case(parameters: dict[str, Any]) -> Case:
     return Case(draft.rock, draft.fluid, injection, time=time, name="calibration")
 
 
-def growth_point(parameters: dict[str, Any]) -> dict[str, Any]:
-    """Run one calibration point; return JSON-compatible numbers (see module docstring)."""
+def growth_point(parameters: dict[str, Any], progress=None) -> dict[str, Any]:
+    """Run one calibration point; return JSON-compatible numbers (see module docstring).
+
+    ``progress(fraction, info)`` is passed to the growth run (sweeps call without it)."""
     from ..growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness
 
     unknown = sorted(set(parameters) - set(POINT_DEFAULTS))
@@ -92,7 +94,7 @@ def growth_point(parameters: dict[str, Any]) -> dict[str, Any]:
         final_radius=final_radius,
     )
     started = clock.perf_counter()
-    history = run_toughness(case, spec)
+    history = run_toughness(case, spec, progress=progress)
     wall_time = clock.perf_counter() - started
     vertex = KVertex(case)
     levels = level_ratios(history, vertex.radius)

@@ -1,0 +1,98 @@
+"""``toughcal study``: the paper's study end to end (what ``make demo`` runs)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time as clock
+from pathlib import Path
+
+from ..validation import InputError
+
+__all__ = ["register"]
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "study",
+        help="run the paper's study and write a self-contained report (make demo)",
+        description="Reference solutions, the tensile-strength model with a = 1, the calibrated "
+        "and the corrected strength on a square grid and on triangles, the fluid-driven cases and "
+        "the calibration evidence, written as a report directory: index.html (opens offline), "
+        "summary.json, figures/, vtu/. Pieces run in parallel; finished pieces are kept, so an "
+        "interrupted study resumes when run again.",
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="about a minute: lower resolution, fewer runs"
+    )
+    parser.add_argument(
+        "--output",
+        default="toughcal-report",
+        metavar="DIR",
+        help="report directory (default toughcal-report)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        metavar="N",
+        help="worker processes (default 2; 0 runs everything in this process)",
+    )
+    parser.add_argument(
+        "--gallery",
+        default=None,
+        metavar="DIR",
+        help="also copy the main figures into DIR (the README gallery: docs/gallery)",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress display")
+    parser.set_defaults(handler=run)
+
+
+def _command(args: argparse.Namespace) -> str:
+    if sys.argv[1:2] == ["study"]:
+        return "toughcal " + " ".join(shlex.quote(part) for part in sys.argv[1:])
+    text = "toughcal study" + (" --quick" if args.quick else "")
+    return text + f" --output {shlex.quote(args.output)} --workers {args.workers}"
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..study import StudyInterrupted, StudyPlan, copy_gallery, run_study
+    from ..study.display import format_duration, make_display
+
+    if args.workers < 0:
+        raise InputError("workers", args.workers, "must be >= 0 (0: in this process)")
+    plan = StudyPlan.quick() if args.quick else StudyPlan.full()
+    output = Path(args.output)
+    display = make_display(not args.quiet, title=f"toughcal study ({plan.name})")
+    started = clock.monotonic()
+    try:
+        summary = run_study(plan, output, workers=args.workers, display=display,
+                            command=_command(args))
+    except StudyInterrupted as interrupted:
+        print(f"toughcal: {interrupted}", file=sys.stderr)
+        return 130
+    finally:
+        display.close()
+    if args.gallery:
+        copied = copy_gallery(output, args.gallery)
+        print(f"copied {len(copied)} figures to {args.gallery}")
+    pending = summary.get("pending", [])
+    failed = [entry for entry in pending if entry["status"] in ("failed", "blocked")]
+    unavailable = [entry for entry in pending if entry["status"] == "unavailable"]
+    print(
+        f"wrote {output / 'index.html'} and {output / 'summary.json'} "
+        f"({format_duration(clock.monotonic() - started)}; "
+        f"{summary['run']['pieces_re_used']} pieces re-used)"
+    )
+    if unavailable:
+        print(
+            f"note: {len(unavailable)} pieces need models not in this version "
+            "(the report shows their slots)",
+        )
+    if failed:
+        for entry in failed:
+            print(f"toughcal: {entry['piece']} {entry['status']}: {entry['note']}",
+                  file=sys.stderr)
+        return 1
+    return 0

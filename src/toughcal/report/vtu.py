@@ -1,0 +1,80 @@
+"""VTU files of growth histories for ParaView (meshio).
+
+One file per history: the fracture-plane mesh (z = 0 in the plane's local frame) with cell data
+``element_id`` (mesh order), ``break_event`` (-1 intact, 0 initial disc, k the event at which the
+cell broke), ``broken`` (0/1), ``opening`` (m, the last snapshot: the final state),
+``tensile_strength`` (Pa), ``break_net_pressure`` (Pa, net pressure at which the cell broke)
+and, for fluid-driven histories, ``net_pressure`` (Pa, last snapshot). Cells are grouped into
+meshio blocks by corner count (``triangle``, ``quad``, ``polygon``), so ``element_id`` maps them
+back to mesh order.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..results import _default_file_mode
+
+__all__ = ["history_cell_data", "write_history_vtu"]
+
+_BLOCK_TYPES = {3: "triangle", 4: "quad"}
+
+
+def history_cell_data(history) -> dict[str, np.ndarray]:
+    """The per-cell arrays written to the VTU file, in mesh order (see the module docstring)."""
+    n = history.n_cells
+    openings = history.snapshot_openings
+    data = {
+        "element_id": np.arange(n, dtype=np.int64),
+        "break_event": np.asarray(history.break_event, dtype=np.int64),
+        "broken": (np.asarray(history.break_event) >= 0).astype(np.int64),
+        "opening": (
+            np.asarray(openings[-1], dtype=float) if openings.size else np.zeros(n, dtype=float)
+        ),
+        "tensile_strength": (
+            np.asarray(history.tensile_strength, dtype=float)
+            if history.tensile_strength.size == n
+            else np.full(n, np.nan)
+        ),
+        "break_net_pressure": np.asarray(history.break_net_pressure, dtype=float),
+    }
+    pressures = getattr(history, "snapshot_net_pressures", None)
+    if pressures is not None and np.asarray(pressures).size:
+        data["net_pressure"] = np.asarray(pressures[-1], dtype=float)
+    return data
+
+
+def write_history_vtu(history, path: str | Path) -> Path:
+    """Write the history's mesh and final state as a VTU file, atomically; returns the path."""
+    import meshio
+
+    cells = np.asarray(history.cells)
+    counts = np.count_nonzero(cells >= 0, axis=1)
+    points = np.column_stack((history.vertices, np.zeros(len(history.vertices))))
+    data = history_cell_data(history)
+    blocks = []
+    block_data: dict[str, list[np.ndarray]] = {name: [] for name in data}
+    for count in np.unique(counts):
+        members = np.flatnonzero(counts == count)
+        blocks.append((_BLOCK_TYPES.get(int(count), "polygon"), cells[members, :count]))
+        for name, values in data.items():
+            block_data[name].append(values[members])
+    mesh = meshio.Mesh(points, blocks, cell_data=block_data)
+    # meshio writes to a path: write a temporary file beside the target, then rename (atomic).
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".vtu", dir=path.parent)
+    os.close(handle)
+    try:
+        meshio.write(temporary, mesh, file_format="vtu", binary=True, compression="zlib")
+        os.chmod(temporary, _default_file_mode())
+        os.replace(temporary, path)
+    except BaseException:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+        raise
+    return path

@@ -1,0 +1,383 @@
+"""The functions that run the study's pieces, and the probes of what this version of toughcal has.
+
+Every piece function has the signature ``(name, parameters, context) -> dict``: it runs one unit
+of work (in a worker process, or in the coordinating process for the cheap ``inline`` pieces),
+writes its large outputs (growth histories, ``.npz``) atomically into ``context.directory`` and
+returns JSON-compatible numbers, including ``files`` (names relative to that directory) so that a
+resumed study can check they are still there. A piece interrupted half-way raises
+``KeyboardInterrupt`` and writes nothing that could be taken for a finished piece.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import time as clock
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..cases import BUILTIN_CASES, build_case
+from ..materials import Case
+from ..validation import InputError
+from .plan import RELATION_FROM_STUDY, RELATION_PACKAGED
+
+__all__ = [
+    "PIECE_FUNCTIONS",
+    "PieceContext",
+    "STUDY_RELATION_FILE",
+    "code_fingerprint",
+    "correction_status",
+    "fluid_model",
+    "fluid_status",
+    "relation_status",
+    "run_piece",
+    "study_case",
+]
+
+#: The relation this study fits (when the package ships none), in the pieces directory.
+STUDY_RELATION_FILE = "study-relation.json"
+
+#: Set in worker processes (and by the coordinator for inline pieces): ``sink(name, fraction,
+#: text)`` receives progress.
+_progress_sink: Callable[[str, float, str], None] | None = None
+
+
+@dataclass
+class PieceContext:
+    """What a piece function gets besides its parameters."""
+
+    name: str
+    directory: Path
+    dependencies: dict[str, dict[str, Any]] = field(default_factory=dict)
+    _last_report: float = 0.0
+
+    def progress(self, fraction: float, text: str = "") -> None:
+        """Report the fraction of the piece's *work* done (for the ETA), at most 5 times a s."""
+        now = clock.monotonic()
+        if _progress_sink is None or (now - self._last_report < 0.2 and fraction < 1.0):
+            return
+        self._last_report = now
+        _progress_sink(self.name, float(min(max(fraction, 0.0), 1.0)), text)
+
+
+def study_case(name: str) -> Case:
+    """A built-in case of the paper by name."""
+    if name not in BUILTIN_CASES:
+        raise InputError("case", name, f"must be one of {', '.join(BUILTIN_CASES)}")
+    return build_case(BUILTIN_CASES[name], name)
+
+
+def _relation_path(placeholder: str, context: PieceContext) -> str | None:
+    if placeholder == RELATION_PACKAGED:
+        return None
+    if placeholder == RELATION_FROM_STUDY:
+        return str(context.directory / STUDY_RELATION_FILE)
+    raise InputError("relation", placeholder, "must be @packaged or @study")
+
+
+# ------------------------------------------------------------------------------- probes
+def code_fingerprint() -> str:
+    """SHA-256 (16 hex digits) of the package's source and data files: a finished piece is
+    re-used only by the same code that made it."""
+    root = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*")):
+        if path.is_file() and (path.suffix == ".py" or path.parent.name == "data"):
+            if "__pycache__" in path.parts:
+                continue
+            digest.update(str(path.relative_to(root)).encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def relation_status() -> tuple[str, str]:
+    """(``@packaged`` or ``@study``, why): the packaged relation is used when it is there and
+    covers the square and triangle families, otherwise the study fits its own."""
+    from ..calibration.relation import load_relation
+
+    try:
+        relation = load_relation()
+    except InputError:
+        return RELATION_FROM_STUDY, (
+            "no fitted relation is shipped with this version of toughcal "
+            "(toughcal/data/strength_relation.json, written by toughcal calibrate "
+            "--install-relation); the calibrated runs use the relation fitted by this study"
+        )
+    missing = [family for family in ("square", "triangles") if family not in relation.families]
+    if missing:
+        return RELATION_FROM_STUDY, (
+            f"the shipped relation lacks the families {', '.join(missing)}; the calibrated runs "
+            "use the relation fitted by this study"
+        )
+    return RELATION_PACKAGED, "the relation shipped with the package (toughcal calibrate)"
+
+
+def correction_status() -> tuple[bool, str]:
+    """Whether ``strength="corrected"`` (the per-element geometric correction) is implemented.
+
+    Probed on a 9 x 9 grid with a made-up relation (the probe's numbers are thrown away): the
+    version without the correction refuses it with ``InputError("strength", "corrected", ...)``.
+    """
+    from ..calibration.relation import FamilyRelation, LinearFactor, StrengthRelation
+    from ..materials import Rock
+    from ..mesh.builders import square_grid
+    from ..strength import strength_field
+
+    families = {
+        family: FamilyRelation(family, LinearFactor(0.8, 0.5), LinearFactor(1.0, 0.0), {})
+        for family in ("square", "perturbed", "triangles", "polygons")
+    }
+    probe = StrengthRelation(families=families, provenance={"command": "availability probe"})
+    rock = Rock.from_plane_strain_modulus(5e9, 0.94e6, 0.3)
+    try:
+        strength_field(square_grid(1.0, 9.0), rock, (0.0, 0.0), "fracture", True, probe)
+    except InputError as error:
+        if error.parameter == "strength" and error.value == "corrected":
+            return False, (
+                'the geometric correction (strength="corrected", branch correction) is not in '
+                "this version of toughcal yet: the slot is kept and will be filled when it lands"
+            )
+        raise
+    return True, ""
+
+
+#: Where the fluid-driven model's run assembly may live, and the names the study needs from it.
+_FLUID_MODULES = ("toughcal.growth.hydraulic_runner", "toughcal.growth.hydraulic")
+_FLUID_NAMES = ("HydraulicRunSpec", "run_hydraulic", "hydraulic_summary")
+
+
+def fluid_model() -> dict[str, Any] | None:
+    """The fluid-driven model's entry points (``HydraulicRunSpec``, ``run_hydraulic``,
+    ``hydraulic_summary``), or None when this version of toughcal does not have them."""
+    for module_name in _FLUID_MODULES:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as error:
+            if error.name is not None and module_name.startswith(error.name):
+                continue
+            raise
+        if all(hasattr(module, name) for name in _FLUID_NAMES):
+            return {name: getattr(module, name) for name in _FLUID_NAMES}
+    return None
+
+
+def fluid_status() -> tuple[bool, str]:
+    if fluid_model() is not None:
+        return True, ""
+    return False, (
+        "the fluid-driven model (toughcal.growth.hydraulic, branch hydraulic) is not in this "
+        "version of toughcal yet: the slot is kept and will be filled when it lands"
+    )
+
+
+# ------------------------------------------------------------------------------- pieces
+def _solution_fields(solution, time: float) -> dict[str, float]:
+    state = solution.state(time)
+    return {
+        "radius": float(state.radius[0]),
+        "opening_at_injection": float(state.opening_at_injection[0]),
+        "net_pressure_at_injection": float(state.net_pressure_at_injection[0]),
+        "efficiency": float(state.efficiency[0]),
+        "alpha": float(state.alpha[0]),
+    }
+
+
+def reference_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
+    """The reference solutions of each case: final-time fields, R(t), w(rho) and p(rho)."""
+    from ..materials import case_regime, dimensionless_time, transition_time
+    from ..reference.radial import DontsovSolution, KVertex, MVertex
+
+    cases = {}
+    count = len(parameters["cases"])
+    for index, case_name in enumerate(parameters["cases"]):
+        case = study_case(case_name)
+        final = case.time
+        times = np.geomspace(final * 1e-3, final, int(parameters["series_points"]))
+        rho = np.linspace(0.0, 0.99, int(parameters["profile_points"]))
+        # The M and Dontsov pressures are log-singular at rho = 0 and the M one at rho = 1:
+        # pressure profiles start at rho = 0.02 and end at 0.98.
+        rho_pressure = np.linspace(0.02, 0.98, int(parameters["profile_points"]))
+        solutions = {"dontsov": DontsovSolution(case), "M": MVertex(case), "K": KVertex(case)}
+        cases[case_name] = {
+            "time": final,
+            "tau": dimensionless_time(case, final),
+            "transition_time": transition_time(case),
+            "regime": case_regime(case, final),
+            "practical_regime": case_regime(case, final, practical=True),
+            "solutions": {
+                key: {
+                    **_solution_fields(solution, final),
+                    "source": getattr(solution, "source", key),
+                    "series_time": times,
+                    "series_radius": np.asarray(solution.radius(times), dtype=float),
+                    "profile_rho": rho,
+                    "profile_opening": np.asarray(solution.opening(final, rho), dtype=float),
+                    "profile_pressure_rho": rho_pressure,
+                    "profile_net_pressure": np.asarray(
+                        solution.net_pressure(final, rho_pressure), dtype=float
+                    ),
+                }
+                for key, solution in solutions.items()
+            },
+        }
+        context.progress((index + 1) / count, case_name)
+    return {"cases": cases, "files": []}
+
+
+def _snapshot_times(reference, final_time: float, fractions) -> tuple[float, ...]:
+    """Times at which the reference radius is ``fractions`` of its final value."""
+    times = np.geomspace(final_time * 1e-6, final_time, 400)
+    radii = np.asarray(reference.radius(times), dtype=float)
+    target = np.log(np.asarray(fractions, dtype=float) * radii[-1])
+    return tuple(float(t) for t in np.exp(np.interp(target, np.log(radii), np.log(times))))
+
+
+def toughness_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
+    """The toughness-dominated model on a case (K vertex as the reference)."""
+    from ..cli.common import to_jsonable
+    from ..growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness, toughness_summary
+    from ..mesh.factory import MeshSpec
+    from ..reference.radial import KVertex
+
+    case = study_case(parameters["case"])
+    vertex = KVertex(case)
+    radius = float(vertex.radius(case.time))
+    spec = ToughnessRunSpec(
+        mesh=MeshSpec(
+            kind=parameters["mesh"],
+            element_size=radius / parameters["cells"],
+            domain_size=parameters["domain_factor"] * radius,
+        ),
+        strength=StrengthSpec(
+            rule=parameters["strength"],
+            factor=parameters["strength_factor"],
+            relation_path=_relation_path(parameters["relation"], context),
+        ),
+        snapshot_times=_snapshot_times(vertex, case.time, parameters["snapshot_radii"]),
+    )
+
+    def progress(fraction: float, info: dict[str, float]) -> None:
+        # Wall time grows as (broken cells)^2 ~ t^1.6 on the K vertex: report the work done.
+        context.progress(
+            fraction**1.6, f"R_eq {info['radius']:.1f} m, {int(info['broken'])} cells broken"
+        )
+
+    history = run_toughness(case, spec, progress=progress)
+    if history.status == "interrupted":
+        raise KeyboardInterrupt
+    history.save(context.directory / f"{name}.npz")
+    return {"summary": to_jsonable(toughness_summary(history, case)), "files": [f"{name}.npz"]}
+
+
+def calibration_point_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
+    """One calibration sweep point (``toughcal.calibration.points.growth_point``)."""
+    from ..calibration.points import growth_point
+
+    resolved = dict(parameters)
+    if "relation" in resolved:
+        resolved["relation"] = _relation_path(resolved["relation"], context) or ""
+
+    def progress(fraction: float, info: dict[str, float]) -> None:
+        # growth_point runs to a final radius: work ~ (broken cells)^2 ~ (R/R_final)^4.
+        context.progress(fraction**4, f"R_eq {info['radius']:.1f} m")
+
+    results = growth_point(resolved, progress=progress)
+    return {"parameters": parameters, "status": "finished", "results": results, "files": []}
+
+
+def relation_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
+    """Fit a(d/r) (and the breaking-pressure factor) per mesh family from the a = 1 runs."""
+    from ..calibration.pipeline import CalibrationPlan, fit_from_rows, provenance
+    from ..cli.common import to_jsonable
+    from ..results import atomic_write_bytes
+
+    records = [
+        dependency
+        for dependency_name, dependency in sorted(context.dependencies.items())
+        if dependency_name.startswith("calibration-fit-")
+    ]
+    plan = CalibrationPlan(
+        minimum_scaled_radius=parameters["minimum_scaled_radius"],
+        windows=tuple(tuple(window) for window in parameters["windows"]),
+    )
+    relation, pooled = fit_from_rows(records, plan, provenance("toughcal study"))
+    import json
+
+    document = to_jsonable(relation.as_dict())
+    atomic_write_bytes(
+        context.directory / STUDY_RELATION_FILE, json.dumps(document, indent=2).encode()
+    )
+    return {
+        "relation": document,
+        "pooled": to_jsonable(pooled),
+        "files": [STUDY_RELATION_FILE],
+    }
+
+
+def fluid_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
+    """The fluid-driven model on a case (Dontsov 2016 as the reference)."""
+    from ..cli.common import to_jsonable
+    from ..growth.runner import StrengthSpec
+    from ..mesh.factory import MeshSpec
+    from ..reference.radial import DontsovSolution
+
+    model = fluid_model()
+    if model is None:
+        raise InputError("fluid", name, "needs toughcal.growth.hydraulic, not in this version")
+    case = study_case(parameters["case"])
+    reference = DontsovSolution(case)
+    radius = float(reference.radius(case.time))
+    spec = model["HydraulicRunSpec"](
+        mesh=MeshSpec(
+            kind=parameters["mesh"],
+            element_size=radius / parameters["cells"],
+            domain_size=parameters["domain_factor"] * radius,
+        ),
+        strength=StrengthSpec(
+            rule=parameters["strength"],
+            factor=parameters["strength_factor"],
+            relation_path=_relation_path(parameters["relation"], context),
+        ),
+        snapshot_times=_snapshot_times(reference, case.time, parameters["snapshot_radii"]),
+    )
+
+    def progress(fraction: float, info: dict[str, float]) -> None:
+        context.progress(fraction, ", ".join(f"{k} {v:.3g}" for k, v in (info or {}).items()))
+
+    history = model["run_hydraulic"](case, spec, progress=progress)
+    if history.status == "interrupted":
+        raise KeyboardInterrupt
+    history.save(context.directory / f"{name}.npz")
+    summary = model["hydraulic_summary"](history, case)
+    return {"summary": to_jsonable(summary), "files": [f"{name}.npz"]}
+
+
+PIECE_FUNCTIONS: dict[str, Callable[[str, dict[str, Any], PieceContext], dict]] = {
+    "reference": reference_piece,
+    "toughness": toughness_piece,
+    "calibration-point": calibration_point_piece,
+    "relation": relation_piece,
+    "fluid": fluid_piece,
+}
+
+
+def run_piece(
+    kind: str,
+    name: str,
+    parameters: dict[str, Any],
+    directory: str,
+    dependencies: dict[str, dict[str, Any]],
+) -> dict[str, Any]:
+    """Run one piece (the function submitted to worker processes); returns its JSON result."""
+    from threadpoolctl import threadpool_limits
+
+    from ..cli.common import to_jsonable
+
+    context = PieceContext(name=name, directory=Path(directory), dependencies=dependencies)
+    with threadpool_limits(limits=1):
+        result = PIECE_FUNCTIONS[kind](name, parameters, context)
+    return to_jsonable(result)

@@ -1,0 +1,286 @@
+"""What ``toughcal study`` runs: the plan (sizes) and the pieces (independent units of work).
+
+A :class:`Piece` is one unit of work with a stable name, a kind (the function that runs it, see
+:mod:`toughcal.study.pieces`), JSON parameters, the names of the pieces it needs first, and an a
+priori cost estimate (seconds on one core of the development machine; only for the progress
+display, refined by the measured speed as pieces finish). A piece that needs a model that is not
+in this version of toughcal (the geometric correction, the fluid-driven model) is kept in the plan
+as *unavailable*, with the reason, so that the report shows the slot instead of a number.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..calibration.pipeline import COMBINATIONS, CalibrationPlan, fit_points, verification_points
+
+__all__ = [
+    "CASES",
+    "RELATION_FROM_STUDY",
+    "RELATION_PACKAGED",
+    "Piece",
+    "StudyPlan",
+    "study_pieces",
+]
+
+#: The paper's three cases (PHYSICS.md section 1), in the order of the report.
+CASES = ("viscosity", "transition", "toughness")
+#: Placeholders for the relation a calibrated piece uses, resolved when it runs.
+RELATION_PACKAGED = "@packaged"
+RELATION_FROM_STUDY = "@study"
+#: Strength rules of the toughness-dominated runs, in the order of the report's columns.
+STRENGTH_RULES = ("uniform", "calibrated", "corrected")
+MESH_KINDS = ("square", "triangles")
+
+
+@dataclass(frozen=True)
+class StudyPlan:
+    """Sizes of the study (``quick()`` for tests and a first look, ``full()`` for ``make demo``).
+
+    square_cells, triangle_cells: R_K(T)/d of the toughness-dominated runs of the paper's
+    toughness case (R_K: K-vertex radius at the final time T = 1000 s); domain_factor: full mesh
+    width over R_K(T); snapshot_radii: openings are kept at the times the K-vertex radius is
+    these fractions of R_K(T) (and at the end); calibration_cells, calibration_triangle_cells:
+    R/d of the calibration runs; combinations, pore_groups: the verification points (see
+    :mod:`toughcal.calibration.pipeline`); fluid_cells: R_ref(T)/d of the fluid-driven runs.
+    """
+
+    name: str
+    square_cells: float
+    triangle_cells: float
+    calibration_cells: float
+    calibration_triangle_cells: float
+    combinations: tuple[dict[str, float], ...]
+    pore_groups: tuple[float, ...]
+    fluid_cells: float
+    domain_factor: float = 2.5
+    snapshot_radii: tuple[float, ...] = (0.4, 0.7)
+    fluid_cases: tuple[str, ...] = CASES
+
+    @classmethod
+    def quick(cls) -> StudyPlan:
+        """Under a minute on two cores: R/d 20 on squares, 12 on triangles, one combination."""
+        return cls(
+            name="quick",
+            square_cells=20.0,
+            triangle_cells=12.0,
+            calibration_cells=20.0,
+            calibration_triangle_cells=12.0,
+            combinations=COMBINATIONS[:1],
+            pore_groups=(1.0,),
+            fluid_cells=10.0,
+        )
+
+    @classmethod
+    def full(cls) -> StudyPlan:
+        """What ``make demo`` runs: R/d 40 on squares (all four windows), 20 on triangles."""
+        return cls(
+            name="full",
+            square_cells=40.0,
+            triangle_cells=20.0,
+            calibration_cells=40.0,
+            calibration_triangle_cells=20.0,
+            combinations=COMBINATIONS[:3],
+            pore_groups=(1.0,),
+            fluid_cells=20.0,
+        )
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "square_cells": self.square_cells,
+            "triangle_cells": self.triangle_cells,
+            "calibration_cells": self.calibration_cells,
+            "calibration_triangle_cells": self.calibration_triangle_cells,
+            "combinations": [dict(c) for c in self.combinations],
+            "pore_groups": list(self.pore_groups),
+            "fluid_cells": self.fluid_cells,
+            "domain_factor": self.domain_factor,
+            "snapshot_radii": list(self.snapshot_radii),
+            "fluid_cases": list(self.fluid_cases),
+        }
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One unit of work of the study (see the module docstring)."""
+
+    name: str
+    label: str
+    kind: str
+    parameters: dict[str, Any]
+    depends: tuple[str, ...] = ()
+    estimate: float = 1.0
+    available: bool = True
+    note: str = ""
+    inline: bool = False
+    group: str = ""
+    tags: dict[str, str] = field(default_factory=dict)
+
+
+def _toughness_estimate(kind: str, cells: float, domain_factor: float) -> float:
+    """Seconds, from runs on the development machine (square: wall ~ N^2 with N broken cells;
+    triangles: dense operator assembly ~ n^2 with n cells, then growth)."""
+    broken = math.pi * cells**2
+    if kind == "square":
+        return 0.3 + 8e-7 * broken**2
+    total = (domain_factor * cells) ** 2
+    return 0.5 + 4e-7 * total**2 + 1.5e-6 * broken**2
+
+
+def study_pieces(
+    plan: StudyPlan,
+    *,
+    relation_source: str,
+    correction: tuple[bool, str],
+    fluid: tuple[bool, str],
+) -> list[Piece]:
+    """The pieces of a study, in display order.
+
+    relation_source: ``RELATION_PACKAGED`` (calibrated pieces use the relation shipped with the
+    package) or ``RELATION_FROM_STUDY`` (none is shipped: they use the relation this study fits,
+    and wait for it). correction and fluid: (available, reason if not) of the geometric
+    correction and the fluid-driven model.
+    """
+    pieces: list[Piece] = [
+        Piece(
+            name="reference",
+            label="reference solutions (Dontsov 2016, M and K vertices), three cases",
+            kind="reference",
+            parameters={"cases": list(CASES), "series_points": 80, "profile_points": 61},
+            estimate=0.5,
+            inline=True,
+            group="reference",
+        )
+    ]
+    from_study = relation_source == RELATION_FROM_STUDY
+    relation_dependency = ("calibration-relation",) if from_study else ()
+    # Toughness-dominated model on the paper's toughness case.
+    for mesh in MESH_KINDS:
+        cells = plan.square_cells if mesh == "square" else plan.triangle_cells
+        for rule in STRENGTH_RULES:
+            available, note = (True, "")
+            if rule == "corrected":
+                available, note = correction
+            parameters = {
+                "case": "toughness",
+                "mesh": mesh,
+                "cells": cells,
+                "domain_factor": plan.domain_factor,
+                "strength": rule,
+                "strength_factor": 1.0,
+                "relation": RELATION_PACKAGED if rule == "uniform" else relation_source,
+                "snapshot_radii": list(plan.snapshot_radii),
+            }
+            pieces.append(
+                Piece(
+                    name=f"toughness-{mesh}-{rule}",
+                    label=f"toughness-dominated model, {mesh}, "
+                    + {"uniform": "a = 1", "calibrated": "calibrated", "corrected": "corrected"}[
+                        rule
+                    ],
+                    kind="toughness",
+                    parameters=parameters,
+                    depends=relation_dependency if rule != "uniform" else (),
+                    estimate=_toughness_estimate(mesh, cells, plan.domain_factor),
+                    available=available,
+                    note=note,
+                    group="toughness",
+                    tags={"mesh": mesh, "strength": rule},
+                )
+            )
+    # Calibration evidence: a = 1 runs per family (the fit), the relation, verification runs.
+    calibration = CalibrationPlan(
+        final_radius_cells=plan.calibration_cells,
+        families=MESH_KINDS,
+        seeds=(0,),
+        combinations=plan.combinations,
+        pore_groups=plan.pore_groups,
+    )
+    fit_names = []
+    for point in fit_points(calibration):
+        family = point["mesh"]
+        if family != "square":
+            point = {**point, "final_radius_cells": plan.calibration_triangle_cells}
+        name = f"calibration-fit-{family}"
+        fit_names.append(name)
+        pieces.append(
+            Piece(
+                name=name,
+                label=f"calibration: a = 1 run on {family} to R = "
+                f"{point['final_radius_cells']:g} d",
+                kind="calibration-point",
+                parameters=point,
+                estimate=_toughness_estimate(family, point["final_radius_cells"], 2.3),
+                group="calibration",
+                tags={"role": "fit", "mesh": family},
+            )
+        )
+    pieces.append(
+        Piece(
+            name="calibration-relation",
+            label="calibration: fit a(d/r) per mesh family",
+            kind="relation",
+            parameters={
+                "minimum_scaled_radius": calibration.minimum_scaled_radius,
+                "windows": [list(window) for window in calibration.windows],
+            },
+            depends=tuple(fit_names),
+            estimate=0.2,
+            inline=True,
+            group="calibration",
+        )
+    )
+    for index, point in enumerate(verification_points(calibration, relation_source)):
+        family = point["mesh"]
+        if family != "square":
+            point = {**point, "final_radius_cells": plan.calibration_triangle_cells}
+        convention = point.get("ahead_pressure", "fracture")
+        pieces.append(
+            Piece(
+                name=f"calibration-verify-{index:02d}",
+                label=f"calibration: verify the relation, {family}, {convention} convention"
+                + (
+                    f", E' {point['plane_strain_modulus']:.3g} Pa, d {point['element_size']:g} m"
+                    if "plane_strain_modulus" in point
+                    else ""
+                ),
+                kind="calibration-point",
+                parameters=point,
+                depends=relation_dependency,
+                estimate=_toughness_estimate(family, point["final_radius_cells"], 2.3),
+                group="calibration",
+                tags={"role": "verify", "mesh": family},
+            )
+        )
+    # Fluid-driven model on the three cases.
+    available, note = fluid
+    for case in plan.fluid_cases:
+        for rule in ("uniform", "calibrated"):
+            pieces.append(
+                Piece(
+                    name=f"fluid-{case}-{rule}",
+                    label=f"fluid-driven model, {case} case, "
+                    + ("a = 1" if rule == "uniform" else "calibrated"),
+                    kind="fluid",
+                    parameters={
+                        "case": case,
+                        "mesh": "square",
+                        "cells": plan.fluid_cells,
+                        "domain_factor": plan.domain_factor,
+                        "strength": rule,
+                        "strength_factor": 1.0,
+                        "relation": RELATION_PACKAGED if rule == "uniform" else relation_source,
+                        "snapshot_radii": list(plan.snapshot_radii),
+                    },
+                    depends=relation_dependency if rule != "uniform" else (),
+                    estimate=4.0 * _toughness_estimate("square", plan.fluid_cells, 2.5),
+                    available=available,
+                    note=note,
+                    group="fluid",
+                    tags={"case": case, "strength": rule},
+                )
+            )
+    return pieces

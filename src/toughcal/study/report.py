@@ -1,0 +1,794 @@
+"""Assemble the study's report from its finished pieces: figures, VTU files, summary, HTML.
+
+Everything here reads what the pieces produced (``<output>/pieces``) and computes nothing but
+summaries of it; every number written to ``summary.json`` or shown in ``index.html`` comes from
+this run (or from the re-used pieces of an earlier run of the same code and inputs, as the
+pieces table says).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from html import escape
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..cli.common import to_jsonable
+from ..report.digest import APPARENT_TOUGHNESS_MINIMUM_CELLS, growth_digest, load_history
+from ..report.figures import (
+    figure_apparent_toughness,
+    figure_calibration_errors,
+    figure_calibration_factor,
+    figure_fluid,
+    figure_fronts,
+    figure_profiles,
+    figure_radius,
+    figure_reference,
+    rule_label,
+)
+from ..report.html import Cell, Figure, Markup, Note, Section, Table, render_html
+from ..report.vtu import write_history_vtu
+from ..results import RADIUS_WINDOWS, atomic_write_bytes
+from .plan import MESH_KINDS, RELATION_FROM_STUDY, STRENGTH_RULES, StudyPlan
+from .scheduler import PieceState
+
+__all__ = ["assemble_report", "GALLERY_FIGURES", "percent", "window_text"]
+
+#: Figures copied by ``toughcal study --gallery DIR`` (the README's gallery).
+GALLERY_FIGURES = (
+    "fronts.png",
+    "radius.png",
+    "profiles.png",
+    "calibration_factor.png",
+    "calibration_errors.png",
+    "reference.png",
+    "fluid.png",
+)
+
+
+def percent(value: float | None, digits: int = 2) -> str:
+    return "" if value is None else f"{100 * value:+.{digits}f} %"
+
+
+def window_text(row: dict[str, Any]) -> str:
+    if not row.get("count"):
+        return "not reached"
+    return (
+        f"{100 * row['mean']:+.2f} % [{100 * row['band_low']:+.1f}, {100 * row['band_high']:+.1f}]"
+    )
+
+
+def _error_cell(value: float | None, tolerance: float) -> Cell:
+    if value is None:
+        return Cell("", "muted")
+    return Cell(percent(value), "good" if abs(value) <= tolerance else "bad")
+
+
+def _number(value: float | None, fmt: str = ".4g", unit: str = "") -> Cell:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return Cell("", "muted")
+    return Cell(f"{value:{fmt}}{(' ' + unit) if unit else ''}", "number")
+
+
+def _duration(seconds: float | None) -> str:
+    from .display import format_duration
+
+    return format_duration(seconds)
+
+
+class _Report:
+    def __init__(self, states: list[PieceState], plan: StudyPlan, output: Path, run: dict):
+        self.states = {state.piece.name: state for state in states}
+        self.order = [state.piece.name for state in states]
+        self.plan = plan
+        self.output = output
+        self.pieces_directory = output / "pieces"
+        self.figures_directory = output / "figures"
+        self.run = run
+        self.summary: dict[str, Any] = {
+            "schema": "toughcal-study/1",
+            "run": run,
+            "plan": plan.as_dict(),
+            "pieces": {},
+            "figures": {},
+            "vtu": {},
+            "pending": [],
+        }
+        self.sections: list[Section] = []
+        self.histories: dict[str, Any] = {}
+        self.digests: dict[str, dict[str, Any]] = {}
+
+    # ------------------------------------------------------------------ helpers
+    def state(self, name: str) -> PieceState | None:
+        return self.states.get(name)
+
+    def result(self, name: str) -> dict[str, Any] | None:
+        state = self.state(name)
+        return state.result if state is not None and state.done else None
+
+    def missing_note(self, name: str) -> str:
+        state = self.state(name)
+        if state is None:
+            return "not in this plan"
+        if state.status == "unavailable":
+            return state.piece.note
+        if state.status == "failed":
+            lines = state.error.strip().splitlines()
+            return f"failed: {lines[-1] if lines else 'error'}"
+        if state.status == "blocked":
+            return f"not run ({state.error})"
+        return state.status
+
+    def add_figure(self, key: str, path: Path, caption: str, data: list[str]) -> Figure:
+        relative = path.relative_to(self.output).as_posix()
+        self.summary["figures"][key] = {"file": relative, "caption": caption, "data": data}
+        return Figure(relative, caption, alt=caption.split(".")[0])
+
+    def history_of(self, name: str, label: str):
+        result = self.result(name)
+        if result is None:
+            return None, None
+        if name not in self.histories:
+            history = load_history(self.pieces_directory / f"{name}.npz")
+            self.histories[name] = history
+            self.digests[name] = growth_digest(history, label=label)
+            vtu = self.output / "vtu" / f"{name}.vtu"
+            write_history_vtu(history, vtu)
+            self.summary["vtu"][name] = vtu.relative_to(self.output).as_posix()
+        return self.histories[name], self.digests[name]
+
+    # ------------------------------------------------------------------ sections
+    def pieces_summary(self) -> None:
+        for name in self.order:
+            state = self.states[name]
+            self.summary["pieces"][name] = {
+                "label": state.piece.label,
+                "kind": state.piece.kind,
+                "status": state.status,
+                "re_used": state.status == "cached",
+                "wall_time": state.wall_time,
+                "fingerprint": state.fingerprint,
+                "note": self.missing_note(name) if not state.done else "",
+            }
+            if state.status in ("unavailable", "failed", "blocked"):
+                self.summary["pending"].append(
+                    {"piece": name, "status": state.status, "note": self.missing_note(name)}
+                )
+
+    def reference_section(self) -> Section:
+        section = Section("reference", "Reference solutions")
+        result = self.result("reference")
+        if result is None:
+            section.note(Note(f"Reference solutions: {self.missing_note('reference')}", "error"))
+            return section
+        self.summary["reference"] = result["cases"]
+        section.paragraph(
+            "Every model run is judged against a reference radial (penny-shaped) hydraulic "
+            "fracture driven at a constant injection rate: the approximate solution of Dontsov "
+            "(2016), valid across the viscosity-toughness transition, with the viscosity (M, "
+            "Savitski and Detournay 2002) and toughness (K, exact) vertices beside it. The "
+            "paper's three cases differ by their dimensionless time tau = t/t_mk."
+        )
+        rows = []
+        for case_name, case in result["cases"].items():
+            solutions = case["solutions"]
+            rows.append(
+                [
+                    case_name,
+                    _number(case["tau"], ".4g"),
+                    f"{case['regime']} / {case['practical_regime']}",
+                    " / ".join(f"{solutions[k]['radius']:.2f}" for k in ("dontsov", "M", "K")),
+                    " / ".join(
+                        f"{1e3 * solutions[k]['opening_at_injection']:.3f}"
+                        for k in ("dontsov", "M", "K")
+                    ),
+                    " / ".join(
+                        f"{1e-6 * solutions[k]['net_pressure_at_injection']:.4f}"
+                        for k in ("dontsov", "M", "K")
+                    ),
+                ]
+            )
+        section.table(
+            Table(
+                "The paper's three cases at t = 1000 s",
+                [
+                    "case",
+                    "tau",
+                    "regime (strict / practical)",
+                    "R (m) Dontsov / M / K",
+                    "w(0) (mm) Dontsov / M / K",
+                    "p(rho=0.1) (MPa) Dontsov / M / K",
+                ],
+                rows,
+                "Net pressures are sampled at rho = r/R = 0.1: the M and Dontsov pressures are "
+                "log-singular at the injection point.",
+            )
+        )
+        path = figure_reference(result, self.figures_directory / "reference.png")
+        section.figure(
+            self.add_figure(
+                "reference",
+                path,
+                "Reference solutions of the three cases: radius against time, opening and net "
+                "pressure profiles at t = 1000 s (solid: Dontsov 2016; dashed: M vertex; dotted: "
+                "K vertex).",
+                ["reference"],
+            )
+        )
+        return section
+
+    def toughness_label(self, mesh: str, rule: str) -> str:
+        return f"{mesh}, {rule_label(rule, 1.0)}"
+
+    def toughness_section(self) -> Section:
+        section = Section("toughness", "The tensile-strength model, toughness-dominated")
+        self.summary["toughness"] = {}
+        grid, digests = [], []
+        for mesh in MESH_KINDS:
+            row = []
+            for rule in STRENGTH_RULES:
+                name = f"toughness-{mesh}-{rule}"
+                history, digest = self.history_of(name, self.toughness_label(mesh, rule))
+                if digest is not None:
+                    digests.append(digest)
+                    self.summary["toughness"][name] = digest
+                else:
+                    self.summary["toughness"][name] = {
+                        "status": self.state(name).status if self.state(name) else "absent",
+                        "note": self.missing_note(name),
+                    }
+                row.append((history, digest, self.missing_note(name)))
+            grid.append(row)
+        section.paragraph(
+            "The model that stands in for a distinct element code: the fracture plane is divided "
+            "into elements; an intact element next to the fracture breaks when its tensile stress "
+            "(plus the fluid pressure acting in it) reaches its tensile strength sigma_t. Here the "
+            "fluid pressure is uniform (the toughness-dominated limit) and the injected volume "
+            "is Q0 t, so growth is exact from break to break; the reference is the K vertex. The "
+            "runs use the paper's toughness case (tau = 1.8e6) to t = 1000 s."
+        )
+        uniform = self.digests.get("toughness-square-uniform")
+        calibrated = self.digests.get("toughness-square-calibrated")
+        if uniform is not None:
+            text = (
+                f"With the distinct element codes' default sigma_t = K_Ic/sqrt(d) (a = 1), the "
+                f"square-grid fracture ends {percent(uniform['summary']['radius_error'], 1)} "
+                f"against the K vertex, with circularity {uniform['front']['circularity']:.3f} "
+                f"(min/max radius over 16 sectors)"
+            )
+            triangles = self.digests.get("toughness-triangles-uniform")
+            if triangles is not None:
+                text += (
+                    f"; on triangles {percent(triangles['summary']['radius_error'], 1)} with "
+                    f"circularity {triangles['front']['circularity']:.3f}"
+                    + (
+                        " (the front reached the mesh boundary)"
+                        if triangles["summary"]["status"] == "boundary"
+                        else ""
+                    )
+                )
+            section.paragraph(text + ". That is the problem the calibration solves.")
+        if calibrated is not None:
+            section.paragraph(
+                "With the calibrated strength the square-grid fracture ends "
+                f"{percent(calibrated['summary']['radius_error'], 2)} against the K vertex "
+                f"(circularity {calibrated['front']['circularity']:.3f})."
+            )
+        for rule in ("corrected",):
+            state = self.state(f"toughness-square-{rule}")
+            if state is not None and state.status == "unavailable":
+                section.note(
+                    Note(Markup(f"<strong>Pending:</strong> {escape(state.piece.note)}"))
+                )
+        path = figure_fronts(
+            grid,
+            [{"square": "square grid", "triangles": "triangles"}[mesh] for mesh in MESH_KINDS],
+            [rule_label(rule, 1.0) for rule in STRENGTH_RULES],
+            self.figures_directory / "fronts.png",
+        )
+        section.figure(
+            self.add_figure(
+                "fronts",
+                path,
+                "Final fronts over the mesh, cells coloured by the event at which they broke, "
+                "with the K-vertex front (red circle). Rows: square grid and triangles; "
+                "columns: a = 1, the calibrated relation, the relation with the geometric "
+                "correction. Empty panels name the reason (a model not in this version).",
+                [f"toughness/{name}/front" for name in self.summary["toughness"]],
+            )
+        )
+        if digests:
+            path = figure_radius(digests, self.figures_directory / "radius.png", RADIUS_WINDOWS)
+            section.figure(
+                self.add_figure(
+                    "radius",
+                    path,
+                    "Equivalent radius R_eq = (broken area/pi)^(1/2) against time (a staircase: "
+                    "the fracture grows element by element) beside the K vertex, and the radius "
+                    "error at each break level against R_eq/d.",
+                    [f"toughness/{d['label']}/levels" for d in digests],
+                )
+            )
+            section.table(self.toughness_table(digests))
+            section.table(self.window_table(digests))
+        profiled = [
+            self.digests[name]
+            for name in ("toughness-square-uniform", "toughness-square-calibrated")
+            if name in self.digests
+        ]
+        if profiled:
+            path = figure_profiles(profiled, self.figures_directory / "profiles.png")
+            section.figure(
+                self.add_figure(
+                    "profiles",
+                    path,
+                    "Opening and net pressure of the model at the snapshot times (colours; "
+                    "opening: mean over the broken cells in rings one element wide, band: their "
+                    "range; the pressure is uniform in this model) against the K vertex at the "
+                    "same times (dashed).",
+                    [f"toughness/{name}/snapshots" for name in ("toughness-square-uniform",
+                                                                  "toughness-square-calibrated")],
+                )
+            )
+        if digests:
+            path = figure_apparent_toughness(
+                digests, self.figures_directory / "apparent_toughness.png"
+            )
+            section.figure(
+                self.add_figure(
+                    "apparent_toughness",
+                    path,
+                    "Apparent toughness of the breaks by angular sector, K_app = 2 p_c "
+                    "(R_eq/pi)^(1/2) with p_c the net pressure at which the element broke, over "
+                    f"the breaks at R_eq >= {APPARENT_TOUGHNESS_MINIMUM_CELLS:g} d. A uniform "
+                    "strength on a mesh gives an orientation-dependent apparent toughness; the "
+                    "geometric correction is meant to flatten it.",
+                    [f"toughness/{d['label']}/apparent_toughness" for d in digests],
+                )
+            )
+        return section
+
+    def toughness_table(self, digests) -> Table:
+        rows = []
+        for digest in digests:
+            summary = digest["summary"]
+            rows.append(
+                [
+                    digest["mesh"],
+                    rule_label(digest["strength_rule"], digest["strength_factor"]),
+                    _number(digest["element_size"], ".3g", "m"),
+                    _number(summary["equivalent_radius"], ".2f", "m"),
+                    _number(summary["reference_radius"], ".2f", "m"),
+                    _error_cell(summary["radius_error"], 0.01),
+                    _number(digest["front"]["circularity"], ".3f"),
+                    _error_cell(summary.get("net_pressure_error"), 0.05),
+                    (
+                        Cell(f"{100 * digest['apparent_toughness']['spread']:.1f} %", "number")
+                        if digest["apparent_toughness"]["spread"] is not None
+                        else Cell("", "muted")
+                    ),
+                    _number(summary["broken_elements"], "d"),
+                    summary["status"],
+                ]
+            )
+        return Table(
+            "Toughness-dominated runs at the final time against the K vertex",
+            [
+                "mesh",
+                "strength",
+                "d",
+                "R_eq",
+                "R (K vertex)",
+                "radius error",
+                "circularity",
+                "net pressure error",
+                "K_app spread",
+                "broken",
+                "stopped by",
+            ],
+            rows,
+            "Radius errors within 1 % and net-pressure errors within 5 % are green. "
+            "K_app spread: max/min - 1 of the sector means of the apparent toughness. "
+            "'boundary': the front reached the edge of the mesh before the final time.",
+        )
+
+    def window_table(self, digests) -> Table:
+        rows = []
+        for digest in digests:
+            rows.append(
+                [digest["mesh"], rule_label(digest["strength_rule"], digest["strength_factor"])]
+                + [
+                    (
+                        Cell(window_text(row), "good" if abs(row["mean"]) <= 0.01 else "bad")
+                        if row.get("count")
+                        else Cell("not reached", "muted")
+                    )
+                    for row in digest["windows"]
+                ]
+            )
+        return Table(
+            "Radius error against the K vertex by window of R/d: mean over the break levels "
+            "[band]",
+            ["mesh", "strength"] + [f"R/d {low:g}-{high:g}" for low, high in RADIUS_WINDOWS],
+            rows,
+            "The broken set grows in steps, so R_eq(t) is a staircase: the band runs from the "
+            "lowest before-break to the highest after-break ratio in the window.",
+        )
+
+    def calibration_section(self) -> Section:
+        from ..calibration.pipeline import verification_table
+        from ..calibration.relation import StrengthRelation, load_relation
+
+        section = Section("calibration", "The calibration: a universal relation for sigma_t")
+        self.summary["calibration"] = {}
+        section.paragraph(
+            "The strength that honours K_Ic is sigma_t = a(d/r) K_Ic/sqrt(d), with a depending on "
+            "the element size over the distance r from the injection point (the fracture radius "
+            "when the element breaks) and on the mesh family. It is found from a = 1 runs by a "
+            "scaling law: multiplying every strength by lambda multiplies every break time by "
+            "lambda and leaves the break sequence unchanged, so each break level tells the "
+            "factor that would have put it on the K vertex, a = (R_eq/R_K)^(5/2). Fitting "
+            "a(x) = a_inf (1 + b x), x = d/r, to those levels gives the relation; for a straight "
+            "front in plane strain a tends to 1/sqrt(2)."
+        )
+        relation_result = self.result("calibration-relation")
+        if relation_result is None:
+            section.note(
+                Note(f"Calibration fit: {self.missing_note('calibration-relation')}", "error")
+            )
+            return section
+        fitted = StrengthRelation.from_dict(relation_result["relation"])
+        pooled = {
+            family: {key: np.asarray(value, dtype=float) for key, value in data.items()}
+            for family, data in relation_result["pooled"].items()
+        }
+        source = self.run["relation_source"]
+        in_use = fitted if source == RELATION_FROM_STUDY else load_relation()
+        self.summary["calibration"]["fit"] = relation_result["relation"]
+        self.summary["calibration"]["pooled"] = relation_result["pooled"]
+        self.summary["calibration"]["relation_in_use"] = {
+            "source": "this study's fit" if source == RELATION_FROM_STUDY else "packaged",
+            "why": self.run["relation_note"],
+            "relation": to_jsonable(in_use.as_dict()),
+        }
+        rows = []
+        for family, entry in sorted(fitted.families.items()):
+            used = in_use.families.get(family)
+            rows.append(
+                [
+                    family,
+                    _number(entry.strength.limit, ".4f"),
+                    _number(entry.strength.slope, ".3f"),
+                    _number(entry.fit.get("levels"), "d"),
+                    Cell(f"{100 * entry.fit.get('rms_relative_residual', float('nan')):.2f} %",
+                         "number"),
+                    (
+                        f"{used.strength.limit:.4f} (1 + {used.strength.slope:.3f} d/r)"
+                        if used is not None and source != RELATION_FROM_STUDY
+                        else "this fit"
+                    ),
+                ]
+            )
+        section.table(
+            Table(
+                "The fit of this run: a(d/r) = a_inf (1 + b d/r) per mesh family",
+                ["mesh family", "a_inf", "b", "break levels", "rms residual", "relation in use"],
+                rows,
+                f"Relation used by the calibrated runs: {self.run['relation_note']}.",
+            )
+        )
+        extra = []
+        if source != RELATION_FROM_STUDY:
+            extra.append(("packaged relation", in_use))
+        path = figure_calibration_factor(
+            fitted, pooled, self.figures_directory / "calibration_factor.png", extra
+        )
+        section.figure(
+            self.add_figure(
+                "calibration_factor",
+                path,
+                "The factor a that centres each break level of the a = 1 runs on the K vertex "
+                "(dots) against d/r, the fitted relation per mesh family (lines)"
+                + (" and the packaged relation (dashed)" if extra else "")
+                + "; dotted: the straight-front limit 1/sqrt(2).",
+                ["calibration/pooled", "calibration/fit"],
+            )
+        )
+        fit_records = [
+            self.result(name)
+            for name in self.order
+            if name.startswith("calibration-fit-") and self.result(name) is not None
+        ]
+        verify_names = [name for name in self.order if name.startswith("calibration-verify-")]
+        verify_records = [self.result(n) for n in verify_names if self.result(n) is not None]
+        missing = [n for n in verify_names if self.result(n) is None]
+        table = verification_table(fit_records, verify_records, RADIUS_WINDOWS)
+        self.summary["calibration"]["verification"] = to_jsonable(table)
+        if missing:
+            section.note(
+                Note(
+                    "Verification runs missing: "
+                    + "; ".join(f"{n}: {self.missing_note(n)}" for n in missing),
+                    "error",
+                )
+            )
+        if table:
+            path = figure_calibration_errors(
+                table, RADIUS_WINDOWS, self.figures_directory / "calibration_errors.png"
+            )
+            section.figure(
+                self.add_figure(
+                    "calibration_errors",
+                    path,
+                    "Radius error against the K vertex by window of R/d on square grids: a = 1 "
+                    "and the best constant a (both from the a = 1 run through the scaling law, "
+                    "which is exact for uniform strengths) beside the relation, for each "
+                    "verification run (fracture and pore conventions).",
+                    ["calibration/verification"],
+                )
+            )
+            section.table(self.verification_html(table))
+        return section
+
+    def verification_html(self, table) -> Table:
+        rows = []
+        for row in table:
+            if "relation" not in row:
+                continue
+            convention = row["ahead_pressure"] + (
+                f" (G = {row['pore_group']:.3g})" if row["ahead_pressure"] == "pore" else ""
+            )
+            modulus = row["plane_strain_modulus"]
+            parameters = (
+                f"E' {modulus:.3g} Pa, K_Ic {row['toughness']:.3g}, "
+                f"Q0 {row['injection_rate']:.3g}, d {row['element_size']:g} m"
+                if modulus is not None
+                else "paper's toughness case, d 1 m"
+            )
+            cells = []
+            for mean, band in zip(row["relation"], row["relation_band"], strict=True):
+                if mean is None:
+                    cells.append(Cell("not reached", "muted"))
+                else:
+                    text = f"{100 * mean:+.2f} % [{100 * band[0]:+.1f}, {100 * band[1]:+.1f}]"
+                    cells.append(Cell(text, "good" if abs(mean) <= 0.01 else "bad"))
+            rows.append([row["mesh"], convention, parameters, "relation", *cells,
+                         _number(row["circularity"], ".3f")])
+            if "uniform_a1" in row and row["ahead_pressure"] == "fracture":
+                rows.append(
+                    [row["mesh"], "", "", "a = 1"]
+                    + [_error_cell(v, 0.01) for v in row["uniform_a1"]]
+                    + [""]
+                )
+                rows.append(
+                    [row["mesh"], "", "", f"best constant a = {row['best_constant_factor']:.4f}"]
+                    + [_error_cell(v, 0.01) for v in row["best_constant"]]
+                    + [""]
+                )
+        return Table(
+            "Verification: radius error against the K vertex by window of R/d (mean [band])",
+            ["mesh", "convention", "parameters", "strength"]
+            + [f"R/d {low:g}-{high:g}" for low, high in RADIUS_WINDOWS]
+            + ["circularity"],
+            rows,
+            "Pore convention: the element ahead carries the pore pressure, so the strength "
+            "absorbs (sigma0 - p_pore) and the breaking net pressure; G = (sigma0 - p_pore) "
+            "sqrt(d)/K_Ic. Within 1 % is green.",
+        )
+
+    def fluid_section(self) -> Section:
+        section = Section("fluid", "Fluid-driven growth across the regimes")
+        self.summary["fluid"] = {}
+        section.paragraph(
+            "The distinct element comparison of the paper runs a real hydraulic fracture: fluid "
+            "flows in the broken elements (cubic law) while the fracture grows by the "
+            "tensile-strength rule, in the viscosity-dominated, transition and "
+            "toughness-dominated cases. The reference is the Dontsov (2016) solution."
+        )
+        names = [name for name in self.order if name.startswith("fluid-")]
+        digests = []
+        unavailable = []
+        for name in names:
+            state = self.state(name)
+            case, rule = state.piece.tags["case"], state.piece.tags["strength"]
+            history, digest = self.history_of(name, f"{case}, {rule_label(rule, 1.0)}")
+            if digest is None:
+                self.summary["fluid"][name] = {
+                    "status": state.status,
+                    "note": self.missing_note(name),
+                }
+                if state.status == "unavailable":
+                    unavailable.append(name)
+                continue
+            digests.append(digest)
+            self.summary["fluid"][name] = digest
+        if unavailable:
+            note = self.state(unavailable[0]).piece.note
+            section.note(
+                Note(
+                    Markup(
+                        "<strong>Pending:</strong> "
+                        + escape(note)
+                        + f" ({len(unavailable)} runs: "
+                        + escape(", ".join(unavailable))
+                        + ")."
+                    )
+                )
+            )
+        failed = [n for n in names if self.state(n).status in ("failed", "blocked")]
+        if failed:
+            section.note(
+                Note("; ".join(f"{n}: {self.missing_note(n)}" for n in failed), "error")
+            )
+        if not digests:
+            return section
+        path = figure_fluid(digests, self.figures_directory / "fluid.png")
+        section.figure(
+            self.add_figure(
+                "fluid",
+                path,
+                "Fluid-driven runs (solid: a = 1; dash-dotted: calibrated) against the Dontsov "
+                "solution (dotted): radius, opening and net pressure at the injection point.",
+                [f"fluid/{name}/injection_series" for name in self.summary["fluid"]],
+            )
+        )
+        calibrated = [d for d in digests if d["strength_rule"] == "calibrated"]
+        if calibrated:
+            path = figure_profiles(calibrated, self.figures_directory / "fluid_profiles.png")
+            section.figure(
+                self.add_figure(
+                    "fluid_profiles",
+                    path,
+                    "Opening and net pressure profiles of the calibrated fluid-driven runs at the "
+                    "snapshot times (mean and range over rings one element wide) against the "
+                    "Dontsov solution (dashed).",
+                    [f"fluid/{name}/snapshots" for name in self.summary["fluid"]],
+                )
+            )
+        rows = []
+        for digest in digests:
+            summary = digest["summary"]
+            rows.append(
+                [
+                    digest["case"],
+                    rule_label(digest["strength_rule"], digest["strength_factor"]),
+                    _number(digest["element_size"], ".3g", "m"),
+                    _number(summary["equivalent_radius"], ".2f", "m"),
+                    _number(summary.get("reference_radius"), ".2f", "m"),
+                    _error_cell(summary.get("radius_error"), 0.03),
+                    _error_cell(summary.get("opening_error"), 0.05),
+                    _error_cell(summary.get("net_pressure_error"), 0.10),
+                    _number(digest["front"]["circularity"], ".3f"),
+                    _number(summary.get("max_mass_balance_error"), ".1e"),
+                    summary.get("status", ""),
+                ]
+            )
+        section.table(
+            Table(
+                "Fluid-driven runs at the final time against Dontsov (2016)",
+                [
+                    "case",
+                    "strength",
+                    "d",
+                    "R_eq",
+                    "R (Dontsov)",
+                    "radius error",
+                    "opening error w(0)",
+                    "net pressure error",
+                    "circularity",
+                    "mass balance",
+                    "stopped by",
+                ],
+                rows,
+                "Green: radius within 3 %, opening within 5 %, pressure within 10 %. Opening and "
+                "pressure at the source cell against the reference at the injection point "
+                "(pressure at rho = 0.1).",
+            )
+        )
+        return section
+
+    def files_section(self) -> Section:
+        section = Section("files", "Files and run")
+        vtu = self.summary["vtu"]
+        section.paragraph(
+            Markup(
+                "Every number on this page is in <code>summary.json</code> (each figure lists "
+                "where its numbers are under <code>figures</code>). The final fractures are in "
+                "<code>vtu/</code> for ParaView (cell data: <code>break_event</code>, "
+                "<code>opening</code>, <code>tensile_strength</code>, <code>broken</code>, "
+                "<code>break_net_pressure</code>), the growth histories in <code>pieces/</code> "
+                "(<code>toughcal report pieces/NAME.npz</code> redraws them)."
+            )
+        )
+        rows = []
+        for name in self.order:
+            state = self.states[name]
+            rows.append(
+                [
+                    state.piece.label,
+                    Cell(
+                        {"cached": "re-used", "finished": "ran"}.get(state.status, state.status),
+                        "muted" if not state.done else "",
+                    ),
+                    Cell(_duration(state.wall_time) if state.done else "", "number"),
+                    vtu.get(name, ""),
+                    "" if state.done else self.missing_note(name),
+                ]
+            )
+        run = self.run
+        section.table(
+            Table(
+                f"Pieces of this study ({run['plan']} plan, {run['workers']} workers; wall time "
+                f"{_duration(run['wall_time'])})",
+                ["piece", "state", "time", "VTU", "note"],
+                rows,
+                "'re-used': finished by an earlier run of the same code with the same inputs "
+                "(the study resumes); its time is that of the run that computed it.",
+            )
+        )
+        return section
+
+    def introduction(self) -> Section:
+        section = Section("problem", "The problem")
+        section.paragraph(
+            "Distinct element codes (3DEC, PFC, UDEC) and other tensile-strength models grow a "
+            "fracture when the tensile stress in the element ahead of the front reaches a "
+            "tensile strength, commonly set as sigma_t = a K_Ic/sqrt(d) with the element size d "
+            "and a = 1. Linear elastic fracture mechanics says the fracture grows when the "
+            "stress intensity factor reaches the toughness K_Ic. The two agree only if sigma_t "
+            "is chosen right: with a = 1 a toughness-dominated fracture comes out too small and "
+            "not round. toughcal finds the strength that honours K_Ic (a relation in d/r and the "
+            "mesh family, and a per-element geometric correction), and this report shows the "
+            "evidence: the problem, the calibration, and its verification against the "
+            "reference solutions of a radial hydraulic fracture."
+        )
+        pending = self.summary["pending"]
+        unavailable = sorted(
+            {entry["note"] for entry in pending if entry["status"] == "unavailable"}
+        )
+        for note in unavailable:
+            section.note(Note(Markup("<strong>Not in this version yet:</strong> "
+                                     + escape(note))))
+        failures = [entry for entry in pending if entry["status"] == "failed"]
+        if failures:
+            section.note(
+                Note(
+                    "Failed pieces: "
+                    + "; ".join(f"{e['piece']}: {e['note']}" for e in failures),
+                    "error",
+                )
+            )
+        return section
+
+
+def assemble_report(
+    states: list[PieceState], plan: StudyPlan, output: str | Path, run: dict[str, Any]
+) -> dict[str, Any]:
+    """Write figures, VTU files, ``summary.json`` and ``index.html``; return the summary."""
+    output = Path(output)
+    report = _Report(states, plan, output, run)
+    report.pieces_summary()
+    body = [
+        report.reference_section(),
+        report.toughness_section(),
+        report.calibration_section(),
+        report.fluid_section(),
+    ]
+    sections = [report.introduction(), *body, report.files_section()]
+    summary = to_jsonable(report.summary)
+    atomic_write_bytes(
+        output / "summary.json", json.dumps(summary, indent=1, allow_nan=False).encode()
+    )
+    page = render_html(
+        "toughcal: calibrating the tensile strength to the fracture toughness",
+        f"{run['plan']} study of the paper's three cases, run {run['finished']} "
+        f"in {_duration(run['wall_time'])} on {run['machine']['cpus']} CPUs",
+        sections,
+        f"toughcal {run['toughcal_version']} (commit {run['git_commit']}), command: "
+        f"{run['command']}",
+    )
+    atomic_write_bytes(output / "index.html", page.encode())
+    return summary
