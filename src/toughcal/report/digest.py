@@ -9,6 +9,7 @@ the numbers that are plotted.
 
 from __future__ import annotations
 
+import importlib
 import math
 from pathlib import Path
 from typing import Any
@@ -24,11 +25,32 @@ __all__ = [
     "load_history",
     "net_pressure_sawtooth",
     "binned_profile",
+    "fluid_model",
 ]
 
 #: Apparent toughness by sector is averaged over the breaks at R_eq >= this many element sizes
 #: (the initial disc and the first rings are dominated by the staircase).
 APPARENT_TOUGHNESS_MINIMUM_CELLS = 10.0
+
+
+#: Where the fluid-driven model's run assembly may live, and the names the study needs from it.
+_FLUID_MODULES = ("toughcal.growth.hydraulic_runner", "toughcal.growth.hydraulic")
+_FLUID_NAMES = ("HydraulicRunSpec", "run_hydraulic", "hydraulic_summary")
+
+
+def fluid_model() -> dict[str, Any] | None:
+    """The fluid-driven model's entry points (``HydraulicRunSpec``, ``run_hydraulic``,
+    ``hydraulic_summary``), or None when this version of toughcal does not have them."""
+    for module_name in _FLUID_MODULES:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as error:
+            if error.name is not None and module_name.startswith(error.name):
+                continue
+            raise
+        if all(hasattr(module, name) for name in _FLUID_NAMES):
+            return {name: getattr(module, name) for name in _FLUID_NAMES}
+    return None
 
 
 def load_history(path: str | Path):
@@ -125,8 +147,6 @@ def _summary_of(history, case, kind: str) -> dict[str, Any]:
         from ..growth.runner import toughness_summary
 
         return toughness_summary(history, case)
-    from ..study.pieces import fluid_model
-
     model = fluid_model()
     if model is not None and hasattr(history, "step_time"):
         return model["hydraulic_summary"](history, case)

@@ -86,24 +86,26 @@ def _empty_panel(axes, title: str, text: str) -> None:
 
 
 def figure_fronts(
-    grid: Sequence[Sequence[tuple[Any, dict[str, Any] | None, str]]],
-    row_titles: Sequence[str],
-    column_titles: Sequence[str],
+    grid: Sequence[Sequence[tuple[Any, dict[str, Any] | None, str, str]]],
     path: str | Path,
 ) -> Path:
     """Fronts coloured by break order over the mesh, with the reference circle.
 
-    ``grid[row][column] = (history or None, digest or None, note)``: a missing run is drawn as an
-    empty panel with its note (never a made-up front).
+    ``grid[row][column] = (history or None, digest or None, note, title)``: a missing run is
+    drawn as an empty panel with its note (never a made-up front); a panel with neither history
+    nor note is left blank.
     """
     rows, columns = len(grid), max(len(row) for row in grid)
     figure, axes = plt.subplots(
         rows, columns, figsize=(4.5 * columns, 4.1 * rows), squeeze=False, layout="constrained"
     )
     for i, row in enumerate(grid):
-        for j, (history, digest, note) in enumerate(row):
+        for j in range(columns):
             ax = axes[i][j]
-            title = f"{row_titles[i]}, {column_titles[j]}"
+            if j >= len(row) or (row[j][0] is None and not row[j][2]):
+                ax.axis("off")
+                continue
+            history, digest, note, title = row[j]
             if history is None or digest is None:
                 _empty_panel(ax, title, note or "not run")
                 continue
@@ -175,7 +177,8 @@ def figure_radius(digests: Sequence[dict[str, Any]], path: str | Path, windows) 
     left.set_title("R(t) against the reference", fontsize=10)
     left.legend(fontsize=7)
     shown = [
-        100 * (np.asarray(d["levels"]["radius_ratio"], dtype=float) - 1.0)[
+        100
+        * (np.asarray(d["levels"]["radius_ratio"], dtype=float) - 1.0)[
             np.asarray(d["levels"]["scaled_radius"], dtype=float) >= 6.0
         ]
         for d in digests
@@ -210,16 +213,25 @@ def figure_profiles(digests: Sequence[dict[str, Any]], path: str | Path) -> Path
             binned = snap["opening"]
             r = np.asarray(binned["r"], dtype=float)
             opening_axes.fill_between(
-                r, 1e3 * np.asarray(binned["min"]), 1e3 * np.asarray(binned["max"]),
-                color=colour, alpha=0.2, lw=0,
+                r,
+                1e3 * np.asarray(binned["min"]),
+                1e3 * np.asarray(binned["max"]),
+                color=colour,
+                alpha=0.2,
+                lw=0,
             )
             opening_axes.plot(
-                r, 1e3 * np.asarray(binned["mean"]), color=colour, lw=1.3,
+                r,
+                1e3 * np.asarray(binned["mean"]),
+                color=colour,
+                lw=1.3,
                 label=f"t = {snap['time']:.3g} s",
             )
             opening_axes.plot(
-                np.asarray(snap["reference_r"]), 1e3 * np.asarray(snap["reference_opening"]),
-                "k--", lw=0.9,
+                np.asarray(snap["reference_r"]),
+                1e3 * np.asarray(snap["reference_opening"]),
+                "k--",
+                lw=0.9,
             )
             pressure_axes.plot(
                 np.asarray(snap["reference_pressure_r"]),
@@ -230,18 +242,28 @@ def figure_profiles(digests: Sequence[dict[str, Any]], path: str | Path) -> Path
             if "net_pressure" in snap:  # uniform pressure: one value over the fracture
                 extent = float(np.max(r)) if r.size else snap["reference_radius"]
                 pressure_axes.plot(
-                    [0.0, extent], [1e-6 * snap["net_pressure"]] * 2, color=colour, lw=1.3,
+                    [0.0, extent],
+                    [1e-6 * snap["net_pressure"]] * 2,
+                    color=colour,
+                    lw=1.3,
                     label=f"t = {snap['time']:.3g} s",
                 )
             elif "net_pressure_profile" in snap:
                 profile = snap["net_pressure_profile"]
                 pr = np.asarray(profile["r"], dtype=float)
                 pressure_axes.fill_between(
-                    pr, 1e-6 * np.asarray(profile["min"]), 1e-6 * np.asarray(profile["max"]),
-                    color=colour, alpha=0.2, lw=0,
+                    pr,
+                    1e-6 * np.asarray(profile["min"]),
+                    1e-6 * np.asarray(profile["max"]),
+                    color=colour,
+                    alpha=0.2,
+                    lw=0,
                 )
                 pressure_axes.plot(
-                    pr, 1e-6 * np.asarray(profile["mean"]), color=colour, lw=1.3,
+                    pr,
+                    1e-6 * np.asarray(profile["mean"]),
+                    color=colour,
+                    lw=1.3,
                     label=f"t = {snap['time']:.3g} s",
                 )
         reference = "K vertex" if digest["reference"] == "k_vertex" else "Dontsov (2016)"
@@ -294,12 +316,19 @@ def figure_reference(reference: dict[str, Any], path: str | Path) -> Path:
             style = SOLUTION_STYLES.get(key, "-")
             label = f"{case_name}, {'Dontsov' if key == 'dontsov' else key + ' vertex'}"
             radius_axes.plot(
-                solution["series_time"], solution["series_radius"], style, color=colour,
-                lw=1.1, label=label,
+                solution["series_time"],
+                solution["series_radius"],
+                style,
+                color=colour,
+                lw=1.1,
+                label=label,
             )
             opening_axes.plot(
-                solution["profile_rho"], 1e3 * np.asarray(solution["profile_opening"]), style,
-                color=colour, lw=1.1,
+                solution["profile_rho"],
+                1e3 * np.asarray(solution["profile_opening"]),
+                style,
+                color=colour,
+                lw=1.1,
             )
             pressure_axes.plot(
                 solution["profile_pressure_rho"],
@@ -345,8 +374,14 @@ def figure_calibration_factor(relation, pooled, path: str | Path, extra_relation
         for index, family in enumerate(sorted(pooled)):
             if family in other.families:
                 fit = other.families[family].strength
-                axes.plot(grid, fit(grid), "--", color=f"C{index}", lw=1.0,
-                          label=f"{label}, {family}: {fit.limit:.4f} (1 + {fit.slope:.3f} d/r)")
+                axes.plot(
+                    grid,
+                    fit(grid),
+                    "--",
+                    color=f"C{index}",
+                    lw=1.0,
+                    label=f"{label}, {family}: {fit.limit:.4f} (1 + {fit.slope:.3f} d/r)",
+                )
     axes.legend(fontsize=7)
     axes.set_title("the strength factor that honours K_Ic, against d/r", fontsize=10)
     return save_figure(figure, path)
@@ -376,18 +411,22 @@ def figure_fluid(digests: Sequence[dict[str, Any]], path: str | Path) -> Path:
         time = np.asarray(series["time"], dtype=float)
         if time.size:
             radius_axes.plot(time, series["radius"], style, color=colour, lw=1.0, label=label)
-            opening_axes.plot(time, 1e3 * np.asarray(series["opening"]), style, color=colour,
-                              lw=1.0)
-            pressure_axes.plot(time, 1e-6 * np.asarray(series["net_pressure"]), style,
-                               color=colour, lw=1.0)
+            opening_axes.plot(
+                time, 1e3 * np.asarray(series["opening"]), style, color=colour, lw=1.0
+            )
+            pressure_axes.plot(
+                time, 1e-6 * np.asarray(series["net_pressure"]), style, color=colour, lw=1.0
+            )
         if digest["case"] not in drawn and "reference_time" in series:
             drawn.add(digest["case"])
             grid = np.asarray(series["reference_time"], dtype=float)
-            radius_axes.plot(grid, series["reference_radius"], "k:", lw=1.2,
-                             label=f"Dontsov, {digest['case']}")
+            radius_axes.plot(
+                grid, series["reference_radius"], "k:", lw=1.2, label=f"Dontsov, {digest['case']}"
+            )
             opening_axes.plot(grid, 1e3 * np.asarray(series["reference_opening"]), "k:", lw=1.2)
-            pressure_axes.plot(grid, 1e-6 * np.asarray(series["reference_net_pressure"]), "k:",
-                               lw=1.2)
+            pressure_axes.plot(
+                grid, 1e-6 * np.asarray(series["reference_net_pressure"]), "k:", lw=1.2
+            )
     for axes, label in (
         (radius_axes, "equivalent radius (m)"),
         (opening_axes, "opening at the injection point (mm)"),

@@ -117,7 +117,9 @@ class LineDisplay:
             elif state.status == "failed":
                 line = f"FAILED {state.piece.label}: {state.error.strip().splitlines()[-1]}"
             else:
-                line = f"skip   {state.piece.label}: {state.error}"
+                line = f"skip   {state.piece.label}: {state.piece.short_note or state.error}"
+                self._print(f"[{self.title}] {line}")
+                continue
             self._print(f"[{self.title}] {line}  |  {headline(states, workers, self.started)}")
 
     def phase(self, text: str) -> None:
@@ -182,7 +184,9 @@ class LiveTableDisplay:
             else:
                 bar, eta, elapsed = Text(""), "", ""
             note = state.text if state.status == "running" else ""
-            if state.status in ("unavailable", "blocked", "failed"):
+            if state.status == "unavailable" and state.piece.short_note:
+                note = state.piece.short_note
+            elif state.status in ("unavailable", "blocked", "failed"):
                 note = (state.error.strip().splitlines() or [""])[-1]
             table.add_row(
                 Text(icon, style=style),

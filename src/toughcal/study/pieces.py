@@ -11,7 +11,6 @@ resumed study can check they are still there. A piece interrupted half-way raise
 from __future__ import annotations
 
 import hashlib
-import importlib
 import time as clock
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -22,6 +21,7 @@ import numpy as np
 
 from ..cases import BUILTIN_CASES, build_case
 from ..materials import Case
+from ..report.digest import fluid_model
 from ..validation import InputError
 from .plan import RELATION_FROM_STUDY, RELATION_PACKAGED
 
@@ -143,26 +143,6 @@ def correction_status() -> tuple[bool, str]:
             )
         raise
     return True, ""
-
-
-#: Where the fluid-driven model's run assembly may live, and the names the study needs from it.
-_FLUID_MODULES = ("toughcal.growth.hydraulic_runner", "toughcal.growth.hydraulic")
-_FLUID_NAMES = ("HydraulicRunSpec", "run_hydraulic", "hydraulic_summary")
-
-
-def fluid_model() -> dict[str, Any] | None:
-    """The fluid-driven model's entry points (``HydraulicRunSpec``, ``run_hydraulic``,
-    ``hydraulic_summary``), or None when this version of toughcal does not have them."""
-    for module_name in _FLUID_MODULES:
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as error:
-            if error.name is not None and module_name.startswith(error.name):
-                continue
-            raise
-        if all(hasattr(module, name) for name in _FLUID_NAMES):
-            return {name: getattr(module, name) for name in _FLUID_NAMES}
-    return None
 
 
 def fluid_status() -> tuple[bool, str]:

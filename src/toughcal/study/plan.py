@@ -116,6 +116,7 @@ class Piece:
     available: bool = True
     note: str = ""
     inline: bool = False
+    short_note: str = ""
     group: str = ""
     tags: dict[str, str] = field(default_factory=dict)
 
@@ -187,6 +188,7 @@ def study_pieces(
                     estimate=_toughness_estimate(mesh, cells, plan.domain_factor),
                     available=available,
                     note=note,
+                    short_note="" if available else "needs the geometric correction",
                     group="toughness",
                     tags={"mesh": mesh, "strength": rule},
                 )
@@ -241,9 +243,9 @@ def study_pieces(
         pieces.append(
             Piece(
                 name=f"calibration-verify-{index:02d}",
-                label=f"calibration: verify the relation, {family}, {convention} convention"
+                label=f"calibration: verify, {family}, {convention} convention"
                 + (
-                    f", E' {point['plane_strain_modulus']:.3g} Pa, d {point['element_size']:g} m"
+                    f", E' {point['plane_strain_modulus']:.3g}, d {point['element_size']:g} m"
                     if "plane_strain_modulus" in point
                     else ""
                 ),
@@ -279,6 +281,7 @@ def study_pieces(
                     estimate=4.0 * _toughness_estimate("square", plan.fluid_cells, 2.5),
                     available=available,
                     note=note,
+                    short_note="" if available else "needs the fluid-driven model",
                     group="fluid",
                     tags={"case": case, "strength": rule},
                 )

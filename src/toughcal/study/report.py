@@ -9,7 +9,6 @@ pieces table says).
 from __future__ import annotations
 
 import json
-import math
 from html import escape
 from pathlib import Path
 from typing import Any
@@ -30,12 +29,20 @@ from ..report.figures import (
     rule_label,
 )
 from ..report.html import Cell, Figure, Markup, Note, Section, Table, render_html
+from ..report.tables import (
+    fluid_table,
+    number_cell,
+    percent,
+    toughness_table,
+    verification_table_html,
+    window_table,
+)
 from ..report.vtu import write_history_vtu
 from ..results import RADIUS_WINDOWS, atomic_write_bytes
 from .plan import MESH_KINDS, RELATION_FROM_STUDY, STRENGTH_RULES, StudyPlan
 from .scheduler import PieceState
 
-__all__ = ["assemble_report", "GALLERY_FIGURES", "percent", "window_text"]
+__all__ = ["assemble_report", "GALLERY_FIGURES"]
 
 #: Figures copied by ``toughcal study --gallery DIR`` (the README's gallery).
 GALLERY_FIGURES = (
@@ -47,30 +54,6 @@ GALLERY_FIGURES = (
     "reference.png",
     "fluid.png",
 )
-
-
-def percent(value: float | None, digits: int = 2) -> str:
-    return "" if value is None else f"{100 * value:+.{digits}f} %"
-
-
-def window_text(row: dict[str, Any]) -> str:
-    if not row.get("count"):
-        return "not reached"
-    return (
-        f"{100 * row['mean']:+.2f} % [{100 * row['band_low']:+.1f}, {100 * row['band_high']:+.1f}]"
-    )
-
-
-def _error_cell(value: float | None, tolerance: float) -> Cell:
-    if value is None:
-        return Cell("", "muted")
-    return Cell(percent(value), "good" if abs(value) <= tolerance else "bad")
-
-
-def _number(value: float | None, fmt: str = ".4g", unit: str = "") -> Cell:
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return Cell("", "muted")
-    return Cell(f"{value:{fmt}}{(' ' + unit) if unit else ''}", "number")
 
 
 def _duration(seconds: float | None) -> str:
@@ -178,7 +161,7 @@ class _Report:
             rows.append(
                 [
                     case_name,
-                    _number(case["tau"], ".4g"),
+                    number_cell(case["tau"], ".4g"),
                     f"{case['regime']} / {case['practical_regime']}",
                     " / ".join(f"{solutions[k]['radius']:.2f}" for k in ("dontsov", "M", "K")),
                     " / ".join(
@@ -240,7 +223,10 @@ class _Report:
                         "status": self.state(name).status if self.state(name) else "absent",
                         "note": self.missing_note(name),
                     }
-                row.append((history, digest, self.missing_note(name)))
+                title = (
+                    f"{'square grid' if mesh == 'square' else 'triangles'}, {rule_label(rule, 1.0)}"
+                )
+                row.append((history, digest, self.missing_note(name), title))
             grid.append(row)
         section.paragraph(
             "The model that stands in for a distinct element code: the fracture plane is divided "
@@ -280,15 +266,8 @@ class _Report:
         for rule in ("corrected",):
             state = self.state(f"toughness-square-{rule}")
             if state is not None and state.status == "unavailable":
-                section.note(
-                    Note(Markup(f"<strong>Pending:</strong> {escape(state.piece.note)}"))
-                )
-        path = figure_fronts(
-            grid,
-            [{"square": "square grid", "triangles": "triangles"}[mesh] for mesh in MESH_KINDS],
-            [rule_label(rule, 1.0) for rule in STRENGTH_RULES],
-            self.figures_directory / "fronts.png",
-        )
+                section.note(Note(Markup(f"<strong>Pending:</strong> {escape(state.piece.note)}")))
+        path = figure_fronts(grid, self.figures_directory / "fronts.png")
         section.figure(
             self.add_figure(
                 "fronts",
@@ -312,8 +291,8 @@ class _Report:
                     [f"toughness/{d['label']}/levels" for d in digests],
                 )
             )
-            section.table(self.toughness_table(digests))
-            section.table(self.window_table(digests))
+            section.table(toughness_table(digests))
+            section.table(window_table(digests))
         profiled = [
             self.digests[name]
             for name in ("toughness-square-uniform", "toughness-square-calibrated")
@@ -329,8 +308,10 @@ class _Report:
                     "opening: mean over the broken cells in rings one element wide, band: their "
                     "range; the pressure is uniform in this model) against the K vertex at the "
                     "same times (dashed).",
-                    [f"toughness/{name}/snapshots" for name in ("toughness-square-uniform",
-                                                                  "toughness-square-calibrated")],
+                    [
+                        f"toughness/{name}/snapshots"
+                        for name in ("toughness-square-uniform", "toughness-square-calibrated")
+                    ],
                 )
             )
         if digests:
@@ -350,73 +331,6 @@ class _Report:
                 )
             )
         return section
-
-    def toughness_table(self, digests) -> Table:
-        rows = []
-        for digest in digests:
-            summary = digest["summary"]
-            rows.append(
-                [
-                    digest["mesh"],
-                    rule_label(digest["strength_rule"], digest["strength_factor"]),
-                    _number(digest["element_size"], ".3g", "m"),
-                    _number(summary["equivalent_radius"], ".2f", "m"),
-                    _number(summary["reference_radius"], ".2f", "m"),
-                    _error_cell(summary["radius_error"], 0.01),
-                    _number(digest["front"]["circularity"], ".3f"),
-                    _error_cell(summary.get("net_pressure_error"), 0.05),
-                    (
-                        Cell(f"{100 * digest['apparent_toughness']['spread']:.1f} %", "number")
-                        if digest["apparent_toughness"]["spread"] is not None
-                        else Cell("", "muted")
-                    ),
-                    _number(summary["broken_elements"], "d"),
-                    summary["status"],
-                ]
-            )
-        return Table(
-            "Toughness-dominated runs at the final time against the K vertex",
-            [
-                "mesh",
-                "strength",
-                "d",
-                "R_eq",
-                "R (K vertex)",
-                "radius error",
-                "circularity",
-                "net pressure error",
-                "K_app spread",
-                "broken",
-                "stopped by",
-            ],
-            rows,
-            "Radius errors within 1 % and net-pressure errors within 5 % are green. "
-            "K_app spread: max/min - 1 of the sector means of the apparent toughness. "
-            "'boundary': the front reached the edge of the mesh before the final time.",
-        )
-
-    def window_table(self, digests) -> Table:
-        rows = []
-        for digest in digests:
-            rows.append(
-                [digest["mesh"], rule_label(digest["strength_rule"], digest["strength_factor"])]
-                + [
-                    (
-                        Cell(window_text(row), "good" if abs(row["mean"]) <= 0.01 else "bad")
-                        if row.get("count")
-                        else Cell("not reached", "muted")
-                    )
-                    for row in digest["windows"]
-                ]
-            )
-        return Table(
-            "Radius error against the K vertex by window of R/d: mean over the break levels "
-            "[band]",
-            ["mesh", "strength"] + [f"R/d {low:g}-{high:g}" for low, high in RADIUS_WINDOWS],
-            rows,
-            "The broken set grows in steps, so R_eq(t) is a staircase: the band runs from the "
-            "lowest before-break to the highest after-break ratio in the window.",
-        )
 
     def calibration_section(self) -> Section:
         from ..calibration.pipeline import verification_table
@@ -460,11 +374,13 @@ class _Report:
             rows.append(
                 [
                     family,
-                    _number(entry.strength.limit, ".4f"),
-                    _number(entry.strength.slope, ".3f"),
-                    _number(entry.fit.get("levels"), "d"),
-                    Cell(f"{100 * entry.fit.get('rms_relative_residual', float('nan')):.2f} %",
-                         "number"),
+                    number_cell(entry.strength.limit, ".4f"),
+                    number_cell(entry.strength.slope, ".3f"),
+                    number_cell(entry.fit.get("levels"), "d"),
+                    Cell(
+                        f"{100 * entry.fit.get('rms_relative_residual', float('nan')):.2f} %",
+                        "number",
+                    ),
                     (
                         f"{used.strength.limit:.4f} (1 + {used.strength.slope:.3f} d/r)"
                         if used is not None and source != RELATION_FROM_STUDY
@@ -530,54 +446,8 @@ class _Report:
                     ["calibration/verification"],
                 )
             )
-            section.table(self.verification_html(table))
+            section.table(verification_table_html(table))
         return section
-
-    def verification_html(self, table) -> Table:
-        rows = []
-        for row in table:
-            if "relation" not in row:
-                continue
-            convention = row["ahead_pressure"] + (
-                f" (G = {row['pore_group']:.3g})" if row["ahead_pressure"] == "pore" else ""
-            )
-            modulus = row["plane_strain_modulus"]
-            parameters = (
-                f"E' {modulus:.3g} Pa, K_Ic {row['toughness']:.3g}, "
-                f"Q0 {row['injection_rate']:.3g}, d {row['element_size']:g} m"
-                if modulus is not None
-                else "paper's toughness case, d 1 m"
-            )
-            cells = []
-            for mean, band in zip(row["relation"], row["relation_band"], strict=True):
-                if mean is None:
-                    cells.append(Cell("not reached", "muted"))
-                else:
-                    text = f"{100 * mean:+.2f} % [{100 * band[0]:+.1f}, {100 * band[1]:+.1f}]"
-                    cells.append(Cell(text, "good" if abs(mean) <= 0.01 else "bad"))
-            rows.append([row["mesh"], convention, parameters, "relation", *cells,
-                         _number(row["circularity"], ".3f")])
-            if "uniform_a1" in row and row["ahead_pressure"] == "fracture":
-                rows.append(
-                    [row["mesh"], "", "", "a = 1"]
-                    + [_error_cell(v, 0.01) for v in row["uniform_a1"]]
-                    + [""]
-                )
-                rows.append(
-                    [row["mesh"], "", "", f"best constant a = {row['best_constant_factor']:.4f}"]
-                    + [_error_cell(v, 0.01) for v in row["best_constant"]]
-                    + [""]
-                )
-        return Table(
-            "Verification: radius error against the K vertex by window of R/d (mean [band])",
-            ["mesh", "convention", "parameters", "strength"]
-            + [f"R/d {low:g}-{high:g}" for low, high in RADIUS_WINDOWS]
-            + ["circularity"],
-            rows,
-            "Pore convention: the element ahead carries the pore pressure, so the strength "
-            "absorbs (sigma0 - p_pore) and the breaking net pressure; G = (sigma0 - p_pore) "
-            "sqrt(d)/K_Ic. Within 1 % is green.",
-        )
 
     def fluid_section(self) -> Section:
         section = Section("fluid", "Fluid-driven growth across the regimes")
@@ -620,9 +490,7 @@ class _Report:
             )
         failed = [n for n in names if self.state(n).status in ("failed", "blocked")]
         if failed:
-            section.note(
-                Note("; ".join(f"{n}: {self.missing_note(n)}" for n in failed), "error")
-            )
+            section.note(Note("; ".join(f"{n}: {self.missing_note(n)}" for n in failed), "error"))
         if not digests:
             return section
         path = figure_fluid(digests, self.figures_directory / "fluid.png")
@@ -648,46 +516,7 @@ class _Report:
                     [f"fluid/{name}/snapshots" for name in self.summary["fluid"]],
                 )
             )
-        rows = []
-        for digest in digests:
-            summary = digest["summary"]
-            rows.append(
-                [
-                    digest["case"],
-                    rule_label(digest["strength_rule"], digest["strength_factor"]),
-                    _number(digest["element_size"], ".3g", "m"),
-                    _number(summary["equivalent_radius"], ".2f", "m"),
-                    _number(summary.get("reference_radius"), ".2f", "m"),
-                    _error_cell(summary.get("radius_error"), 0.03),
-                    _error_cell(summary.get("opening_error"), 0.05),
-                    _error_cell(summary.get("net_pressure_error"), 0.10),
-                    _number(digest["front"]["circularity"], ".3f"),
-                    _number(summary.get("max_mass_balance_error"), ".1e"),
-                    summary.get("status", ""),
-                ]
-            )
-        section.table(
-            Table(
-                "Fluid-driven runs at the final time against Dontsov (2016)",
-                [
-                    "case",
-                    "strength",
-                    "d",
-                    "R_eq",
-                    "R (Dontsov)",
-                    "radius error",
-                    "opening error w(0)",
-                    "net pressure error",
-                    "circularity",
-                    "mass balance",
-                    "stopped by",
-                ],
-                rows,
-                "Green: radius within 3 %, opening within 5 %, pressure within 10 %. Opening and "
-                "pressure at the source cell against the reference at the injection point "
-                "(pressure at rho = 0.1).",
-            )
-        )
+        section.table(fluid_table(digests))
         return section
 
     def files_section(self) -> Section:
@@ -750,14 +579,12 @@ class _Report:
             {entry["note"] for entry in pending if entry["status"] == "unavailable"}
         )
         for note in unavailable:
-            section.note(Note(Markup("<strong>Not in this version yet:</strong> "
-                                     + escape(note))))
+            section.note(Note(Markup("<strong>Not in this version yet:</strong> " + escape(note))))
         failures = [entry for entry in pending if entry["status"] == "failed"]
         if failures:
             section.note(
                 Note(
-                    "Failed pieces: "
-                    + "; ".join(f"{e['piece']}: {e['note']}" for e in failures),
+                    "Failed pieces: " + "; ".join(f"{e['piece']}: {e['note']}" for e in failures),
                     "error",
                 )
             )

@@ -1,0 +1,40 @@
+"""``toughcal report``: the study's figures for saved histories and sweeps."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["register"]
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "report",
+        help="draw the study's figures and tables for saved histories or sweeps",
+        description="Write a self-contained report (index.html, summary.json, figures/, vtu/) "
+        "for growth histories (history .npz files, or directories holding history.npz as "
+        "toughcal grow --output writes them) and calibration sweeps (a sweep store .sqlite, or "
+        "a table exported from one, .parquet or .csv).",
+    )
+    parser.add_argument("inputs", nargs="+", metavar="HISTORY", help="histories and sweeps")
+    parser.add_argument(
+        "--output",
+        default="toughcal-history-report",
+        metavar="DIR",
+        help="report directory (default toughcal-history-report)",
+    )
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..report.files import write_files_report
+
+    summary = write_files_report(args.inputs, args.output)
+    output = Path(args.output)
+    print(
+        f"wrote {output / 'index.html'} and {output / 'summary.json'} "
+        f"({len(summary['histories'])} histories, {len(summary['sweeps'])} sweeps, "
+        f"{len(summary['figures'])} figures)"
+    )
+    return 0
