@@ -90,11 +90,13 @@ def run_study(
     workers: int = 2,
     display=None,
     command: str = "toughcal study",
+    report: bool = True,
 ) -> dict[str, Any]:
     """Run (or resume) the study and write its report; return the summary.
 
-    Raises :class:`StudyInterrupted` on SIGINT/SIGTERM (finished pieces are kept; running the
-    same study again resumes).
+    ``report=False`` runs the pieces only and returns ``{"pieces": {name: state}}`` (the pieces'
+    records are on disk either way). Raises :class:`StudyInterrupted` on SIGINT/SIGTERM
+    (finished pieces are kept; running the same study again resumes).
     """
     from ..calibration.pipeline import provenance
     from .pieces import code_fingerprint
@@ -112,6 +114,8 @@ def run_study(
     states = run_pieces(
         pieces, output / "pieces", workers=workers, code=code_fingerprint(), display=display
     )
+    if not report:
+        return {"pieces": {state.piece.name: state for state in states}}
     if display is not None and hasattr(display, "phase"):
         display.phase("writing the report (figures, VTU, summary.json, index.html)")
     origin = provenance(command)
