@@ -146,7 +146,7 @@ def test_quick_study_numbers(quick_report):
     # Verification rows: the relation within 1 % in each reached window on the square grid,
     # a = 1 off by more than 3 % in each (as above).
     rows = [row for row in summary["calibration"]["verification"]
-            if row.get("mesh") == "square" and "relation" in row]
+            if row.get("mesh") == "square" and row.get("rule") == "relation"]
     assert rows
     for row in rows:
         for value in row["relation"]:
@@ -556,12 +556,12 @@ def test_full_study_meets_the_issues_bounds(tmp_path):
     # the best constant is optimal over all windows together, not in each).
     for row in summary["calibration"]["verification"]:
         if row.get("mesh") == "square" and row.get("ahead_pressure") == "fracture" and \
-                "best_constant" in row:
+                row.get("rule") == "relation" and "best_constant" in row:
             for relation, best in zip(row["relation"], row["best_constant"], strict=True):
                 if relation is not None:
                     assert abs(relation) < 0.01
                     assert abs(relation) <= abs(best) + 0.001
-        if row.get("mesh") == "square" and "relation" in row:
+        if row.get("mesh") == "square" and row.get("rule") == "relation":
             for value in row["relation"]:
                 assert value is None or abs(value) < 0.01, row
     # Correction issue (when it is in this version): radius within 1.5 % and circularity >= 0.95.

@@ -392,7 +392,10 @@ def figure_calibration_errors(table, windows, path: str | Path) -> Path:
     from .calibration import plot_radius_errors
 
     figure, axes = plt.subplots(figsize=(7.0, 4.6), layout="constrained")
-    plot_radius_errors(table, windows, axes)
+    # The naive contrast rows (a relation used in the wrong convention) are in the table only.
+    plot_radius_errors(
+        [row for row in table if row.get("rule", "relation") == "relation"], windows, axes
+    )
     axes.set_title("radius error by window of R/d (square grid)", fontsize=10)
     return save_figure(figure, path)
 

@@ -148,12 +148,16 @@ def verification_table_html(table) -> Table:
                 row["mesh"],
                 convention,
                 parameters,
-                "relation",
+                row.get("rule", "relation"),
                 *cells,
                 number_cell(row["circularity"], ".3f"),
             ]
         )
-        if "uniform_a1" in row and row["ahead_pressure"] == "fracture":
+        if (
+            "uniform_a1" in row
+            and row["ahead_pressure"] == "fracture"
+            and row.get("rule", "relation") == "relation"
+        ):
             rows.append(
                 [row["mesh"], "", "", "a = 1"]
                 + [error_cell(v, 0.01) for v in row["uniform_a1"]]
@@ -172,7 +176,9 @@ def verification_table_html(table) -> Table:
         rows,
         "Pore convention: the element ahead carries the pore pressure, so the strength "
         "absorbs (sigma0 - p_pore) and the breaking net pressure; G = (sigma0 - p_pore) "
-        "sqrt(d)/K_Ic. Within 1 % is green.",
+        "sqrt(d)/K_Ic. 'fracture relation in a pore code (naive)': the fracture-convention "
+        "strength used where the element ahead carries the pore pressure, for contrast. Within "
+        "1 % is green.",
     )
 
 
