@@ -14,8 +14,9 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
+# The paper's study end to end: writes toughcal-report/index.html (resumes if interrupted).
 demo: $(STAMP)
-	for case in viscosity transition toughness; do $(BIN)/toughcal radial --case $$case || exit 1; done
+	$(BIN)/toughcal study --output toughcal-report
 
 lint: $(STAMP)
 	$(BIN)/ruff check $(wildcard src tests benchmarks examples)

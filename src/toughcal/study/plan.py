@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..calibration.pipeline import COMBINATIONS, CalibrationPlan, fit_points, verification_points
+from ..calibration.store import point_key
 
 __all__ = [
     "CASES",
@@ -75,14 +76,15 @@ class StudyPlan:
 
     @classmethod
     def full(cls) -> StudyPlan:
-        """What ``make demo`` runs: R/d 40 on squares (all four windows), 20 on triangles."""
+        """What ``make demo`` runs: R/d 40 on squares (all four windows), 20 on triangles; the
+        relation verified for two parameter sets a decade or more apart in E', K_Ic and Q0."""
         return cls(
             name="full",
             square_cells=40.0,
             triangle_cells=20.0,
             calibration_cells=40.0,
             calibration_triangle_cells=20.0,
-            combinations=COMBINATIONS[:3],
+            combinations=COMBINATIONS[:2],
             pore_groups=(1.0,),
             fluid_cells=20.0,
         )
@@ -235,15 +237,20 @@ def study_pieces(
             group="calibration",
         )
     )
-    for index, point in enumerate(verification_points(calibration, relation_source)):
+    for point in verification_points(calibration, relation_source):
         family = point["mesh"]
         if family != "square":
             point = {**point, "final_radius_cells": plan.calibration_triangle_cells}
         convention = point.get("ahead_pressure", "fracture")
+        if point.get("strength_convention") == "fracture" and convention == "pore":
+            convention = "pore convention with the fracture relation (naive)"
+        else:
+            convention += " convention"
         pieces.append(
             Piece(
-                name=f"calibration-verify-{index:02d}",
-                label=f"calibration: verify, {family}, {convention} convention"
+                # Named by the point's stable key: a changed plan re-uses the points it keeps.
+                name=f"calibration-verify-{family}-{point_key(point)[:8]}",
+                label=f"calibration: verify, {family}, {convention}"
                 + (
                     f", E' {point['plane_strain_modulus']:.3g}, d {point['element_size']:g} m"
                     if "plane_strain_modulus" in point
