@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from process_helpers import default_sigint
 from toughcal.cli import main
 from toughcal.reference.radial import KVertex
 from toughcal.study.pieces import correction_status, fluid_status, study_case
@@ -322,7 +323,8 @@ def _start_tiny_study(output: Path) -> subprocess.Popen:
             sys.exit(130)
         """
     )
-    return subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)
 
 
 def _wait_for_records(process: subprocess.Popen, pieces: Path, count: int) -> list[int]:
