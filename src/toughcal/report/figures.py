@@ -266,8 +266,8 @@ def figure_profiles(digests: Sequence[dict[str, Any]], path: str | Path) -> Path
                     lw=1.3,
                     label=f"t = {snap['time']:.3g} s",
                 )
-        reference = "K vertex" if digest["reference"] == "k_vertex" else "Dontsov (2016)"
-        opening_axes.plot([], [], "k--", lw=0.9, label=f"reference ({reference})")
+        reference = "K vertex" if digest["reference"] == "k_vertex" else "Dontsov 2016"
+        opening_axes.plot([], [], "k--", lw=0.9, label=f"reference: {reference}")
         opening_axes.set_title(f"{digest['label']}: opening", fontsize=10)
         opening_axes.set_xlabel("distance from the injection point r (m)")
         opening_axes.set_ylabel("opening w (mm)")
