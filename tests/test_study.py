@@ -542,8 +542,15 @@ def test_full_study_meets_the_issues_bounds(tmp_path):
     started = time.monotonic()
     assert main(["study", "--output", str(output), "--quiet"]) == 0
     elapsed = time.monotonic() - started
-    summary = json.loads((output / "summary.json").read_text())
     assert elapsed < 600.0, elapsed
+    check_full_study(json.loads((output / "summary.json").read_text()))
+    assert os.path.getsize(output / "index.html") > 10_000
+
+
+def check_full_study(summary: dict) -> None:
+    """The other issues' acceptance bounds on a full study's summary.json (also usable on the
+    report `make demo` wrote: python -c 'import ...; check_full_study(json.load(...))')."""
+    assert summary["run"]["plan"] == "full"
     runs = summary["toughness"]
     # Calibration issue: calibrated square-grid radius within 1 % of the K vertex in each window
     # of R/d (10-15, 15-20, 20-30, 30-40).
@@ -581,4 +588,3 @@ def test_full_study_meets_the_issues_bounds(tmp_path):
             assert abs(viscous["radius_error"]) < 0.03
             assert abs(viscous["opening_error"]) < 0.05
         assert abs(fluid["fluid-toughness-calibrated"]["summary"]["radius_error"]) < 0.02
-    assert os.path.getsize(output / "index.html") > 10_000

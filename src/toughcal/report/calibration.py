@@ -42,6 +42,7 @@ def plot_radius_errors(table, windows, axes) -> None:
     """Square-grid window errors: a = 1, best constant a, the relation (both conventions)."""
     centres = np.array([(low + high) / 2 for low, high in windows])
     shown = set()
+    colours: dict[str, str] = {}  # one colour per label: runs of the same kind overlap exactly
     for row in table:
         if row.get("mesh") != "square" or "relation" not in row:
             continue
@@ -49,7 +50,11 @@ def plot_radius_errors(table, windows, axes) -> None:
         label = f"relation, {row['ahead_pressure']}" + (
             f" G={row['pore_group']:.2g}" if row["ahead_pressure"] == "pore" else ""
         )
-        axes.plot(centres, values, "o-", ms=3, lw=0.8, label=label if label not in shown else None)
+        colour = colours.setdefault(label, f"C{len(colours)}")
+        axes.plot(
+            centres, values, "o-", ms=3, lw=0.8, color=colour,
+            label=label if label not in shown else None,
+        )
         shown.add(label)
         if "uniform_a1" in row and "a1" not in shown:
             axes.plot(

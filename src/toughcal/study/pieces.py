@@ -80,14 +80,20 @@ def _relation_path(placeholder: str, context: PieceContext) -> str | None:
 
 
 # ------------------------------------------------------------------------------- probes
+#: Package parts that only present results (figures, pages, the command line, the display): a
+#: change there does not change what a piece computes, so it is left out of the fingerprint.
+_PRESENTATION = ("report/", "cli/", "study/report.py", "study/display.py", "study/__init__.py")
+
+
 def code_fingerprint() -> str:
-    """SHA-256 (16 hex digits) of the package's source and data files: a finished piece is
-    re-used only by the same code that made it."""
+    """SHA-256 (16 hex digits) of the package's computing source and data files: a finished
+    piece is re-used only by the same code that made it (presentation code aside)."""
     root = Path(__file__).resolve().parent.parent
     digest = hashlib.sha256()
     for path in sorted(root.rglob("*")):
         if path.is_file() and (path.suffix == ".py" or path.parent.name == "data"):
-            if "__pycache__" in path.parts:
+            relative = path.relative_to(root).as_posix()
+            if "__pycache__" in path.parts or relative.startswith(_PRESENTATION):
                 continue
             digest.update(str(path.relative_to(root)).encode())
             digest.update(path.read_bytes())

@@ -431,6 +431,9 @@ class _Report:
                     "error",
                 )
             )
+        evidence = self.verification_sentence(table)
+        if evidence:
+            section.paragraph(evidence)
         if table:
             path = figure_calibration_errors(
                 table, RADIUS_WINDOWS, self.figures_directory / "calibration_errors.png"
@@ -448,6 +451,37 @@ class _Report:
             )
             section.table(verification_table_html(table))
         return section
+
+    @staticmethod
+    def verification_sentence(table) -> str:
+        """The verification in one sentence, from the table's square-grid rows."""
+        square = [r for r in table if r.get("mesh") == "square" and r.get("rule") == "relation"]
+        if not square:
+            return ""
+        means = [v for row in square for v in row["relation"] if v is not None]
+        text = (
+            f"Verification on the square grid ({len(square)} runs: "
+            f"{len({(r['plane_strain_modulus'], r['element_size']) for r in square})} parameter "
+            "sets, both pressure conventions): with the relation the window means of the radius "
+            f"error lie between {percent(min(means))} and {percent(max(means))}"
+        )
+        baseline = next((r for r in square if "uniform_a1" in r), None)
+        if baseline is not None:
+            plain = [v for v in baseline["uniform_a1"] if v is not None]
+            best = [v for v in baseline["best_constant"] if v is not None]
+            text += (
+                f", where a = 1 gives {percent(max(plain))} to {percent(min(plain))} and the best "
+                f"constant a = {baseline['best_constant_factor']:.4f} gives {percent(min(best))} "
+                f"to {percent(max(best))}"
+            )
+        naive = [r for r in table if r.get("rule", "relation") != "relation"]
+        if naive:
+            values = [v for v in naive[0]["relation"] if v is not None]
+            text += (
+                f"; the fracture-convention relation used where the element ahead carries the "
+                f"pore pressure misses by {percent(min(values), 1)} to {percent(max(values), 1)}"
+            )
+        return text + "."
 
     def fluid_section(self) -> Section:
         section = Section("fluid", "Fluid-driven growth across the regimes")
