@@ -55,6 +55,15 @@ def _style(digest: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def _plain_log_axis(axis) -> None:
+    """Log-scale axis labelled 1, 2, 5, 10, 20, ... in plain numbers (not 2 x 10^1)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
 def save_figure(figure, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -172,6 +181,7 @@ def figure_radius(digests: Sequence[dict[str, Any]], path: str | Path, windows) 
         )
     left.set_xscale("log")
     left.set_yscale("log")
+    _plain_log_axis(left.yaxis)
     left.set_xlabel("time (s)")
     left.set_ylabel("equivalent radius R_eq (m)")
     left.set_title("R(t) against the reference", fontsize=10)
@@ -339,6 +349,7 @@ def figure_reference(reference: dict[str, Any], path: str | Path) -> Path:
             )
     radius_axes.set_xscale("log")
     radius_axes.set_yscale("log")
+    _plain_log_axis(radius_axes.yaxis)
     radius_axes.set_xlabel("time (s)")
     radius_axes.set_ylabel("radius R (m)")
     radius_axes.set_title("radius", fontsize=10)
@@ -439,6 +450,7 @@ def figure_fluid(digests: Sequence[dict[str, Any]], path: str | Path) -> Path:
         axes.set_xlabel("time (s)")
         axes.set_ylabel(label)
     radius_axes.set_yscale("log")
+    _plain_log_axis(radius_axes.yaxis)
     radius_axes.legend(fontsize=6.5)
     radius_axes.set_title("radius", fontsize=10)
     opening_axes.set_title("opening at the source cell", fontsize=10)

@@ -100,6 +100,7 @@ table { border-collapse: collapse; margin: 6px 0 4px; font-size: 13.5px; }
 caption { caption-side: top; text-align: left; font-weight: 600; padding: 6px 0; }
 th, td { border-bottom: 1px solid var(--line); padding: 5px 10px; text-align: left;
          vertical-align: top; }
+td:nth-child(-n+2) { white-space: nowrap; }
 th { background: #eef1f6; font-weight: 600; white-space: nowrap; }
 tbody tr:nth-child(even) td { background: #fafbfc; }
 td.number { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
@@ -107,7 +108,8 @@ td.good { color: var(--good); font-weight: 600; text-align: right;
           font-variant-numeric: tabular-nums; white-space: nowrap; }
 td.bad { color: var(--bad); font-weight: 600; text-align: right;
          font-variant-numeric: tabular-nums; white-space: nowrap; }
-td.muted { color: var(--muted); }
+td.muted { color: var(--muted); white-space: nowrap; }
+td .band { color: var(--muted); font-weight: 400; font-size: 12px; }
 .table-note { color: var(--muted); font-size: 13px; margin: 2px 0 18px; }
 .scroll { overflow-x: auto; }
 .note { border-left: 4px solid var(--pending-line); background: var(--pending); padding: 9px 14px;

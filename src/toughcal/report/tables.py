@@ -12,7 +12,7 @@ from typing import Any
 
 from ..results import RADIUS_WINDOWS
 from .figures import rule_label
-from .html import Cell, Table
+from .html import Cell, Markup, Table
 
 __all__ = [
     "percent",
@@ -33,8 +33,13 @@ def percent(value: float | None, digits: int = 2) -> str:
 def window_text(row: dict[str, Any]) -> str:
     if not row.get("count"):
         return "not reached"
-    return (
-        f"{100 * row['mean']:+.2f} % [{100 * row['band_low']:+.1f}, {100 * row['band_high']:+.1f}]"
+    return band_markup(row["mean"], row["band_low"], row["band_high"])
+
+
+def band_markup(mean: float, low: float, high: float) -> Markup:
+    """A window error with its staircase band on a second, smaller line."""
+    return Markup(
+        f"{100 * mean:+.2f} %<br><span class=\"band\">[{100 * low:+.1f}, {100 * high:+.1f}]</span>"
     )
 
 
@@ -131,17 +136,19 @@ def verification_table_html(table) -> Table:
         )
         modulus = row["plane_strain_modulus"]
         parameters = (
-            f"E' {modulus:.3g} Pa, K_Ic {row['toughness']:.3g}, "
-            f"Q0 {row['injection_rate']:.3g}, d {row['element_size']:g} m"
+            Markup(
+                f"E' {modulus:.3g} Pa, K_Ic {row['toughness']:.3g} Pa m<sup>1/2</sup><br>"
+                f"Q0 {row['injection_rate']:.3g} m<sup>3</sup>/s, d {row['element_size']:g} m"
+            )
             if modulus is not None
-            else "paper's toughness case, d 1 m"
+            else "toughness case, d 1 m"
         )
         cells = []
         for mean, band in zip(row["relation"], row["relation_band"], strict=True):
             if mean is None:
                 cells.append(Cell("not reached", "muted"))
             else:
-                text = f"{100 * mean:+.2f} % [{100 * band[0]:+.1f}, {100 * band[1]:+.1f}]"
+                text = band_markup(mean, band[0], band[1])
                 cells.append(Cell(text, "good" if abs(mean) <= 0.01 else "bad"))
         rows.append(
             [

@@ -18,7 +18,6 @@ from __future__ import annotations
 import datetime
 import os
 import platform
-import shutil
 import time as clock
 from pathlib import Path
 from typing import Any
@@ -69,7 +68,10 @@ def _machine() -> dict[str, Any]:
 
 
 def copy_gallery(output: str | Path, gallery: str | Path) -> list[Path]:
-    """Copy the report's main figures into ``gallery`` (the README's docs/gallery)."""
+    """Copy the report's main figures into ``gallery`` (the README's docs/gallery), as 256-colour
+    PNGs (a third of the size, for the repository)."""
+    from PIL import Image
+
     from .report import GALLERY_FIGURES
 
     output, gallery = Path(output), Path(gallery)
@@ -78,7 +80,10 @@ def copy_gallery(output: str | Path, gallery: str | Path) -> list[Path]:
     for name in GALLERY_FIGURES:
         source = output / "figures" / name
         if source.is_file():
-            shutil.copyfile(source, gallery / name)
+            with Image.open(source) as image:
+                image.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(
+                    gallery / name, optimize=True
+                )
             copied.append(gallery / name)
     return copied
 
