@@ -303,6 +303,13 @@ def _children(pid: int) -> list[int]:
     return found
 
 
+def _assert_gone(pids: list[int], within: float) -> None:
+    deadline = time.monotonic() + within
+    while [pid for pid in pids if _alive(pid)] and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not [pid for pid in pids if _alive(pid)]
+
+
 def _alive(pid: int) -> bool:
     try:
         state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -366,10 +373,7 @@ def test_killed_study_leaves_complete_files_and_no_workers(tmp_path):
     finally:
         if process.poll() is None:
             process.kill()
-    deadline = time.monotonic() + 10  # the watchdog checks twice a second
-    while [pid for pid in workers if _alive(pid)] and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert not [pid for pid in workers if _alive(pid)]
+    _assert_gone(workers, 10.0)  # the workers' watchdog checks twice a second
     assert len(_check_finished_pieces(output / "pieces")) >= 2
 
 
@@ -394,7 +398,9 @@ def test_interrupted_study_keeps_finished_pieces_and_resumes(tmp_path):
     stderr = process.stderr.read()
     assert code == 130, stderr
     assert "run the same command again to resume" in stderr
-    assert not [pid for pid in workers if _alive(pid)]  # killed by the coordinator
+    # Killed by the coordinator; multiprocessing's resource tracker (also a child) ends when it
+    # sees the coordinator's pipe close, a moment later.
+    _assert_gone(workers, 5.0)
     assert not [p for p in pieces.iterdir() if p.name.startswith(".")]  # no temporary files
     records = _check_finished_pieces(pieces)
     runnable = [p for p in plan_pieces(_tiny_plan())[0] if p.available]
