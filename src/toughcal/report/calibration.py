@@ -38,37 +38,67 @@ def plot_strength_factor(relation, pooled, axes) -> None:
     axes.legend(fontsize=7)
 
 
-def plot_radius_errors(table, windows, axes) -> None:
-    """Square-grid window errors: a = 1, best constant a, the relation (both conventions)."""
+def _window_values(values) -> np.ndarray:
+    return np.array([np.nan if value is None else 100 * value for value in values])
+
+
+def plot_radius_errors(table, windows, axes_fracture, axes_pore=None) -> None:
+    """Square-grid window errors. Left: fracture convention, a = 1 / best constant a / the
+    relation. Right: pore convention, the relation and the naive fracture relation, per G.
+
+    The parameter sets give identical dimensionless runs, so each curve is drawn once (the first
+    row of its kind)."""
     centres = np.array([(low + high) / 2 for low, high in windows])
-    shown = set()
+    drawn = set()
     for row in table:
         if row.get("mesh") != "square" or "relation" not in row:
             continue
-        values = np.array([np.nan if v is None else 100 * v for v in row["relation"]])
-        label = f"relation, {row['ahead_pressure']}" + (
-            f" G={row['pore_group']:.2g}" if row["ahead_pressure"] == "pore" else ""
-        )
-        axes.plot(centres, values, "o-", ms=3, lw=0.8, label=label if label not in shown else None)
-        shown.add(label)
-        if "uniform_a1" in row and "a1" not in shown:
-            axes.plot(
-                centres,
-                [100 * v if v is not None else np.nan for v in row["uniform_a1"]],
-                "ks--",
-                label="a = 1",
-            )
-            axes.plot(
-                centres,
-                [100 * v if v is not None else np.nan for v in row["best_constant"]],
-                "k^:",
-                label=f"best constant a = {row['best_constant_factor']:.3f}",
-            )
-            shown.add("a1")
-    axes.axhspan(-1, 1, color="g", alpha=0.08, label="+-1 %")
-    axes.set_xlabel("R / d (window centre)")
-    axes.set_ylabel("radius error against the K vertex (%)")
-    axes.legend(fontsize=7)
+        rule = row.get("rule", "relation")
+        naive = rule != "relation"
+        key = (row["ahead_pressure"], naive, round(row["pore_group"], 6))
+        if key in drawn:
+            continue
+        drawn.add(key)
+        values = _window_values(row["relation"])
+        if row["ahead_pressure"] == "fracture":
+            axes_fracture.plot(centres, values, "o-", color="C0", label="calibrated relation")
+            if "uniform_a1" in row:
+                axes_fracture.plot(
+                    centres, _window_values(row["uniform_a1"]), "s--", color="k", label="a = 1"
+                )
+                axes_fracture.plot(
+                    centres,
+                    _window_values(row["best_constant"]),
+                    "^:",
+                    color="C1",
+                    label=f"best constant a = {row['best_constant_factor']:.3f}",
+                )
+        elif axes_pore is not None:
+            group = row["pore_group"]
+            if naive:
+                axes_pore.plot(
+                    centres, values, "x--", label=f"fracture relation (naive), G={group:g}"
+                )
+            else:
+                axes_pore.plot(
+                    centres,
+                    values,
+                    "o-",
+                    ms=7 - 2 * len(drawn) % 5,
+                    label=f"pore relation, G={group:g}",
+                )
+    for axes, title in (
+        (axes_fracture, "fracture-pressure convention"),
+        (axes_pore, "pore-pressure convention"),
+    ):
+        if axes is None:
+            continue
+        axes.axhspan(-1, 1, color="g", alpha=0.1, label="+-1 %")
+        axes.axhline(0, color="0.6", lw=0.6)
+        axes.set_xlabel("R / d (window centre)")
+        axes.set_ylabel("radius error against the K vertex (%)")
+        axes.set_title(title, fontsize=9)
+        axes.legend(fontsize=7)
 
 
 def plot_calibration(relation, pooled, fit_records, table, plan, output) -> list[Path]:
@@ -80,8 +110,8 @@ def plot_calibration(relation, pooled, fit_records, table, plan, output) -> list
     paths.append(output / "strength_factor.png")
     figure.savefig(paths[-1], dpi=110)
     plt.close(figure)
-    figure, axes = plt.subplots(figsize=(6.5, 4.5))
-    plot_radius_errors(table, plan.windows, axes)
+    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
+    plot_radius_errors(table, plan.windows, left, right)
     figure.tight_layout()
     paths.append(output / "radius_error.png")
     figure.savefig(paths[-1], dpi=110)
