@@ -402,12 +402,14 @@ def figure_calibration_errors(table, windows, path: str | Path) -> Path:
     """Radius error against the K vertex by window of R/d: a = 1, best constant a, relation."""
     from .calibration import plot_radius_errors
 
-    figure, axes = plt.subplots(figsize=(7.0, 4.6), layout="constrained")
-    # The naive contrast rows (a relation used in the wrong convention) are in the table only.
-    plot_radius_errors(
-        [row for row in table if row.get("rule", "relation") == "relation"], windows, axes
+    pore = any(row.get("ahead_pressure") == "pore" for row in table)
+    figure, axes = plt.subplots(
+        1, 2 if pore else 1, figsize=(11.5 if pore else 6.5, 4.4), squeeze=False,
+        layout="constrained",
     )
-    axes.set_title("radius error by window of R/d (square grid)", fontsize=10)
+    plot_radius_errors(table, windows, axes[0][0], axes[0][1] if pore else None)
+    figure.suptitle("radius error against the K vertex by window of R/d (square grid)",
+                    fontsize=10)
     return save_figure(figure, path)
 
 
