@@ -74,6 +74,13 @@ def test_quick_study_writes_the_report_directory(quick_report):
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", key
         assert f'src="{figure["file"]}"' in page
         assert figure["data"], key
+    # Each figure's data pointers lead to its numbers in the summary.
+    for key, figure in summary["figures"].items():
+        for pointer in figure["data"]:
+            node = summary
+            for part in pointer.split("/"):
+                assert part in node, (key, pointer)
+                node = node[part]
     # summary.json is strict JSON (no NaN/Infinity tokens) and every float in it is finite.
     assert all(math.isfinite(value) for _, value in _finite_numbers(summary))
     assert "NaN" not in (output / "summary.json").read_text()
@@ -492,6 +499,11 @@ def test_report_command_on_histories_and_sweeps(quick_report, tmp_path):
     study = quick_report["summary"]["toughness"]["toughness-square-uniform"]
     assert summary["histories"]["toughness-square-uniform"]["summary"] == study["summary"]
     assert {"fronts", "radius", "profiles", "apparent_toughness"} <= set(summary["figures"])
+    for figure in summary["figures"].values():
+        for pointer in figure["data"]:
+            node = summary
+            for part in pointer.split("/"):
+                node = node[part]
     assert sorted(summary["vtu"]) == ["toughness-square-uniform", "toughness-triangles-uniform"]
     grid = ParameterGrid({"final_radius_cells": [12.0], "element_size": [1.0, 2.0]})
     store_path = tmp_path / "sweep.sqlite"

@@ -234,6 +234,7 @@ class _FilesReport:
         )
         toughness = [d for d in digests if d["reference"] == "k_vertex"]
         fluid = [d for d in digests if d["reference"] != "k_vertex"]
+        fluid_names = [name for name, _, d in items if d["reference"] != "k_vertex"]
         if toughness:
             section.table(toughness_table(toughness))
         section.table(window_table(digests))
@@ -245,7 +246,7 @@ class _FilesReport:
                     path,
                     "Fluid-driven histories against the Dontsov solution: radius, opening and net "
                     "pressure at the injection point.",
-                    [f"histories/{d['label']}/injection_series" for d in fluid],
+                    [f"histories/{name}/injection_series" for name in fluid_names],
                 )
             )
             section.table(fluid_table(fluid))

@@ -123,6 +123,10 @@ class _Report:
             self.summary["vtu"][name] = vtu.relative_to(self.output).as_posix()
         return self.histories[name], self.digests[name]
 
+    def run_names(self, group: str) -> list[str]:
+        """The runs of a summary group that have numbers (finished), in order."""
+        return [name for name, entry in self.summary[group].items() if "summary" in entry]
+
     # ------------------------------------------------------------------ sections
     def pieces_summary(self) -> None:
         for name in self.order:
@@ -276,7 +280,7 @@ class _Report:
                 "with the K-vertex front (red circle). Rows: square grid and triangles; "
                 "columns: a = 1, the calibrated relation, the relation with the geometric "
                 "correction. Empty panels name the reason (a model not in this version).",
-                [f"toughness/{name}/front" for name in self.summary["toughness"]],
+                [f"toughness/{name}/front" for name in self.run_names("toughness")],
             )
         )
         if digests:
@@ -288,7 +292,7 @@ class _Report:
                     "Equivalent radius R_eq = (broken area/pi)^(1/2) against time (a staircase: "
                     "the fracture grows element by element) beside the K vertex, and the radius "
                     "error at each break level against R_eq/d.",
-                    [f"toughness/{d['label']}/levels" for d in digests],
+                    [f"toughness/{name}/levels" for name in self.run_names("toughness")],
                 )
             )
             section.table(toughness_table(digests))
@@ -311,6 +315,7 @@ class _Report:
                     [
                         f"toughness/{name}/snapshots"
                         for name in ("toughness-square-uniform", "toughness-square-calibrated")
+                        if name in self.digests
                     ],
                 )
             )
@@ -327,7 +332,10 @@ class _Report:
                     f"the breaks at R_eq >= {APPARENT_TOUGHNESS_MINIMUM_CELLS:g} d. A uniform "
                     "strength on a mesh gives an orientation-dependent apparent toughness; the "
                     "geometric correction is meant to flatten it.",
-                    [f"toughness/{d['label']}/apparent_toughness" for d in digests],
+                    [
+                        f"toughness/{name}/apparent_toughness"
+                        for name in self.run_names("toughness")
+                    ],
                 )
             )
         return section
@@ -534,7 +542,7 @@ class _Report:
                 path,
                 "Fluid-driven runs (solid: a = 1; dash-dotted: calibrated) against the Dontsov "
                 "solution (dotted): radius, opening and net pressure at the injection point.",
-                [f"fluid/{name}/injection_series" for name in self.summary["fluid"]],
+                [f"fluid/{name}/injection_series" for name in self.run_names("fluid")],
             )
         )
         calibrated = [d for d in digests if d["strength_rule"] == "calibrated"]
@@ -547,7 +555,11 @@ class _Report:
                     "Opening and net pressure profiles of the calibrated fluid-driven runs at the "
                     "snapshot times (mean and range over rings one element wide) against the "
                     "Dontsov solution (dashed).",
-                    [f"fluid/{name}/snapshots" for name in self.summary["fluid"]],
+                    [
+                        f"fluid/{name}/snapshots"
+                        for name in self.run_names("fluid")
+                        if self.digests[name]["strength_rule"] == "calibrated"
+                    ],
                 )
             )
         section.table(fluid_table(digests))
