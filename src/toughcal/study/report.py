@@ -657,8 +657,13 @@ def assemble_report(
     )
     page = render_html(
         "toughcal: calibrating the tensile strength to the fracture toughness",
-        f"{run['plan']} study of the paper's three cases, run {run['finished']} "
-        f"in {_duration(run['wall_time'])} on {run['machine']['cpus']} CPUs",
+        f"{run['plan']} study of the paper's three cases, written {run['finished']} on "
+        f"{run['machine']['cpus']} CPUs: {_duration(run['wall_time'])} wall time"
+        + (
+            f" ({run['pieces_re_used']} pieces re-used from an earlier run of the same code)"
+            if run["pieces_re_used"]
+            else ""
+        ),
         sections,
         f"toughcal {run['toughcal_version']} (commit {run['git_commit']}), command: "
         f"{run['command']}",
