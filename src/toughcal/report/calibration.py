@@ -38,43 +38,77 @@ def plot_strength_factor(relation, pooled, axes) -> None:
     axes.legend(fontsize=7)
 
 
-def plot_radius_errors(table, windows, axes) -> None:
-    """Square-grid window errors (the displacement-discontinuity model's square family and the
-    block model's ``blocks`` family): a = 1, best constant a, the relation (both conventions)."""
+def _window_values(values) -> np.ndarray:
+    return np.array([np.nan if value is None else 100 * value for value in values])
+
+
+def plot_radius_errors(table, windows, axes_fracture, axes_pore=None) -> None:
+    """Square-grid window errors. Left: fracture convention, a = 1 / best constant a / the
+    relation. Right: pore convention, the relation and the naive fracture relation, per G.
+    Rows of the block model's ``blocks`` family (square grids too) are drawn in red, labelled
+    "blocks".
+
+    The parameter sets give identical dimensionless runs, so each curve is drawn once (the first
+    row of its kind)."""
     centres = np.array([(low + high) / 2 for low, high in windows])
-    shown = set()
+    drawn = set()
     for row in table:
         family = row.get("mesh")
         if family not in ("square", "blocks") or "relation" not in row:
             continue
-        prefix = "blocks: " if family == "blocks" else ""
-        colour = "C3" if family == "blocks" else None
-        values = np.array([np.nan if v is None else 100 * v for v in row["relation"]])
-        label = f"{prefix}relation, {row['ahead_pressure']}" + (
-            f" G={row['pore_group']:.2g}" if row["ahead_pressure"] == "pore" else ""
-        )
-        axes.plot(centres, values, "o-", ms=3, lw=0.8, color=colour,
-                  label=label if label not in shown else None)
-        shown.add(label)
-        if "uniform_a1" in row and f"{family}-a1" not in shown:
-            style = "r" if family == "blocks" else "k"
-            axes.plot(
-                centres,
-                [100 * v if v is not None else np.nan for v in row["uniform_a1"]],
-                f"{style}s--",
-                label=f"{prefix}a = 1",
+        rule = row.get("rule", "relation")
+        naive = rule != "relation"
+        key = (family, row["ahead_pressure"], naive, round(row["pore_group"], 6))
+        if key in drawn:
+            continue
+        drawn.add(key)
+        blocks = family == "blocks"
+        prefix = "blocks: " if blocks else ""
+        values = _window_values(row["relation"])
+        if row["ahead_pressure"] == "fracture":
+            axes_fracture.plot(
+                centres, values, "o-", color="C3" if blocks else "C0",
+                label=f"{prefix}calibrated relation",
             )
-            axes.plot(
-                centres,
-                [100 * v if v is not None else np.nan for v in row["best_constant"]],
-                f"{style}^:",
-                label=f"{prefix}best constant a = {row['best_constant_factor']:.3f}",
-            )
-            shown.add(f"{family}-a1")
-    axes.axhspan(-1, 1, color="g", alpha=0.08, label="+-1 %")
-    axes.set_xlabel("R / d (window centre)")
-    axes.set_ylabel("radius error against the K vertex (%)")
-    axes.legend(fontsize=7)
+            if "uniform_a1" in row:
+                axes_fracture.plot(
+                    centres, _window_values(row["uniform_a1"]), "s--",
+                    color="C3" if blocks else "k", label=f"{prefix}a = 1",
+                )
+                axes_fracture.plot(
+                    centres,
+                    _window_values(row["best_constant"]),
+                    "^:",
+                    color="C3" if blocks else "C1",
+                    label=f"{prefix}best constant a = {row['best_constant_factor']:.3f}",
+                )
+        elif axes_pore is not None:
+            group = row["pore_group"]
+            if naive:
+                axes_pore.plot(
+                    centres, values, "x--", label=f"fracture relation (naive), G={group:g}"
+                )
+            else:
+                axes_pore.plot(
+                    centres,
+                    values,
+                    "o-",
+                    ms=7 - 2 * len(drawn) % 5,
+                    color="C3" if blocks else None,
+                    label=f"{prefix}pore relation, G={group:g}",
+                )
+    for axes, title in (
+        (axes_fracture, "fracture-pressure convention"),
+        (axes_pore, "pore-pressure convention"),
+    ):
+        if axes is None:
+            continue
+        axes.axhspan(-1, 1, color="g", alpha=0.1, label="+-1 %")
+        axes.axhline(0, color="0.6", lw=0.6)
+        axes.set_xlabel("R / d (window centre)")
+        axes.set_ylabel("radius error against the K vertex (%)")
+        axes.set_title(title, fontsize=9)
+        axes.legend(fontsize=7)
 
 
 def plot_calibration(relation, pooled, fit_records, table, plan, output) -> list[Path]:
@@ -86,8 +120,8 @@ def plot_calibration(relation, pooled, fit_records, table, plan, output) -> list
     paths.append(output / "strength_factor.png")
     figure.savefig(paths[-1], dpi=110)
     plt.close(figure)
-    figure, axes = plt.subplots(figsize=(6.5, 4.5))
-    plot_radius_errors(table, plan.windows, axes)
+    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
+    plot_radius_errors(table, plan.windows, left, right)
     figure.tight_layout()
     paths.append(output / "radius_error.png")
     figure.savefig(paths[-1], dpi=110)
