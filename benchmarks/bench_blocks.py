@@ -2,12 +2,16 @@
 
     .venv/bin/python benchmarks/bench_blocks.py                      # all parts, defaults
     .venv/bin/python benchmarks/bench_blocks.py --parts growth --element-sizes 4 2
+    .venv/bin/python benchmarks/bench_blocks.py --parts growth --strength calibrated
     .venv/bin/python benchmarks/bench_blocks.py --strength-rule toughcal.strength:some_rule
 
 Writes ``benchmarks/results/blocks.md``. Each configuration runs in a fresh subprocess so that
 its peak resident memory is its own. The strength rule is a parameter: ``--strength-factor A``
-(uniform sigma_t = A K_Ic/sqrt(d), default A = 1) or ``--strength-rule MODULE:FUNCTION``, a
-callable ``(mesh, case) -> per-cell tensile strength (Pa)``.
+(uniform sigma_t = A K_Ic/sqrt(d), default A = 1), ``--strength calibrated|corrected`` (the
+calibrated relation of each model's own family: ``square`` for the DDM, ``blocks`` for the block
+model; ``corrected`` adds the geometric correction, as ``toughcal grow --strength``) or
+``--strength-rule MODULE:FUNCTION``, a callable ``(mesh, case) -> per-cell tensile strength
+(Pa)``.
 """
 
 from __future__ import annotations
@@ -40,7 +44,15 @@ def _case():
     return build_case(dict(BUILTIN_CASES["toughness"]), name="toughness")
 
 
-def _strength(rule: str | None, factor: float, mesh, case) -> np.ndarray:
+def _strength(rule: str | None, factor: float, mesh, case, model: str = "ddm") -> np.ndarray:
+    if rule in ("calibrated", "corrected"):
+        from toughcal.calibration.relation import relation_family
+        from toughcal.strength import strength_field
+
+        family = relation_family(mesh, "blocks" if model.startswith("blocks") else "ddm")
+        return strength_field(
+            mesh, case.rock, (0.0, 0.0), "fracture", corrected=rule == "corrected", family=family
+        )
     if rule:
         module, _, name = rule.partition(":")
         return np.asarray(getattr(importlib.import_module(module), name)(mesh, case), dtype=float)
@@ -136,6 +148,7 @@ def run_growth(
     from toughcal.elasticity import make_operator
     from toughcal.elasticity.blocks import _k_vertex_radius, build_block_response
     from toughcal.growth.response import DirectResponse
+    from toughcal.growth.runner import mirror_symmetric_strength
     from toughcal.growth.toughness import ToughnessGrowthSettings, grow_toughness_dominated
     from toughcal.materials import plane_strain_modulus
     from toughcal.mesh import square_grid
@@ -143,10 +156,18 @@ def run_growth(
     case = _case()
     reference = _k_vertex_radius(case)
     mesh = square_grid(element_size, 2.5 * reference)
+    strength = _strength(rule, factor, mesh, case, model)
     started = time.perf_counter()
     if model.startswith("blocks"):
         tetrahedra = "overlaid" if model == "blocks-overlaid" else "mirrored"
-        response = build_block_response(mesh, case, tetrahedra=tetrahedra)
+        # The quarter model needs a mirror-symmetric field (made exact; round-off otherwise).
+        symmetric = mirror_symmetric_strength(mesh, strength, (0.0, 0.0))
+        if symmetric is not None:
+            strength = symmetric
+        response = build_block_response(
+            mesh, case, tetrahedra=tetrahedra,
+            symmetry="quarter" if symmetric is not None else "none",
+        )
         details = response.joint.statistics
     else:
         response = DirectResponse(make_operator(mesh, plane_strain_modulus(case.rock)))
@@ -158,7 +179,6 @@ def run_growth(
         confining_stress=case.rock.confining_stress,
         pore_pressure=case.rock.pore_pressure,
     )
-    strength = _strength(rule, factor, mesh, case)
     history = grow_toughness_dominated(mesh, response, strength, settings)
     grown = time.perf_counter()
     radius = history.final_equivalent_radius
@@ -270,7 +290,9 @@ def _markdown(penny, stiffness, growth, command) -> str:
             "### Toughness case, event-driven growth to t = 1000 s",
             "",
             "E' = 5e9 Pa, K' = 3e6 Pa m^1/2, Q0 = 0.01 m^3/s; strength A=a: uniform "
-            "sigma_t = a K_Ic/sqrt(d), else the named rule; "
+            "sigma_t = a K_Ic/sqrt(d); calibrated: the packaged relation of the model's own "
+            "family (DDM: square, block model: blocks); corrected: that calibration with the "
+            "geometric correction (toughcal grow --strength corrected); else the named rule; "
             "fracture-pressure convention ahead of the front; square grid 2.5 R_K wide; block "
             "16 R_K wide (far faces 8 R_K away). Radius error of R_eq against the K vertex "
             "R_K = 0.8546 (E' Q0 t/K')^(2/5); circularity = min/max of 16 sector radii.",
@@ -339,6 +361,12 @@ def main(argv=None) -> int:
     parser.add_argument("--element-sizes", nargs="+", type=float, default=[4.0, 2.0])
     parser.add_argument("--models", nargs="+", default=["blocks", "ddm"])
     parser.add_argument("--strength-factor", type=float, default=1.0)
+    parser.add_argument(
+        "--strength",
+        choices=("uniform", "calibrated", "corrected"),
+        default="uniform",
+        help="uniform (--strength-factor), or the model's calibrated/corrected relation",
+    )
     parser.add_argument("--strength-rule", default=None, help="MODULE:FUNCTION (mesh, case)")
     parser.add_argument("--output", type=Path, default=RESULTS)
     parser.add_argument(
@@ -346,6 +374,10 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--single", nargs="+", help=argparse.SUPPRESS)
     arguments = parser.parse_args(argv)
+    if arguments.strength != "uniform":
+        if arguments.strength_rule:
+            parser.error("--strength calibrated/corrected and --strength-rule exclude each other")
+        arguments.strength_rule = arguments.strength
     if arguments.single:
         kind, *rest = arguments.single
         if kind == "penny":
