@@ -50,6 +50,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -79,6 +80,7 @@ __all__ = [
     "BlockResponse",
     "PennyOpenings",
     "build_block_joint",
+    "cached_block_joint",
     "assemble_elastic_stiffness",
     "condensed_joint_stiffness",
     "pressurised_penny_openings",
@@ -675,4 +677,17 @@ def build_block_response(
         symmetry=symmetry,
         tetrahedra=tetrahedra,
     )
-    return BlockResponse(mesh, build_block_joint(settings))
+    return BlockResponse(mesh, cached_block_joint(settings))
+
+
+@lru_cache(maxsize=2)
+def cached_block_joint(settings: BlockSettings) -> BlockJoint:
+    """:func:`build_block_joint` memoised on the (frozen, hashable) settings, in this process.
+
+    The condensed joint depends on the settings alone and is never modified by a response, so
+    runs on the same block in one process (a sweep worker running several strength rules, or
+    calibration and verification runs of the block model) pay for its factorisation once. At
+    most two joints are kept (their dense condensed stiffness: n_J^2 doubles, 4 MB for the
+    quarter model at R = 22 d).
+    """
+    return build_block_joint(settings)
