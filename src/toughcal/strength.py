@@ -4,8 +4,9 @@
 - :func:`read_strength_field` / :func:`write_strength_csv`: per-element strengths as CSV
   (columns ``element_id,x,y,area,tensile_strength``; element ids are mesh order, 0-based).
 
-The calibrated relation and the geometric correction live in :mod:`toughcal.calibration.relation`
-and are assembled per element by :func:`strength_field`.
+The calibrated relation lives in :mod:`toughcal.calibration.relation`, the per-element geometric
+correction in :mod:`toughcal.geometric_correction` (:func:`geometric_factor`); both are assembled
+per element by :func:`strength_field`.
 """
 
 from __future__ import annotations
@@ -17,11 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .geometric_correction import geometric_factor
 from .results import atomic_write_bytes
 from .validation import InputError, check_positive
 
 __all__ = [
     "STRENGTH_COLUMNS",
+    "geometric_factor",
     "strength_field",
     "uniform_strength",
     "read_strength_field",
@@ -60,11 +63,9 @@ def strength_field(
     offsets = mesh.centroids - np.asarray(injection_point, dtype=float)
     distance = np.hypot(offsets[:, 0], offsets[:, 1])
     if corrected:
-        raise InputError(
-            "strength",
-            "corrected",
-            "the geometric correction is not in this version yet: use uniform or calibrated",
-        )
+        from .geometric_correction import corrected_strength
+
+        return corrected_strength(mesh, rock, injection_point, ahead_pressure, relation)
     return relation.tensile_strength(
         mesh_family(mesh),
         rock.toughness,

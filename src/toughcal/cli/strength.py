@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from ..validation import InputError, check_positive
-from .common import add_case_arguments, parse_point, print_json
+from .common import add_case_arguments, print_json
 
 __all__ = ["register", "scalar_strength"]
 
@@ -254,5 +254,5 @@ def _run_mesh(args: argparse.Namespace) -> int:
         ) from None
     if not Path(args.mesh).is_file():
         raise InputError("mesh", args.mesh, "must be a mesh family or an existing mesh file")
-    point = parse_point("injection_point", args.injection_point)
-    return mesh_strengths.run(args, point)
+    # The injection point is parsed against the mesh (X,Y in its plane, or X,Y,Z in 3-D).
+    return mesh_strengths.run(args)

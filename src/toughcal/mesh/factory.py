@@ -89,6 +89,10 @@ def build_mesh(spec: MeshSpec, center: tuple[float, float] = (0.0, 0.0)) -> Mesh
     """The mesh a specification describes, with the injection point ``center`` at a cell centre
     (generated families) or anywhere inside it (files)."""
     if spec.is_file:
+        if Path(spec.kind).suffix.lower() == ".csv":  # the element-table layout of the export
+            from ..export.fracture_mesh import read_csv_mesh
+
+            return read_csv_mesh(spec.kind)[0]
         return read_mesh(spec.kind)
     if spec.element_size is None or spec.domain_size is None:
         raise InputError(

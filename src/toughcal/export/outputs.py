@@ -1,0 +1,369 @@
+"""Write per-element tensile strengths: CSV, VTU for ParaView, and a 3DEC Python script.
+
+:func:`write_strength_outputs` writes, for ``FILE.csv``:
+
+- ``FILE.csv``: ``element_id,x,y,area,tensile_strength`` (mesh order, in-plane coordinates;
+  :func:`toughcal.strength.write_strength_csv`), what ``toughcal grow --mesh MESH
+  --strength-field FILE.csv`` reads back. A mesh imported in 3-D adds the global centroid
+  ``x_global,y_global,z_global`` (extra columns the reader ignores).
+- ``FILE.vtu``: the mesh in global coordinates with cell data ``tensile_strength`` (Pa),
+  ``geometric_factor``, ``distance`` (from the injection point, m) and ``element_id`` (the
+  user's ids), one cell block per corner count.
+- ``FILE_3dec.py``: a Python script for 3DEC that gives every joint sub-contact on the fracture
+  plane the strength of the nearest element centroid. **Not yet run in 3DEC** (its header says
+  so): the three ``itasca`` calls it makes are isolated in two functions to check first.
+
+All files are first written to temporaries beside their targets and renamed only when every one
+of them is complete; on any error the temporaries are removed and nothing is written.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..strength import strength_csv_text
+from ..validation import InputError
+
+__all__ = [
+    "output_paths",
+    "global_points",
+    "strength_csv",
+    "vtu_bytes",
+    "threedec_script",
+    "write_strength_outputs",
+]
+
+
+def output_paths(output_csv) -> dict[str, Path]:
+    """{"csv", "vtu", "script"} paths that :func:`write_strength_outputs` writes."""
+    path = Path(output_csv)
+    if path.suffix.lower() != ".csv":
+        raise InputError("output", str(path), "must be a file name ending in .csv")
+    stem = path.with_suffix("")
+    return {
+        "csv": path,
+        "vtu": stem.with_suffix(".vtu"),
+        "script": stem.parent / f"{stem.name}_3dec.py",
+    }
+
+
+def global_points(mesh, points: np.ndarray) -> np.ndarray:
+    """(n, 2) in-plane points -> (n, 3) global coordinates (z = 0 for a mesh made in 2-D)."""
+    points = np.asarray(points, dtype=float)
+    if mesh.transform is not None:
+        return mesh.transform.to_global(points)
+    return np.column_stack([points, np.zeros(len(points))])
+
+
+def _check(mesh, name: str, values) -> np.ndarray:
+    values = np.asarray(values, dtype=float)
+    if values.shape != (mesh.n_cells,):
+        raise InputError(name, values.shape, f"must have one value per element ({mesh.n_cells})")
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        raise InputError(name, f"element {int(bad[0])}", "must be finite for every element")
+    return values
+
+
+def strength_csv(mesh, strength) -> str:
+    """The CSV text (with global centroid columns for a mesh imported in 3-D)."""
+    text = strength_csv_text(mesh, strength)
+    if mesh.transform is None:
+        return text
+    centres = global_points(mesh, mesh.centroids)
+    lines = text.splitlines()
+    out = [lines[0] + ",x_global,y_global,z_global"]
+    for line, centre in zip(lines[1:], centres, strict=True):
+        out.append(line + "," + ",".join(f"{float(v):.12g}" for v in centre))
+    return "\n".join(out) + "\n"
+
+
+def vtu_bytes(mesh, cell_data: dict[str, np.ndarray]) -> bytes:
+    """A VTU (meshio's binary VTU) of the mesh in global coordinates with the given cell data."""
+    import meshio
+
+    points = global_points(mesh, mesh.vertices)
+    corners = mesh.corner_counts
+    blocks, data = [], {name: [] for name in cell_data}
+    for count in np.unique(corners):
+        rows = np.flatnonzero(corners == count)
+        kind = {3: "triangle", 4: "quad"}.get(int(count), "polygon")
+        blocks.append((kind, mesh.cells[rows, :count]))
+        for name, values in cell_data.items():
+            data[name].append(np.asarray(values)[rows])
+    output = meshio.Mesh(points, blocks, cell_data=data)
+    handle, temporary = tempfile.mkstemp(suffix=".vtu")
+    os.close(handle)
+    try:
+        meshio.write(temporary, output, file_format="vtu")
+        return Path(temporary).read_bytes()
+    finally:
+        os.unlink(temporary)
+
+
+_SCRIPT_HEADER = '''\
+"""Per-element joint tensile strengths for 3DEC, written by toughcal {version}.
+
+NOT YET RUN IN 3DEC. This script has been checked for Python syntax and its assignment logic
+against a stand-in for the itasca module, never in 3DEC itself. The only 3DEC-specific calls are
+in subcontacts() and set_tension() below (itasca.block.subcontact.list(), sc.pos(),
+sc.set_prop("tension", value)); check them against your 3DEC version's Python reference and on a
+small model before use.
+
+Run it from the 3DEC Python console after the joint exists (``program call`` of a .py file, or
+``exec(open(path).read())``). Each sub-contact that lies within PLANE_TOLERANCE of the fracture
+plane gets the tensile strength of the element whose centroid is nearest to it; sub-contacts off
+the plane are left alone. assign() returns (assigned, skipped).
+
+Strength rule: {rule}.
+Mode I toughness K_Ic = {toughness} Pa m^1/2.
+Elements: {count}, element size d = {size} m.
+Injection point (global, m): {injection}.
+Coordinates in m (to 1e-12 of the mesh extent), strengths in Pa (tension positive).
+"""
+
+import math
+
+PLANE_ORIGIN = {origin}
+PLANE_NORMAL = {normal}
+PLANE_AXES = {axes}
+PLANE_TOLERANCE = {tolerance}
+BUCKET = {bucket}
+PROPERTY = "tension"
+
+# element_id, x, y, z (global centroid, m), tensile_strength (Pa)
+ELEMENTS = (
+'''
+
+_SCRIPT_BODY = '''\
+)
+
+
+def subcontacts(itasca):
+    """The joint sub-contacts of the model (3DEC-specific: check for your version)."""
+    return itasca.block.subcontact.list()
+
+
+def set_tension(subcontact, value):
+    """Set the tensile strength of one sub-contact (3DEC-specific: check for your version)."""
+    subcontact.set_prop(PROPERTY, value)
+
+
+def _local(position):
+    offset = [position[k] - PLANE_ORIGIN[k] for k in range(3)]
+    height = sum(offset[k] * PLANE_NORMAL[k] for k in range(3))
+    u = sum(offset[k] * PLANE_AXES[0][k] for k in range(3))
+    v = sum(offset[k] * PLANE_AXES[1][k] for k in range(3))
+    return u, v, height
+
+
+def _buckets():
+    table = {}
+    for index, element in enumerate(ELEMENTS):
+        u, v, _ = _local(element[1:4])
+        key = (math.floor(u / BUCKET), math.floor(v / BUCKET))
+        table.setdefault(key, []).append((u, v, index))
+    return table
+
+
+def nearest_element(position, table=None):
+    """Index in ELEMENTS of the element centroid nearest to a point of the plane."""
+    table = _buckets() if table is None else table
+    u, v, _ = _local(position)
+    i, j = math.floor(u / BUCKET), math.floor(v / BUCKET)
+    ring, best = 0, None
+    while best is None or ring <= best[2] + 1:
+        for a in range(i - ring, i + ring + 1):
+            for b in range(j - ring, j + ring + 1):
+                if max(abs(a - i), abs(b - j)) != ring:
+                    continue
+                for cu, cv, index in table.get((a, b), ()):
+                    distance = math.hypot(cu - u, cv - v)
+                    if best is None or (distance, index) < (best[0], best[1]):
+                        best = (distance, index, math.ceil(distance / BUCKET))
+        ring += 1
+        if ring > 10 ** 6:
+            raise RuntimeError("no element found near the point")
+    return best[1]
+
+
+def assign(itasca):
+    """Give each on-plane sub-contact the strength of its nearest element: (assigned, skipped)."""
+    table = _buckets()
+    assigned = skipped = 0
+    for subcontact in subcontacts(itasca):
+        position = tuple(subcontact.pos())
+        if abs(_local(position)[2]) > PLANE_TOLERANCE:
+            skipped += 1
+            continue
+        set_tension(subcontact, ELEMENTS[nearest_element(position, table)][4])
+        assigned += 1
+    return assigned, skipped
+
+
+if __name__ == "__main__":
+    import itasca
+
+    done, left = assign(itasca)
+    print(f"toughcal: tensile strength set on {done} sub-contacts ({left} off the plane)")
+'''
+
+
+def threedec_script(
+    mesh,
+    strength,
+    *,
+    element_ids=None,
+    injection_point=(0.0, 0.0),
+    rule: str = "corrected",
+    toughness: float | None = None,
+) -> str:
+    """The text of the 3DEC assignment script (see the module docstring; deterministic)."""
+    strength = _check(mesh, "tensile_strength", strength)
+    ids = np.arange(mesh.n_cells) if element_ids is None else np.asarray(element_ids)
+    centres = global_points(mesh, mesh.centroids)
+    if mesh.transform is not None:
+        origin = mesh.transform.origin
+        normal = mesh.transform.normal
+        axes = mesh.transform.basis.T
+    else:
+        origin, normal, axes = np.zeros(3), np.array([0.0, 0.0, 1.0]), np.eye(3)[:2]
+    d = mesh.element_size
+    injection = global_points(mesh, np.asarray(injection_point, dtype=float).reshape(1, 2))[0]
+
+    extent = float(np.ptp(centres, axis=0).max()) or d
+    places = max(0, 12 - math.ceil(math.log10(max(extent, 1e-300))))
+
+    def number(value, fixed: int | None = places) -> str:
+        # Coordinates to 1e-12 of the mesh extent (unit vectors to 1e-12), strengths to 12
+        # significant digits: exact enough to locate elements, free of the last-bit noise of
+        # the plane fit, so that the script is the same on every machine.
+        text = f"{float(value):.{fixed}f}" if fixed is not None else f"{float(value):.12g}"
+        if "." in text and "e" not in text:
+            text = text.rstrip("0")
+            text = text + "0" if text.endswith(".") else text
+        if text in ("-0.0", "-0"):
+            text = "0.0"
+        return text if any(c in text for c in ".e") else text + ".0"
+
+    def vector(values, fixed: int | None = places) -> str:
+        return "(" + ", ".join(number(v, fixed) for v in values) + ")"
+
+    buffer = io.StringIO()
+    buffer.write(
+        _SCRIPT_HEADER.format(
+            version=__version__,
+            rule=rule,
+            toughness=number(toughness, None) if toughness is not None else "not given",
+            size=f"{d:.6g}",
+            count=mesh.n_cells,
+            injection=vector(injection),
+            origin=vector(origin),
+            normal=vector(normal, 12),
+            axes="(" + ", ".join(vector(axis, 12) for axis in axes) + ")",
+            tolerance=number(0.25 * d),
+            bucket=number(d),
+        )
+    )
+    for element, centre, value in zip(ids, centres, strength, strict=True):
+        buffer.write(
+            f"    ({int(element)}, {number(centre[0])}, {number(centre[1])}, "
+            f"{number(centre[2])}, {number(value, None)}),\n"
+        )
+    buffer.write(_SCRIPT_BODY)
+    return buffer.getvalue()
+
+
+def write_strength_outputs(
+    mesh,
+    strength,
+    output_csv,
+    *,
+    geometric_factor=None,
+    distance=None,
+    element_ids=None,
+    injection_point=(0.0, 0.0),
+    rule: str = "corrected",
+    toughness: float | None = None,
+) -> dict[str, Path]:
+    """Write FILE.csv, FILE.vtu and FILE_3dec.py atomically (module docstring); return paths."""
+    paths = output_paths(output_csv)
+    strength = _check(mesh, "tensile_strength", strength)
+    ids = (
+        np.arange(mesh.n_cells, dtype=np.int64)
+        if element_ids is None
+        else np.asarray(element_ids, dtype=np.int64)
+    )
+    if ids.shape != (mesh.n_cells,):
+        raise InputError("element_ids", ids.shape, f"must have one id per element ({mesh.n_cells})")
+    if distance is None:
+        offsets = mesh.centroids - np.asarray(injection_point, dtype=float)
+        distance = np.hypot(offsets[:, 0], offsets[:, 1])
+    cell_data = {
+        "tensile_strength": strength,
+        "geometric_factor": _check(
+            mesh,
+            "geometric_factor",
+            np.ones(mesh.n_cells) if geometric_factor is None else geometric_factor,
+        ),
+        "distance": _check(mesh, "distance", distance),
+        "element_id": ids,
+    }
+    contents = {
+        "csv": strength_csv(mesh, strength).encode(),
+        "vtu": vtu_bytes(mesh, cell_data),
+        "script": threedec_script(
+            mesh,
+            strength,
+            element_ids=ids,
+            injection_point=injection_point,
+            rule=rule,
+            toughness=toughness,
+        ).encode(),
+    }
+    temporaries: dict[str, str] = {}
+    backups: dict[str, str] = {}
+    replaced: list[str] = []
+    try:
+        for key, data in contents.items():
+            target = paths[key]
+            target.parent.mkdir(parents=True, exist_ok=True)
+            handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+            temporaries[key] = temporary
+            with os.fdopen(handle, "wb") as stream:
+                stream.write(data)
+                stream.flush()
+                os.fsync(stream.fileno())
+        for key, temporary in temporaries.items():
+            target = paths[key]
+            if target.exists():
+                handle, backup = tempfile.mkstemp(prefix=f".{target.name}.old.", dir=target.parent)
+                os.close(handle)
+                os.replace(target, backup)
+                backups[key] = backup
+            os.replace(temporary, target)
+            replaced.append(key)
+    except BaseException:
+        # Undo: the targets go back to what they were (absent or their previous content).
+        for key in replaced:
+            if os.path.exists(paths[key]):
+                os.unlink(paths[key])
+        for key, backup in backups.items():
+            os.replace(backup, paths[key])
+        backups.clear()
+        raise
+    finally:
+        for temporary in temporaries.values():
+            if os.path.exists(temporary):
+                os.unlink(temporary)
+        for backup in backups.values():
+            if os.path.exists(backup):
+                os.unlink(backup)
+    return paths
