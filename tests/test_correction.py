@@ -447,3 +447,25 @@ def test_failed_write_leaves_previous_outputs_untouched(tmp_path, monkeypatch):
     monkeypatch.setattr(os, "replace", real)
     assert {key: path.read_bytes() for key, path in paths.items()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths.values())
+
+
+def test_negative_pore_convention_strength_is_refused_and_nothing_written(tmp_path, capsys):
+    # The paper's set-up (20 MPa confining stress, 10 MPa pore pressure) in the pore convention:
+    # the honest strength is about -9 MPa; the mesh mode says so, exits 2 and writes nothing.
+    mesh = triangle_mesh(2.0, 30.0)
+    path = tmp_path / "plane.vtu"
+    meshio.write(path, meshio.Mesh(np.column_stack([mesh.vertices, np.zeros(mesh.n_vertices)]),
+                                   [("triangle", mesh.cells)]))
+    code = main(["strength", "--mesh", str(path), "--injection-point", "0,0", "--toughness",
+                 "0.94e6", "--ahead-pressure", "pore", "--confining-stress", "20e6",
+                 "--pore-pressure", "10e6", "--output", str(tmp_path / "out" / "s.csv")])
+    assert code == 2
+    assert "negative" in capsys.readouterr().err
+    assert _no_outputs(tmp_path / "out")
+    rock = types.SimpleNamespace(toughness=0.94e6, confining_stress=20e6, pore_pressure=10e6)
+    fracture = corrected_strength(mesh, rock, (0.0, 0.0), "fracture")
+    pore = corrected_strength(mesh, rock, (0.0, 0.0), "pore")
+    # The pore-convention strength is the fracture one less (sigma0 - p_pore) + p_c(r), with
+    # p_c > 0 where the relation is fitted (r >= 8 d).
+    far = distance_from_injection(mesh, (0.0, 0.0)) >= 8 * mesh.element_size
+    assert np.all(fracture[far] - pore[far] > 10e6)
