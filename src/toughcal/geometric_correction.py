@@ -27,7 +27,8 @@ grid, :data:`SQUARE_REFERENCE`, removes it. The geometric factor is
     g_j = F_j(patch) / F_square(d/r_j),
 
 which is 1 on average over a ring of a square grid at every r, and carries the mesh family's
-mean level elsewhere (about +2 % on jittered quadrilaterals and triangles).
+mean level elsewhere (over r = 10-28 d: +1.8 % on the perturbed grid, +2.9 % on triangles,
+-0.9 % on Voronoi cells).
 
 Everything is computed from the mesh and the injection point before any growth run, vectorised
 (batched dense solves of about 50 unknowns per element) and deterministic: ties in r (symmetric
