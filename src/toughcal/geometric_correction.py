@@ -312,10 +312,22 @@ CORRECTED_STRENGTH_FACTOR = (0.9147, -0.2443)
 
 def corrected_strength_factor(relation, family: str, element_size: float, distance):
     """A(d/r) of the corrected model: the relation's ``<family>-corrected`` entry if it has one,
-    else :data:`CORRECTED_STRENGTH_FACTOR` (fitted on square grids)."""
+    else :data:`CORRECTED_STRENGTH_FACTOR` (fitted on square grids). The fallback is the
+    displacement-discontinuity model's: a family of another elasticity model (``blocks``) must
+    have its own ``<family>-corrected`` entry (InputError otherwise)."""
+    from .calibration.relation import MODEL_FAMILIES
+
     name = f"{family}-corrected"
     if relation is not None and name in relation.families:
         return relation.strength_factor(name, element_size, distance)
+    if family in MODEL_FAMILIES.values():
+        raise InputError(
+            "relation",
+            name,
+            f"is needed for the corrected strength of the {family} model (the fallback A(d/r) "
+            "is the displacement-discontinuity model's): calibrate it with toughcal calibrate "
+            f"--models {family}",
+        )
     limit, slope = CORRECTED_STRENGTH_FACTOR
     x = element_size / np.maximum(np.asarray(distance, dtype=float), element_size)
     return limit * (1.0 + slope * x)
@@ -329,8 +341,12 @@ def corrected_strength(
     relation=None,
     *,
     centring: bool | CentringSettings = True,
+    family: str | None = None,
 ) -> np.ndarray:
     """sigma_t,j = A(d/r_j) g_j K_Ic/sqrt(d) (Pa), the corrected strength of every element.
+
+    ``family`` is the relation family (default the mesh family; ``"blocks"`` for the
+    block-and-joint model, whose A(d/r) is the relation's ``blocks-corrected`` entry).
 
     In the pore convention the pressure the element ahead misses is subtracted as in the
     calibrated relation, ``- (sigma0 - p_pore) - p_c(r_j)`` (docs/calibration.md); the values
@@ -342,7 +358,7 @@ def corrected_strength(
     containing_cell(mesh, injection_point)
     d = mesh.element_size
     distance = distance_from_injection(mesh, injection_point)
-    family = mesh_family(mesh)
+    family = family or mesh_family(mesh)
     factor = corrected_strength_factor(relation, family, d, distance)
     strength = factor * geometric_factor(mesh, injection_point, centring=centring)
     strength = strength * toughness / math.sqrt(d)

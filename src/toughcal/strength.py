@@ -68,7 +68,9 @@ def strength_field(
     if corrected:
         from .geometric_correction import corrected_strength
 
-        return corrected_strength(mesh, rock, injection_point, ahead_pressure, relation)
+        return corrected_strength(
+            mesh, rock, injection_point, ahead_pressure, relation, family=family
+        )
     return relation.tensile_strength(
         family or mesh_family(mesh),
         rock.toughness,

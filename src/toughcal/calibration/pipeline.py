@@ -14,8 +14,11 @@
 The elasticity models to calibrate are ``plan.models``: ``ddm`` (the displacement-discontinuity
 model, one family per mesh family; the default) and ``blocks`` (the block-and-joint model, family
 ``blocks``: square grids, a = 1 runs to ``plan.block_radius_cells`` final radii, the block 16
-radii wide; verified by one calibrated run in each convention). Block runs take minutes and up to
-about 6 GB each (R = 22 d), so they run ``plan.block_workers`` at a time (default one).
+radii wide; verified by one calibrated run in each convention; and the corrected block model's
+family ``blocks-corrected``, A(d/r) of sigma_t = A g K_Ic/sqrt(d) with the geometric factor g,
+from one run of the pure factor, verified with the corrected strength). Block runs take minutes
+and up to about 6 GB each (R = 22 d), so they run ``plan.block_workers`` at a time (default
+one); runs on the same block in one worker share its factorisation (``cached_block_joint``).
 """
 
 from __future__ import annotations
@@ -122,10 +125,13 @@ CALIBRATION_MODELS = ("ddm", "blocks")
 
 
 def point_family(parameters: dict[str, Any]) -> str:
-    """The relation family a sweep point belongs to: its mesh family, or ``blocks``."""
-    if parameters.get("model", "ddm") == "blocks":
-        return "blocks"
-    return parameters["mesh"]
+    """The relation family a sweep point belongs to: its mesh family, or ``blocks`` for the
+    block model; with the geometric factor in its strength (rules ``geometric`` and
+    ``corrected``) the corrected model's family ``<family>-corrected``."""
+    family = "blocks" if parameters.get("model", "ddm") == "blocks" else parameters["mesh"]
+    if parameters.get("strength", "uniform") in ("geometric", "corrected"):
+        return f"{family}-corrected"
+    return family
 
 
 def _family_seeds(plan: CalibrationPlan, family: str) -> Sequence[int]:
@@ -147,13 +153,23 @@ def fit_points(plan: CalibrationPlan) -> list[dict[str, Any]]:
             {"mesh": "square", "model": "blocks", "final_radius_cells": radius}
             for radius in plan.block_radius_cells
         ]
+        # The corrected block model: the pure geometric factor (no centring term) at A = 1.
+        points.append(
+            {
+                "mesh": "square",
+                "model": "blocks",
+                "strength": "geometric",
+                "final_radius_cells": max(plan.block_radius_cells),
+            }
+        )
     return points
 
 
 def _block_verification_points(plan: CalibrationPlan, relation_path: str) -> list[dict[str, Any]]:
-    """The block model with its calibrated relation: the fracture convention, and the pore
-    convention at the first non-zero pore group G, at the largest fit radius (the point
-    defaults, d = 1 m: the fracture-convention model depends on them only through R/d)."""
+    """The block model with its calibrated relation (fracture convention; pore convention at
+    the first non-zero pore group G) and with the corrected strength (fracture convention), at
+    the largest fit radius (the point defaults, d = 1 m: the fracture-convention model depends
+    on them only through R/d)."""
     common = {
         "mesh": "square",
         "model": "blocks",
@@ -161,7 +177,7 @@ def _block_verification_points(plan: CalibrationPlan, relation_path: str) -> lis
         "relation": relation_path,
         "final_radius_cells": max(plan.block_radius_cells),
     }
-    points = [dict(common)]
+    points = [dict(common), {**common, "strength": "corrected"}]
     if plan.pore_groups:
         group = next((value for value in plan.pore_groups if value > 0), plan.pore_groups[0])
         toughness = POINT_DEFAULTS["toughness"]

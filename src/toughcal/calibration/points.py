@@ -4,10 +4,14 @@
 store it) and returns the run's numbers: the per-level staircase (for fits), the window errors
 against the K vertex, circularity and apparent-toughness spread.
 
-``model`` selects the elasticity back end: ``ddm`` (displacement discontinuities, default) or
-``blocks`` (the block-and-joint model, square grids only: :mod:`toughcal.elasticity.blocks`),
-whose block is ``block_size_radii`` final radii wide (default 16: far faces 8 radii from the
-fracture centre) with contacts of normal stiffness ``joint_stiffness_ratio`` E'/d (default 100).
+``strength`` is a rule of ``toughcal grow`` (``uniform``, ``calibrated``, ``corrected``) or
+``geometric``, the pure geometric factor times ``strength_factor`` (no centring term), whose
+levels calibrate the corrected model's A(d/r); ``factor_used`` in the results is then that
+uniform level. ``model`` selects the elasticity back end: ``ddm`` (displacement
+discontinuities, default) or ``blocks`` (the block-and-joint model, square grids only:
+:mod:`toughcal.elasticity.blocks`), whose block is ``block_size_radii`` final radii wide
+(default 16: far faces 8 radii from the fracture centre) with contacts of normal stiffness
+``joint_stiffness_ratio`` E'/d (default 100).
 """
 
 from __future__ import annotations
@@ -136,6 +140,10 @@ def growth_point(parameters: dict[str, Any], progress=None) -> dict[str, Any]:
             strength + (values["confining_stress"] - values["pore_pressure"]) + raw["net_pressure"]
         )
     factor_used = strength * math.sqrt(history.element_size) / case.rock.toughness
+    if values["strength"] == "geometric":
+        # sigma_t = factor g_j K_Ic/sqrt(d): the uniform level multiplying the geometric factor
+        # is what the scaling law rescales (and what the corrected model's A(d/r) replaces).
+        factor_used = np.full(first_cells.size, float(values["strength_factor"]))
     toughness_by_sector = history.apparent_toughness_by_sector(20.0 * history.element_size)
     filled = toughness_by_sector[toughness_by_sector > 0]
     spread = float(filled.max() / filled.min() - 1.0) if filled.size > 1 else None

@@ -48,8 +48,12 @@ class StrengthSpec:
     """How the per-element tensile strength is set.
 
     rule: ``uniform`` (sigma_t = factor K_Ic/sqrt(d)), ``calibrated`` (the universal relation),
-    ``corrected`` (calibrated with the per-element geometric correction) or ``field`` (read
-    from ``field_path``, a CSV of ``element_id,x,y,area,tensile_strength``).
+    ``corrected`` (calibrated with the per-element geometric correction), ``geometric``
+    (sigma_t = factor g_j K_Ic/sqrt(d) with the pure geometric factor g_j, no centring term:
+    the corrected model's counterpart of a uniform factor, from which the strength scaling law
+    calibrates its A(d/r)) or ``field`` (read from ``field_path``, a CSV of
+    ``element_id,x,y,area,tensile_strength``). ``calibrated`` and ``corrected`` use the relation
+    family of the run's elasticity model (``relation_family``: ``blocks`` for the block model).
     """
 
     rule: str = "uniform"
@@ -125,6 +129,14 @@ def _corrected(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> n
     return _relation_strength(mesh, case, spec, run, corrected=True)
 
 
+def _geometric(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
+    from ..geometric_correction import geometric_factor
+
+    toughness = case.rock.toughness
+    factor = geometric_factor(mesh, run.injection_point, centring=False)
+    return spec.factor * factor * toughness / math.sqrt(mesh.element_size)
+
+
 def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
     from ..calibration.relation import load_relation, relation_family
     from ..strength import strength_field
@@ -145,6 +157,7 @@ _STRENGTH_BUILDERS: dict[str, Callable[..., np.ndarray]] = {
     "uniform": _uniform,
     "calibrated": _calibrated,
     "corrected": _corrected,
+    "geometric": _geometric,
     "field": _field_strength,
 }
 STRENGTH_RULES = tuple(_STRENGTH_BUILDERS)

@@ -38,6 +38,9 @@ def plot_strength_factor(relation, pooled, axes) -> None:
     axes.legend(fontsize=7)
 
 
+_BLOCK_COLOURS = {"blocks": "C3", "blocks-corrected": "C2"}
+
+
 def _window_values(values) -> np.ndarray:
     return np.array([np.nan if value is None else 100 * value for value in values])
 
@@ -46,7 +49,7 @@ def plot_radius_errors(table, windows, axes_fracture, axes_pore=None) -> None:
     """Square-grid window errors. Left: fracture convention, a = 1 / best constant a / the
     relation. Right: pore convention, the relation and the naive fracture relation, per G.
     Rows of the block model's ``blocks`` family (square grids too) are drawn in red, labelled
-    "blocks".
+    "blocks", those of its corrected family ``blocks-corrected`` in green.
 
     The parameter sets give identical dimensionless runs, so each curve is drawn once (the first
     row of its kind)."""
@@ -54,7 +57,7 @@ def plot_radius_errors(table, windows, axes_fracture, axes_pore=None) -> None:
     drawn = set()
     for row in table:
         family = row.get("mesh")
-        if family not in ("square", "blocks") or "relation" not in row:
+        if family not in ("square", "blocks", "blocks-corrected") or "relation" not in row:
             continue
         rule = row.get("rule", "relation")
         naive = rule != "relation"
@@ -62,24 +65,25 @@ def plot_radius_errors(table, windows, axes_fracture, axes_pore=None) -> None:
         if key in drawn:
             continue
         drawn.add(key)
-        blocks = family == "blocks"
-        prefix = "blocks: " if blocks else ""
+        blocks = family.startswith("blocks")
+        prefix = f"{family}: " if blocks else ""
         values = _window_values(row["relation"])
         if row["ahead_pressure"] == "fracture":
             axes_fracture.plot(
-                centres, values, "o-", color="C3" if blocks else "C0",
+                centres, values, "o-", color=_BLOCK_COLOURS.get(family, "C3") if blocks else "C0",
                 label=f"{prefix}calibrated relation",
             )
             if "uniform_a1" in row:
                 axes_fracture.plot(
                     centres, _window_values(row["uniform_a1"]), "s--",
-                    color="C3" if blocks else "k", label=f"{prefix}a = 1",
+                    color=_BLOCK_COLOURS.get(family, "C3") if blocks else "k",
+                    label=f"{prefix}a = 1",
                 )
                 axes_fracture.plot(
                     centres,
                     _window_values(row["best_constant"]),
                     "^:",
-                    color="C3" if blocks else "C1",
+                    color=_BLOCK_COLOURS.get(family, "C3") if blocks else "C1",
                     label=f"{prefix}best constant a = {row['best_constant_factor']:.3f}",
                 )
         elif axes_pore is not None:
@@ -94,7 +98,7 @@ def plot_radius_errors(table, windows, axes_fracture, axes_pore=None) -> None:
                     values,
                     "o-",
                     ms=7 - 2 * len(drawn) % 5,
-                    color="C3" if blocks else None,
+                    color=_BLOCK_COLOURS.get(family, "C3") if blocks else None,
                     label=f"{prefix}pore relation, G={group:g}",
                 )
     for axes, title in (
