@@ -11,7 +11,8 @@ its peak resident memory is its own. The strength rule is a parameter: ``--stren
 calibrated relation of each model's own family: ``square`` for the DDM, ``blocks`` for the block
 model; ``corrected`` adds the geometric correction, as ``toughcal grow --strength``) or
 ``--strength-rule MODULE:FUNCTION``, a callable ``(mesh, case) -> per-cell tensile strength
-(Pa)``.
+(Pa)``; ``own-digital`` (block model only) is the investigation of docs/blocks.md: the
+correction's rule with the block model's own digital-disc factor instead of the DDM patch.
 """
 
 from __future__ import annotations
@@ -142,6 +143,75 @@ def _calibrate_factor(model, mesh, case, response, settings, k_vertex) -> dict:
     return {"factor": 0.5 * (low + high), "interval": (low, high)}
 
 
+def block_digital_factor(mesh, joint) -> np.ndarray:
+    """F_j of the block model itself: (sigma_j + p) d^(1/2)/K_I at cell j when the digital disc
+    D_j = {k: r_k < r_j} carries a unit net pressure (the geometric correction's configuration,
+    docs/correction.md section 1, solved exactly with the block's own response instead of the
+    DDM patch), with K_I = 2 p (R_eq(D_j)/pi)^(1/2). The discs are nested: breaking the cells in
+    order of r, one radius at a time, gives every F_j in one pass. NaN at the injection cell."""
+    from toughcal.elasticity.blocks import BlockResponse
+
+    d = mesh.element_size
+    distance = np.hypot(*mesh.centroids.T)
+    order = np.argsort(distance, kind="stable")
+    ordered = distance[order]
+    starts = np.flatnonzero(np.diff(ordered) > 1e-9 * np.maximum(ordered[1:], d)) + 1
+    response = BlockResponse(mesh, joint)
+    factor = np.full(mesh.n_cells, np.nan)
+    area = 0.0
+    for index, cells in enumerate(np.split(order, starts)):
+        if index:
+            toughness = 2.0 * math.sqrt(math.sqrt(area / math.pi) / math.pi)
+            factor[cells] = (response.unit_stress(cells) + 1.0) * math.sqrt(d) / toughness
+        response.add_broken(cells)
+        area += float(mesh.areas[cells].sum())
+    return factor
+
+
+def _own_digital_strength(mesh, case, response, settings, k_vertex) -> tuple[np.ndarray, dict]:
+    """The geometric correction's rule with the block model's own digital-disc factor g_b (ring
+    mean 1 by a quadratic fit in d/r over r >= 4 d) and an A(d/r) fitted, by the strength
+    scaling law, on a first run of g_b alone on the same block (in-sample: an optimistic
+    reading), times the correction's centring term."""
+    from toughcal.calibration.fit import fit_relation, level_ratios
+    from toughcal.elasticity.blocks import BlockResponse
+    from toughcal.geometric_correction import centring_factor, geometric_factor
+    from toughcal.growth.toughness import grow_toughness_dominated
+
+    d = mesh.element_size
+    toughness = case.rock.toughness
+    distance = np.hypot(*mesh.centroids.T)
+    own = block_digital_factor(mesh, response.joint)
+    ring = np.isfinite(own) & (distance >= 4.0 * d)
+    trend = np.polyfit(d / distance[ring], own[ring], 2)
+    g_own = np.where(
+        np.isfinite(own), own / np.polyval(trend, d / np.maximum(distance, d)), 1.0
+    )
+    first = grow_toughness_dominated(
+        mesh, BlockResponse(mesh, response.joint), g_own * toughness / math.sqrt(d), settings
+    )
+    levels = level_ratios(first, k_vertex)
+    fit = fit_relation(levels["scaled_distance"], levels["ratio"] ** 2.5, 8.0)
+    x = d / np.maximum(distance, d)
+    strength = fit(x) * g_own * centring_factor(mesh) * toughness / math.sqrt(d)
+    g_ddm = geometric_factor(mesh, centring=False)
+    inside = ring & (distance >= 4.0 * d)
+    details = {
+        "own_factor_scatter": float(np.std(g_own[inside])),
+        "ddm_factor_scatter": float(np.std(g_ddm[inside])),
+        "correlation_with_ddm": float(np.corrcoef(g_own[inside], g_ddm[inside])[0, 1]),
+        "log_slope_on_ddm": float(
+            np.polyfit(np.log(g_ddm[inside]), np.log(g_own[inside]), 1)[0]
+        ),
+        "fitted_A": [fit.limit, fit.slope],
+        "first_pass_circularity": first.circularity(),
+    }
+    # Mirror-exact, for the quarter model.
+    from toughcal.growth.runner import mirror_symmetric_strength
+
+    return mirror_symmetric_strength(mesh, strength, (0.0, 0.0)), details
+
+
 def run_growth(
     model: str, element_size: float, rule: str | None, factor: float, calibrate: bool = False
 ) -> dict:
@@ -156,7 +226,12 @@ def run_growth(
     case = _case()
     reference = _k_vertex_radius(case)
     mesh = square_grid(element_size, 2.5 * reference)
-    strength = _strength(rule, factor, mesh, case, model)
+    own_digital = rule == "own-digital"
+    if own_digital and model != "blocks":
+        raise SystemExit("--strength-rule own-digital needs --models blocks")
+    strength = (
+        np.ones(mesh.n_cells) if own_digital else _strength(rule, factor, mesh, case, model)
+    )
     started = time.perf_counter()
     if model.startswith("blocks"):
         tetrahedra = "overlaid" if model == "blocks-overlaid" else "mirrored"
@@ -179,6 +254,14 @@ def run_growth(
         confining_stress=case.rock.confining_stress,
         pore_pressure=case.rock.pore_pressure,
     )
+    extra = {}
+    if own_digital:
+        k_vertex = _k_vertex_function(case)
+        strength, extra = _own_digital_strength(mesh, case, response, settings, k_vertex)
+        from toughcal.elasticity.blocks import BlockResponse
+
+        response = BlockResponse(mesh, response.joint)
+        built = time.perf_counter()
     history = grow_toughness_dominated(mesh, response, strength, settings)
     grown = time.perf_counter()
     radius = history.final_equivalent_radius
@@ -215,6 +298,7 @@ def run_growth(
         "factor_seconds": details.get("factor_seconds"),
         "block_half_width": details.get("block_half_width"),
         "net_pressure": history.final_net_pressure,
+        **extra,
     }
 
 
