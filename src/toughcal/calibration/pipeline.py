@@ -393,7 +393,8 @@ def verification_table(
         family = point_family(parameters)
         results = record["results"]
         group = (parameters.get("confining_stress", 0.0) - parameters.get("pore_pressure", 0.0)) * (
-            math.sqrt(parameters.get("element_size", 1.0)) / parameters.get("toughness", 0.94e6)
+            math.sqrt(parameters.get("element_size", POINT_DEFAULTS["element_size"]))
+            / parameters.get("toughness", POINT_DEFAULTS["toughness"])
         )
         row = {
             "mesh": family,
