@@ -11,8 +11,10 @@ its peak resident memory is its own. The strength rule is a parameter: ``--stren
 calibrated relation of each model's own family: ``square`` for the DDM, ``blocks`` for the block
 model; ``corrected`` adds the geometric correction, as ``toughcal grow --strength``) or
 ``--strength-rule MODULE:FUNCTION``, a callable ``(mesh, case) -> per-cell tensile strength
-(Pa)``; ``own-digital`` (block model only) is the investigation of docs/blocks.md: the
-correction's rule with the block model's own digital-disc factor instead of the DDM patch.
+(Pa)``; ``ddm-corrected`` is the displacement-discontinuity model's corrected rule as it is
+(its square-grid A(d/r)) on any model; ``own-digital`` (block model only) is the
+investigation of docs/blocks.md: the correction's rule with the block model's own digital-disc
+factor instead of the DDM patch.
 """
 
 from __future__ import annotations
@@ -46,11 +48,15 @@ def _case():
 
 
 def _strength(rule: str | None, factor: float, mesh, case, model: str = "ddm") -> np.ndarray:
-    if rule in ("calibrated", "corrected"):
+    if rule in ("calibrated", "corrected", "ddm-corrected"):
         from toughcal.calibration.relation import relation_family
         from toughcal.strength import strength_field
 
-        family = relation_family(mesh, "blocks" if model.startswith("blocks") else "ddm")
+        # "ddm-corrected": the displacement-discontinuity model's corrected rule as it is (its
+        # square-grid A(d/r)), whatever the model: what a user who ignores the model gets.
+        own_model = "blocks" if model.startswith("blocks") and rule != "ddm-corrected" else "ddm"
+        family = relation_family(mesh, own_model)
+        rule = "corrected" if rule == "ddm-corrected" else rule
         return strength_field(
             mesh, case.rock, (0.0, 0.0), "fracture", corrected=rule == "corrected", family=family
         )
@@ -376,7 +382,10 @@ def _markdown(penny, stiffness, growth, command) -> str:
             "E' = 5e9 Pa, K' = 3e6 Pa m^1/2, Q0 = 0.01 m^3/s; strength A=a: uniform "
             "sigma_t = a K_Ic/sqrt(d); calibrated: the packaged relation of the model's own "
             "family (DDM: square, block model: blocks); corrected: that calibration with the "
-            "geometric correction (toughcal grow --strength corrected); else the named rule; "
+            "geometric correction (toughcal grow --strength corrected; block model: the "
+            "blocks-corrected A(d/r)); ddm-corrected: the DDM's corrected rule as it is (its "
+            "square-grid A(d/r)) on the block model; own-digital: the correction's rule with the "
+            "block model's own digital-disc factor and an in-sample A (docs/blocks.md); "
             "fracture-pressure convention ahead of the front; square grid 2.5 R_K wide; block "
             "16 R_K wide (far faces 8 R_K away). Radius error of R_eq against the K vertex "
             "R_K = 0.8546 (E' Q0 t/K')^(2/5); circularity = min/max of 16 sector radii.",
@@ -403,13 +412,13 @@ def _markdown(penny, stiffness, growth, command) -> str:
             "Radius error by window of R_eq/d: mean of R_eq/R_K - 1 over the break levels in "
             "the window (staircase midpoints), with the band (min before, max after a break).",
             "",
-            "| model | d (m) | window R/d | levels | mean | band |",
-            "|---|---|---|---|---|---|",
+            "| model | strength | d (m) | window R/d | levels | mean | band |",
+            "|---|---|---|---|---|---|---|",
         ]
         for row in growth:
             for window in row.get("windows", []):
                 lines.append(
-                    f"| {row['model']} | {row['element_size']:g} "
+                    f"| {row['model']} | {row.get('strength', '-')} | {row['element_size']:g} "
                     f"| {window['window_low']:g}-{window['window_high']:g} | {window['count']} "
                     f"| {100 * window['mean']:+.2f} % | {100 * window['band_low']:+.2f} % to "
                     f"{100 * window['band_high']:+.2f} % |"
