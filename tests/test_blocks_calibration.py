@@ -44,6 +44,7 @@ from toughcal.growth.runner import (  # noqa: E402
 )
 from toughcal.mesh import square_grid, triangle_mesh  # noqa: E402
 from toughcal.mesh.factory import MeshSpec  # noqa: E402
+from toughcal.reference.radial import KVertex  # noqa: E402
 from toughcal.validation import InputError  # noqa: E402
 
 SMALL = {"model": "blocks", "element_size": 8.0, "final_radius_cells": 10.0}
@@ -237,3 +238,75 @@ def test_strength_cli_blocks_family(capsys):
     assert document["radius_error_band"] is not None
     assert main([*arguments, "--model", "blocks", "--mesh", "triangles"]) == 2
     assert "mesh" in capsys.readouterr().err
+
+
+# -- acceptance numbers (slow: the d = 2 block takes about 4 minutes and 6 GB) ------------------
+def _toughness_run(element_size: float, rule: str):
+    case = _toughness_case()
+    spec = ToughnessRunSpec(
+        mesh=MeshSpec(element_size=element_size), strength=StrengthSpec(rule=rule), model="blocks"
+    )
+    return case, run_toughness(case, spec)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("element_size", [4.0, 2.0])
+def test_corrected_block_model_meets_the_issue_acceptance(element_size):
+    """Issue 11: with the calibrated and corrected strength (blocks-corrected A(d/r) times the
+    geometric factor with its centring term) the paper's toughness case on the block model is
+    within 2 % of the K vertex and its circularity is at least 0.93 (measured: +1.01 %, 0.986 at
+    d = 4; +0.03 %, 0.997 at d = 2). Beside it the DDM's corrected rule as it is (its
+    square-grid A) misses the radius by more than 5 % (measured +9.9 %, +7.4 %): the geometric
+    factor carries over to the block model, the level A does not."""
+    from toughcal.geometric_correction import CORRECTED_STRENGTH_FACTOR
+
+    case, history = _toughness_run(element_size, "corrected")
+    reference = 41.737
+    assert abs(history.final_equivalent_radius / reference - 1.0) < 0.02
+    assert history.circularity() >= 0.93
+    # Within the calibrated range (R/d >= 10) every window is within 1 % of the K vertex (the
+    # centring term's known bias is +0.75 % at R = 12.5 d).
+    k_vertex = KVertex(case).radius
+    for window in history.radius_errors(k_vertex)[:3]:
+        if window["count"]:
+            assert abs(window["mean"]) < 0.01
+    relation = load_relation()
+    blocks = relation.strength_factor("blocks-corrected", 1.0, 20.0)
+    limit, slope = CORRECTED_STRENGTH_FACTOR
+    ddm = limit * (1.0 + slope / 20.0)
+    # The two levels differ by far more than the radius tolerance allows: (ratio)^(2/5) > 5 %.
+    assert (blocks / ddm) ** 0.4 > 1.05
+
+
+@pytest.mark.slow
+def test_calibrated_block_model_centres_every_window():
+    """The blocks family on the toughness case at d = 2 (R/d up to 21): every window of R/d
+    10-30 within 1 % of the K vertex (measured -0.28, -0.15, -0.19 %), where a = 1 gives +1.1 %
+    to -0.5 % and the front stays octagonal (circularity below 0.93 without the correction)."""
+    case, history = _toughness_run(2.0, "calibrated")
+    windows = [w for w in history.radius_errors(KVertex(case).radius)[:3] if w["count"]]
+    assert len(windows) == 3
+    assert all(abs(window["mean"]) < 0.01 for window in windows)
+    assert history.circularity() < 0.93
+
+
+@pytest.mark.slow
+def test_calibrate_cli_fits_the_block_families(tmp_path, capsys):
+    """``toughcal calibrate --quick --models blocks``: a = 1 and geometric runs to R = 12 d, the
+    fit of blocks and blocks-corrected, verification in both conventions (about a minute). The
+    quick fit (levels 8-12 d only: 16 and 35 levels) agrees with the packaged families at
+    r = 10 d within their rms level scatter (2 % and 0.8 %, rounded up; the mean of the levels
+    scatters four to six times less; measured 0.5 % and 0.005 %)."""
+    arguments = ["calibrate", "--quick", "--models", "blocks", "--quiet", "--workers", "0",
+                 "--store", str(tmp_path / "store.sqlite"), "--output", str(tmp_path)]
+    assert main(arguments) == 0
+    document = json.loads((tmp_path / "relation.json").read_text())
+    assert set(document["families"]) == {"blocks", "blocks-corrected"}
+    assert set(document["provenance"]["verification"]) == {"blocks", "blocks-corrected"}
+    quick = StrengthRelation.from_dict(document)
+    packaged = load_relation()
+    for family, tolerance in (("blocks", 0.02), ("blocks-corrected", 0.01)):
+        assert float(quick.strength_factor(family, 1.0, 10.0)) == pytest.approx(
+            float(packaged.strength_factor(family, 1.0, 10.0)), rel=tolerance
+        )
+    assert "blocks-corrected" in capsys.readouterr().out
