@@ -104,11 +104,16 @@ def test_plan_models_select_the_points():
     assert all("model" not in point for point in fit_points(default))  # DDM keys unchanged
     both = CalibrationPlan(models=("ddm", "blocks"))
     blocks = [point for point in fit_points(both) if point.get("model") == "blocks"]
-    assert [point["final_radius_cells"] for point in blocks] == [12.0, 22.0]
-    assert {point_family(point) for point in blocks} == {"blocks"}
+    # a = 1 at both radii (the smaller one checks self-similarity), the pure geometric factor at
+    # the larger one (the corrected model's A).
+    assert [(p["final_radius_cells"], p.get("strength", "uniform")) for p in blocks] == [
+        (12.0, "uniform"), (22.0, "uniform"), (22.0, "geometric")]
+    assert [point_family(point) for point in blocks] == ["blocks", "blocks", "blocks-corrected"]
     checks = [p for p in verification_points(both, "r.json") if p.get("model") == "blocks"]
-    assert {p.get("ahead_pressure", "fracture") for p in checks} == {"fracture", "pore"}
-    assert all(p["strength"] == "calibrated" and p["final_radius_cells"] == 22.0 for p in checks)
+    assert sorted((p["strength"], p.get("ahead_pressure", "fracture")) for p in checks) == [
+        ("calibrated", "fracture"), ("calibrated", "pore"), ("corrected", "fracture")]
+    assert all(p["final_radius_cells"] == 22.0 for p in checks)
+    assert {point_family(p) for p in checks} == {"blocks", "blocks-corrected"}
     for bad in ({"models": ("fem",)}, {"models": ()}, {"models": ("blocks",),
                                                        "block_radius_cells": (40.0,)}):
         with pytest.raises(InputError):
@@ -167,6 +172,45 @@ def test_packaged_relation_has_the_blocks_family_with_its_own_provenance():
     # Self-similarity of the block model: runs to 12 d and 22 d (far faces at 8 final radii)
     # give the same levels within 0.1 % (measured 1e-4).
     assert fit["self_similarity"]["max_relative_difference"] < 1e-3
+
+
+def test_corrected_strength_of_the_block_model_uses_its_own_level():
+    """corrected = A_blocks-corrected(d/r) g c K_Ic/sqrt(d), with the correction's own g and c
+    (the same formula: 1e-13); a relation without ``blocks-corrected`` is refused rather than
+    silently falling back to the DDM's level (21 % lower)."""
+    from toughcal.geometric_correction import geometric_factor
+    from toughcal.materials import Rock
+    from toughcal.strength import strength_field
+
+    grid = square_grid(1.0, 21.0)
+    rock = Rock.from_plane_strain_modulus(5e9, 0.94e6, 0.3)
+    relation = load_relation()
+    strength = strength_field(grid, rock, (0.0, 0.0), "fracture", True, relation, family="blocks")
+    distance = np.hypot(*grid.centroids.T)
+    expected = (
+        relation.strength_factor("blocks-corrected", 1.0, distance)
+        * geometric_factor(grid, (0.0, 0.0))
+        * 0.94e6
+    )
+    np.testing.assert_allclose(strength, expected, rtol=1e-13)
+    without = StrengthRelation(
+        {"blocks": relation.family("blocks")}, {"command": "test"}
+    )
+    with pytest.raises(InputError, match="blocks-corrected"):
+        strength_field(grid, rock, (0.0, 0.0), "fracture", True, without, family="blocks")
+
+
+def test_geometric_rule_records_its_uniform_level():
+    """Strength rule ``geometric`` (the corrected model's calibration run): sigma_t = factor g_j
+    K_Ic/sqrt(d) with the uncentred g; the levels record the factor (what the scaling law
+    rescales), not g at the breaking cell. The DDM at R = 12 d keeps it fast."""
+    run = growth_point(
+        {"strength": "geometric", "strength_factor": 1.1, "final_radius_cells": 12.0}
+    )
+    np.testing.assert_allclose(run["levels"]["factor_used"], 1.1, rtol=0, atol=0)
+    uniform = growth_point({"strength_factor": 1.1, "final_radius_cells": 12.0})
+    # The geometric factor changes the break sequence (square grid: rounder front).
+    assert run["circularity"] > uniform["circularity"]
 
 
 # -- the runner and the CLI -------------------------------------------------------------------
