@@ -32,6 +32,19 @@ def test_calibrate_writes_relation_tables_and_figures(tmp_path, capsys):
     assert "square" in capsys.readouterr().out
 
 
+def _wait_for_group_exit(group: int, timeout: float = 30.0) -> None:
+    """The runner's worker may outlive it by a moment while the kernel tears it down; it holds
+    the store's lock until then, so wait for the whole process group to be gone."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(group, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"process group {group} still alive {timeout} s after SIGKILL")
+
+
 def test_killed_calibration_resumes_without_losing_or_recomputing(tmp_path):
     """SIGKILL the runner (and its workers) once the store holds finished points; the re-run
     recomputes none of them (one attempt each) and ends with the same relation and table as an
@@ -58,6 +71,7 @@ def test_killed_calibration_resumes_without_losing_or_recomputing(tmp_path):
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
         process.wait(timeout=30)
+        _wait_for_group_exit(process.pid)
     if len(finished_before) < 2:
         pytest.fail("the sweep finished or stalled before two points were in the store")
     assert main(_calibrate(killed, "--workers", "1")) == 0
