@@ -71,7 +71,7 @@ __all__ = [
     "geometric_factor",
     "centring_factor",
     "corrected_factor",
-    "CORRECTED_STRENGTH_FACTOR",
+    "CORRECTED_FAMILY",
     "corrected_strength_factor",
     "corrected_strength",
 ]
@@ -162,9 +162,7 @@ def _patch_pairs(mesh, distance: np.ndarray, patch_radius: float):
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     both = np.concatenate([pairs, pairs[:, ::-1]])
     target, source = both[:, 0], both[:, 1]
-    nearer = distance[source] < distance[target] - ORDER_TOLERANCE * np.maximum(
-        distance[target], d
-    )
+    nearer = distance[source] < distance[target] - ORDER_TOLERANCE * np.maximum(distance[target], d)
     target, source = target[nearer], source[nearer]
     order = np.lexsort((source, target))
     return target[order], source[order]
@@ -302,23 +300,19 @@ def corrected_factor(mesh, injection_point=(0.0, 0.0)) -> np.ndarray:
     return geometric_factor(mesh, injection_point)
 
 
-#: A(x) = a_inf (1 + b x), x = d/r, of the corrected model (fracture convention), fitted on a
-#: square grid to R = 40 d with the geometric factor and no centring term
-#: (``benchmarks/bench_correction.py``, which re-fits and prints it). Provisional: the calibration
-#: (``toughcal calibrate``) supersedes it with a family named ``<family>-corrected`` in the
-#: relation file when it has one.
-CORRECTED_STRENGTH_FACTOR = (0.9147, -0.2443)
+#: Name of the relation family of the corrected model: A(d/r) fitted by ``toughcal calibrate`` on
+#: square grids with the geometric factor and no centring term, used for every mesh family (the
+#: geometric factor carries what differs between them).
+CORRECTED_FAMILY = "corrected"
 
 
 def corrected_strength_factor(relation, family: str, element_size: float, distance):
-    """A(d/r) of the corrected model: the relation's ``<family>-corrected`` entry if it has one,
-    else :data:`CORRECTED_STRENGTH_FACTOR` (fitted on square grids)."""
-    name = f"{family}-corrected"
-    if relation is not None and name in relation.families:
-        return relation.strength_factor(name, element_size, distance)
-    limit, slope = CORRECTED_STRENGTH_FACTOR
-    x = element_size / np.maximum(np.asarray(distance, dtype=float), element_size)
-    return limit * (1.0 + slope * x)
+    """A(d/r) of the corrected model (the relation's ``corrected`` family)."""
+    if relation is None:
+        from .calibration.relation import load_relation
+
+        relation = load_relation()
+    return relation.strength_factor(CORRECTED_FAMILY, element_size, distance)
 
 
 def corrected_strength(
@@ -343,6 +337,10 @@ def corrected_strength(
     d = mesh.element_size
     distance = distance_from_injection(mesh, injection_point)
     family = mesh_family(mesh)
+    if relation is None:
+        from .calibration.relation import load_relation
+
+        relation = load_relation()
     factor = corrected_strength_factor(relation, family, d, distance)
     strength = factor * geometric_factor(mesh, injection_point, centring=centring)
     strength = strength * toughness / math.sqrt(d)
@@ -350,14 +348,10 @@ def corrected_strength(
         return strength
     if ahead_pressure != "pore":
         raise InputError("ahead_pressure", ahead_pressure, "must be 'fracture' or 'pore'")
-    if relation is None:
-        from .calibration.relation import load_relation
-
-        relation = load_relation()
     check_nonnegative("confining_stress", rock.confining_stress, "Pa")
     check_nonnegative("pore_pressure", rock.pore_pressure, "Pa")
     return (
         strength
         - (rock.confining_stress - rock.pore_pressure)
-        - relation.breaking_net_pressure(family, toughness, d, distance)
+        - relation.breaking_net_pressure(CORRECTED_FAMILY, toughness, d, distance)
     )

@@ -193,6 +193,24 @@ class GrowthHistory:
     def circularity(self, event: int | None = None) -> float:
         return circularity(self.sector_radii(event))
 
+    def fracture_centre(self, event: int | None = None) -> np.ndarray:
+        """Area-weighted centroid of the broken cells (m)."""
+        broken = self.broken_mask(event)
+        weights = self.areas[broken]
+        return (self.centroids[broken] * weights[:, None]).sum(axis=0) / weights.sum()
+
+    def drift(self, event: int | None = None) -> float:
+        """Distance of the fracture's centre from the injection point, in element sizes."""
+        offset = self.fracture_centre(event) - self.injection_point
+        return float(np.hypot(*offset)) / self.element_size
+
+    def centroid_circularity(self, event: int | None = None) -> float:
+        """Circularity about the fracture's own centre instead of the injection point: the shape
+        alone, without the drift (a uniformly pressurised fracture has no preferred position)."""
+        return circularity(
+            sector_radii(self.centroids, self.fracture_centre(event), self.broken_mask(event))
+        )
+
     # ------------------------------------------------------------------ staircase levels
     def volume_levels(self) -> dict[str, np.ndarray]:
         """Events grouped by injected volume (a cascade is one level).

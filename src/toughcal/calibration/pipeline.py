@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from ..geometric_correction import CORRECTED_FAMILY
 from ..results import RADIUS_WINDOWS
 from .fit import K_VERTEX_EXPONENT, fit_relation
 from .relation import FamilyRelation, LinearFactor, StrengthRelation
@@ -66,6 +67,7 @@ class CalibrationPlan:
     minimum_scaled_radius: float = 8.0
     windows: tuple[tuple[float, float], ...] = RADIUS_WINDOWS
     relation_path: str = ""
+    corrected: bool = True
 
     @classmethod
     def quick(cls) -> CalibrationPlan:
@@ -83,12 +85,28 @@ def _family_seeds(plan: CalibrationPlan, family: str) -> Sequence[int]:
 
 
 def fit_points(plan: CalibrationPlan) -> list[dict[str, Any]]:
-    """Uniform-strength runs (a = 1, fracture convention) for the fit, one per family and seed."""
-    return [
+    """Runs for the fit (fracture convention, factor 1): the uniform strength on every family and
+    seed, and the geometric factor without centring on the square grid (the corrected model's
+    A(d/r), used on every family: the geometric factor carries what differs between them)."""
+    points = [
         {"mesh": family, "seed": seed, "final_radius_cells": plan.final_radius_cells}
         for family in plan.families
         for seed in _family_seeds(plan, family)
     ]
+    if plan.corrected:
+        points.append(
+            {
+                "mesh": "square",
+                "strength": "geometric",
+                "final_radius_cells": plan.final_radius_cells,
+            }
+        )
+    return points
+
+
+def fit_family(parameters: dict[str, Any]) -> str:
+    """The relation family a fit run belongs to."""
+    return CORRECTED_FAMILY if parameters.get("strength") == "geometric" else parameters["mesh"]
 
 
 def verification_points(plan: CalibrationPlan, relation_path: str) -> list[dict[str, Any]]:
@@ -131,6 +149,11 @@ def verification_points(plan: CalibrationPlan, relation_path: str) -> list[dict[
             continue
         for seed in _family_seeds(plan, family):
             points.append({**common, "mesh": family, "seed": seed})
+    if plan.corrected:
+        corrected = {**common, "strength": "corrected"}
+        for family in plan.families:
+            for seed in _family_seeds(plan, family):
+                points.append({**corrected, "mesh": family, "seed": seed})
     return points
 
 
@@ -151,7 +174,9 @@ def fit_from_rows(
     for record in records:
         if record["status"] != "finished":
             continue
-        by_family.setdefault(record["parameters"]["mesh"], []).append(_levels(record["results"]))
+        by_family.setdefault(fit_family(record["parameters"]), []).append(
+            _levels(record["results"])
+        )
     for family, runs in sorted(by_family.items()):
         distance = np.concatenate([run["scaled_distance"] for run in runs])
         ratio = np.concatenate([run["ratio"] for run in runs])
@@ -224,8 +249,13 @@ def verification_table(
     best constant a of the same mesh family (from the fit runs)."""
     baseline: dict[str, dict[str, np.ndarray]] = {}
     for record in fit_records:
-        if record["status"] == "finished" and record["parameters"].get("seed", 0) == 0:
-            baseline[record["parameters"]["mesh"]] = _levels(record["results"])
+        parameters = record["parameters"]
+        if (
+            record["status"] == "finished"
+            and parameters.get("seed", 0) == 0
+            and parameters.get("strength", "uniform") == "uniform"
+        ):
+            baseline[parameters["mesh"]] = _levels(record["results"])
     rows = []
     for record in verification_records:
         parameters = record["parameters"]
@@ -241,10 +271,7 @@ def verification_table(
             "mesh": family,
             "seed": parameters.get("seed", 0),
             "ahead_pressure": parameters.get("ahead_pressure", "fracture"),
-            "rule": "relation"
-            if parameters.get("strength_convention", "") != "fracture"
-            or parameters.get("ahead_pressure", "fracture") == "fracture"
-            else "fracture relation in a pore code (naive)",
+            "rule": _rule_label(parameters),
             "pore_group": group,
             "plane_strain_modulus": parameters.get("plane_strain_modulus"),
             "toughness": parameters.get("toughness"),
@@ -257,6 +284,9 @@ def verification_table(
                 [window.get("band_low"), window.get("band_high")] for window in results["windows"]
             ],
         }
+        if row["rule"] == "corrected":
+            row["centroid_circularity"] = results.get("centroid_circularity")
+            row["drift"] = results.get("drift")
         best = best_constant_factor(baseline[family], windows) if family in baseline else None
         if best is not None:
             levels = baseline[family]
@@ -267,14 +297,31 @@ def verification_table(
     return rows
 
 
+def _rule_label(parameters: dict[str, Any]) -> str:
+    if parameters.get("strength") == "corrected":
+        return "corrected"
+    naive = (
+        parameters.get("strength_convention", "") == "fracture"
+        and parameters.get("ahead_pressure", "fracture") == "pore"
+    )
+    return "fracture relation in a pore code (naive)" if naive else "relation"
+
+
 def verification_bands(
     table: Sequence[dict[str, Any]], windows: Sequence[tuple[float, float]]
 ) -> dict[str, list[dict[str, float]]]:
     """Per mesh family and window: the range of the relation's mean errors over the verification
     runs and the widest staircase band (what ``toughcal strength`` reports as the error band)."""
     bands: dict[str, list[dict[str, float]]] = {}
-    for family in sorted({row["mesh"] for row in table if "relation" in row}):
-        rows = [row for row in table if row.get("mesh") == family and row.get("rule") == "relation"]
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for row in table:
+        if "relation" not in row:
+            continue
+        if row.get("rule") == "relation":
+            groups.setdefault(row["mesh"], []).append(row)
+        elif row.get("rule") == "corrected":
+            groups.setdefault(CORRECTED_FAMILY, []).append(row)
+    for family, rows in sorted(groups.items()):
         entries = []
         for index, (low, high) in enumerate(windows):
             means = [row["relation"][index] for row in rows if row["relation"][index] is not None]
@@ -394,6 +441,13 @@ def _as_grid(points: Sequence[dict[str, Any]]) -> list[dict[str, list]]:
     return [{name: [value] for name, value in point.items()} for point in points]
 
 
+def _circularity_text(row: dict[str, Any]) -> str:
+    text = f"{row['circularity']:.3f}"
+    if row.get("centroid_circularity") is not None:
+        text += f" (about its centre {row['centroid_circularity']:.3f}, drift {row['drift']:.1f} d)"
+    return text
+
+
 def _percent(value) -> str:
     return "" if value is None else f"{100 * value:+.2f}"
 
@@ -426,9 +480,13 @@ def verification_markdown(table: Sequence[dict[str, Any]], plan: CalibrationPlan
             else:
                 cells.append(f"{_percent(mean)} [{_percent(band[0])}, {_percent(band[1])}]")
         lines.append(
-            common + f"{row['rule']} | " + " | ".join(cells) + f" | {row['circularity']:.3f} |"
+            common + f"{row['rule']} | " + " | ".join(cells) + f" | {_circularity_text(row)} |"
         )
-        if "uniform_a1" in row and row["ahead_pressure"] == "fracture":
+        if (
+            "uniform_a1" in row
+            and row["ahead_pressure"] == "fracture"
+            and row["rule"] == "relation"
+        ):
             lines.append(
                 common + "a = 1 | " + " | ".join(_percent(v) for v in row["uniform_a1"]) + " | |"
             )

@@ -119,6 +119,8 @@ def growth_point(parameters: dict[str, Any], progress=None) -> dict[str, Any]:
         "final_radius": history.final_equivalent_radius,
         "final_time": history.final_time,
         "circularity": history.circularity(),
+        "centroid_circularity": history.centroid_circularity(),
+        "drift": history.drift(),
         "toughness_spread": spread,
         "windows": history.radius_errors(vertex.radius),
         "levels": {

@@ -41,6 +41,8 @@ __all__ = [
 ]
 
 RELATION_FAMILIES = ("square", "perturbed", "triangles", "polygons")
+#: The corrected model's family (fitted on square grids with the geometric factor).
+CORRECTED_RELATION = "corrected"
 _MESH_KIND_FAMILY = {
     "square": "square",
     "rotated": "square",

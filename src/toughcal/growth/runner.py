@@ -139,8 +139,18 @@ def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
     )
 
 
+def _geometric(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
+    """factor x g_j x K_Ic/sqrt(d) without the centring term: what the calibration fits the
+    corrected model's A(d/r) from (square grids, fracture convention)."""
+    from ..geometric_correction import geometric_factor
+
+    factor = geometric_factor(mesh, run.injection_point, centring=False)
+    return spec.factor * factor * case.rock.toughness / math.sqrt(mesh.element_size)
+
+
 _STRENGTH_BUILDERS: dict[str, Callable[..., np.ndarray]] = {
     "uniform": _uniform,
+    "geometric": _geometric,
     "calibrated": _calibrated,
     "corrected": _corrected,
     "field": _field_strength,
@@ -208,7 +218,10 @@ def _block_response(mesh, case: Case, spec: ToughnessRunSpec):
         and spec.strength.rule in ("uniform", "calibrated")
     )
     return build_block_response(
-        mesh, case, spec.block_size, spec.joint_stiffness,
+        mesh,
+        case,
+        spec.block_size,
+        spec.joint_stiffness,
         symmetry="quarter" if symmetric else "none",
     )
 

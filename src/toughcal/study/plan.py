@@ -14,7 +14,13 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..calibration.pipeline import COMBINATIONS, CalibrationPlan, fit_points, verification_points
+from ..calibration.pipeline import (
+    COMBINATIONS,
+    CalibrationPlan,
+    fit_family,
+    fit_points,
+    verification_points,
+)
 from ..calibration.store import point_key
 
 __all__ = [
@@ -205,15 +211,16 @@ def study_pieces(
     )
     fit_names = []
     for point in fit_points(calibration):
-        family = point["mesh"]
-        if family != "square":
+        family = fit_family(point)
+        if point["mesh"] != "square":
             point = {**point, "final_radius_cells": plan.calibration_triangle_cells}
         name = f"calibration-fit-{family}"
         fit_names.append(name)
+        what = "geometric factor" if family == "corrected" else "a = 1"
         pieces.append(
             Piece(
                 name=name,
-                label=f"calibration: a = 1 run on {family} to R = "
+                label=f"calibration: {what} run on {point['mesh']} to R = "
                 f"{point['final_radius_cells']:g} d",
                 kind="calibration-point",
                 parameters=point,
