@@ -25,7 +25,7 @@ def _calibrate(tmp: Path, *extra: str) -> list[str]:
 def test_calibrate_writes_relation_tables_and_figures(tmp_path, capsys):
     assert main(_calibrate(tmp_path, "--workers", "0")) == 0
     relation = json.loads((tmp_path / "relation.json").read_text())
-    assert set(relation["families"]) == {"square", "triangles"}
+    assert set(relation["families"]) == {"square", "triangles", "corrected"}
     assert relation["provenance"]["verification"]["square"]
     for name in ("verification.md", "verification.json", "strength_factor.png", "radius_error.png"):
         assert (tmp_path / name).stat().st_size > 0
