@@ -40,7 +40,7 @@ sys.path.insert(0, str(ROOT / "src"))
 from toughcal.calibration.relation import load_relation, mesh_family  # noqa: E402
 from toughcal.elasticity import make_operator  # noqa: E402
 from toughcal.geometric_correction import (  # noqa: E402
-    CORRECTED_STRENGTH_FACTOR,
+    CORRECTED_FAMILY,
     corrected_strength,
     geometric_factor,
 )
@@ -210,6 +210,13 @@ def table(rows) -> list[str]:
     return lines
 
 
+def _packaged_corrected() -> str:
+    from toughcal.calibration.relation import load_relation
+
+    factor = load_relation().family(CORRECTED_FAMILY).strength
+    return f"a_inf = {factor.limit:.4f}, b = {factor.slope:.4f}"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="reduced set to R = 20 d")
@@ -253,8 +260,8 @@ def main(argv=None) -> int:
         "breaks at R_eq >= 20 d (number of sectors reached).",
         "",
         f"Corrected-model factor re-fitted on the square grid (centring off): a_inf = {limit:.4f},"
-        f" b = {slope:.4f} (max level residual {worst:.4f}); packaged "
-        f"CORRECTED_STRENGTH_FACTOR = {CORRECTED_STRENGTH_FACTOR}.",
+        f" b = {slope:.4f} (max level residual {worst:.4f}); packaged relation family "
+        f"'{CORRECTED_FAMILY}': {_packaged_corrected()}.",
         f"Geometric factor of {cells} triangles: {seconds:.1f} s.",
         "",
         *table(rows),

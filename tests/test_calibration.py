@@ -84,7 +84,7 @@ def test_packaged_relation_is_complete_and_fitted():
     and its square-grid limit lies between the straight-front value 1/sqrt(2) and 1: the
     staircase front raises a above the plane-strain limit, and a = 1 is known to be too strong."""
     relation = load_relation()
-    assert set(relation.families) >= {"square", "perturbed", "triangles", "polygons"}
+    assert set(relation.families) >= {"square", "perturbed", "triangles", "polygons", "corrected"}
     assert "toughcal calibrate" in relation.provenance["command"]
     limit = relation.family("square").strength.limit
     assert 1 / math.sqrt(2) < limit < 1.0
