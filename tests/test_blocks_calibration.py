@@ -300,10 +300,8 @@ def test_corrected_block_model_meets_the_issue_acceptance(element_size):
     geometric factor with its centring term) the paper's toughness case on the block model is
     within 2 % of the K vertex and its circularity is at least 0.93 (measured: +1.01 %, 0.986 at
     d = 4; +0.03 %, 0.997 at d = 2). Beside it the DDM's corrected rule as it is (its
-    square-grid A) misses the radius by more than 5 % (measured +9.9 %, +7.4 %): the geometric
-    factor carries over to the block model, the level A does not."""
-    from toughcal.geometric_correction import CORRECTED_STRENGTH_FACTOR
-
+    square-grid A) would miss the radius by more than 5 %: the geometric factor carries over to
+    the block model, the level A does not."""
     case, history = _toughness_run(element_size, "corrected")
     reference = 41.737
     assert abs(history.final_equivalent_radius / reference - 1.0) < 0.02
@@ -316,8 +314,7 @@ def test_corrected_block_model_meets_the_issue_acceptance(element_size):
             assert abs(window["mean"]) < 0.01
     relation = load_relation()
     blocks = relation.strength_factor("blocks-corrected", 1.0, 20.0)
-    limit, slope = CORRECTED_STRENGTH_FACTOR
-    ddm = limit * (1.0 + slope / 20.0)
+    ddm = relation.strength_factor("corrected", 1.0, 20.0)
     # The two levels differ by far more than the radius tolerance allows: (ratio)^(2/5) > 5 %.
     assert (blocks / ddm) ** 0.4 > 1.05
 

@@ -71,7 +71,8 @@ __all__ = [
     "geometric_factor",
     "centring_factor",
     "corrected_factor",
-    "CORRECTED_STRENGTH_FACTOR",
+    "CORRECTED_FAMILY",
+    "corrected_family",
     "corrected_strength_factor",
     "corrected_strength",
 ]
@@ -162,9 +163,7 @@ def _patch_pairs(mesh, distance: np.ndarray, patch_radius: float):
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     both = np.concatenate([pairs, pairs[:, ::-1]])
     target, source = both[:, 0], both[:, 1]
-    nearer = distance[source] < distance[target] - ORDER_TOLERANCE * np.maximum(
-        distance[target], d
-    )
+    nearer = distance[source] < distance[target] - ORDER_TOLERANCE * np.maximum(distance[target], d)
     target, source = target[nearer], source[nearer]
     order = np.lexsort((source, target))
     return target[order], source[order]
@@ -302,35 +301,40 @@ def corrected_factor(mesh, injection_point=(0.0, 0.0)) -> np.ndarray:
     return geometric_factor(mesh, injection_point)
 
 
-#: A(x) = a_inf (1 + b x), x = d/r, of the corrected model (fracture convention), fitted on a
-#: square grid to R = 40 d with the geometric factor and no centring term
-#: (``benchmarks/bench_correction.py``, which re-fits and prints it). Provisional: the calibration
-#: (``toughcal calibrate``) supersedes it with a family named ``<family>-corrected`` in the
-#: relation file when it has one.
-CORRECTED_STRENGTH_FACTOR = (0.9147, -0.2443)
+#: Name of the relation family of the corrected model: A(d/r) fitted by ``toughcal calibrate`` on
+#: square grids with the geometric factor and no centring term, used for every mesh family (the
+#: geometric factor carries what differs between them).
+CORRECTED_FAMILY = "corrected"
+
+
+def corrected_family(family: str) -> str:
+    """The corrected model's relation family for a relation family: :data:`CORRECTED_FAMILY`
+    for the displacement-discontinuity model's mesh families (one A for all of them), and
+    ``<family>-corrected`` for another elasticity model's family (``blocks-corrected``: the
+    block model samples the stress ahead differently, so its level differs)."""
+    from .calibration.relation import MODEL_FAMILIES
+
+    return f"{family}-corrected" if family in MODEL_FAMILIES.values() else CORRECTED_FAMILY
 
 
 def corrected_strength_factor(relation, family: str, element_size: float, distance):
-    """A(d/r) of the corrected model: the relation's ``<family>-corrected`` entry if it has one,
-    else :data:`CORRECTED_STRENGTH_FACTOR` (fitted on square grids). The fallback is the
-    displacement-discontinuity model's: a family of another elasticity model (``blocks``) must
-    have its own ``<family>-corrected`` entry (InputError otherwise)."""
-    from .calibration.relation import MODEL_FAMILIES
+    """A(d/r) of the corrected model: the relation's :func:`corrected_family` of ``family``.
+    A relation without it is refused (InputError): there is no fallback level, and the DDM's
+    must not stand in for another model's (on the block model it is 21 % too low)."""
+    if relation is None:
+        from .calibration.relation import load_relation
 
-    name = f"{family}-corrected"
-    if relation is not None and name in relation.families:
-        return relation.strength_factor(name, element_size, distance)
-    if family in MODEL_FAMILIES.values():
+        relation = load_relation()
+    name = corrected_family(family)
+    if name not in relation.families:
         raise InputError(
             "relation",
             name,
-            f"is needed for the corrected strength of the {family} model (the fallback A(d/r) "
-            "is the displacement-discontinuity model's): calibrate it with toughcal calibrate "
-            f"--models {family}",
+            "is needed for the corrected strength (the A(d/r) of the corrected model): "
+            "calibrate it with toughcal calibrate"
+            + (f" --models {family}" if name != CORRECTED_FAMILY else ""),
         )
-    limit, slope = CORRECTED_STRENGTH_FACTOR
-    x = element_size / np.maximum(np.asarray(distance, dtype=float), element_size)
-    return limit * (1.0 + slope * x)
+    return relation.strength_factor(name, element_size, distance)
 
 
 def corrected_strength(
@@ -359,6 +363,10 @@ def corrected_strength(
     d = mesh.element_size
     distance = distance_from_injection(mesh, injection_point)
     family = family or mesh_family(mesh)
+    if relation is None:
+        from .calibration.relation import load_relation
+
+        relation = load_relation()
     factor = corrected_strength_factor(relation, family, d, distance)
     strength = factor * geometric_factor(mesh, injection_point, centring=centring)
     strength = strength * toughness / math.sqrt(d)
@@ -366,14 +374,10 @@ def corrected_strength(
         return strength
     if ahead_pressure != "pore":
         raise InputError("ahead_pressure", ahead_pressure, "must be 'fracture' or 'pore'")
-    if relation is None:
-        from .calibration.relation import load_relation
-
-        relation = load_relation()
     check_nonnegative("confining_stress", rock.confining_stress, "Pa")
     check_nonnegative("pore_pressure", rock.pore_pressure, "Pa")
     return (
         strength
         - (rock.confining_stress - rock.pore_pressure)
-        - relation.breaking_net_pressure(family, toughness, d, distance)
+        - relation.breaking_net_pressure(corrected_family(family), toughness, d, distance)
     )

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from ..geometric_correction import corrected_family
 from ..results import RADIUS_WINDOWS
 from ..validation import InputError
 from .fit import K_VERTEX_EXPONENT, fit_relation
@@ -42,7 +43,9 @@ from .relation import FamilyRelation, LinearFactor, StrengthRelation
 __all__ = [
     "CALIBRATION_MODELS",
     "CalibrationPlan",
+    "model_family",
     "point_family",
+    "fit_family",
     "fit_points",
     "verification_points",
     "fit_from_rows",
@@ -86,6 +89,9 @@ class CalibrationPlan:
     block_radius_cells: tuple[float, ...] = (12.0, 22.0)
     #: Block runs at a time (each needs up to ~6 GB at R = 22 d).
     block_workers: int = 1
+    #: Also calibrate the corrected model (a geometric-factor run per model, verified with
+    #: the corrected strength).
+    corrected: bool = True
 
     def __post_init__(self) -> None:
         models = tuple(self.models)
@@ -124,13 +130,19 @@ class CalibrationPlan:
 CALIBRATION_MODELS = ("ddm", "blocks")
 
 
+def model_family(parameters: dict[str, Any]) -> str:
+    """The mesh family of a sweep point, or ``blocks`` for the block model (its only family)."""
+    return "blocks" if parameters.get("model", "ddm") == "blocks" else parameters["mesh"]
+
+
 def point_family(parameters: dict[str, Any]) -> str:
-    """The relation family a sweep point belongs to: its mesh family, or ``blocks`` for the
-    block model; with the geometric factor in its strength (rules ``geometric`` and
-    ``corrected``) the corrected model's family ``<family>-corrected``."""
-    family = "blocks" if parameters.get("model", "ddm") == "blocks" else parameters["mesh"]
+    """The relation family a sweep point calibrates: :func:`model_family` for the uniform and
+    calibrated rules; with the geometric factor in the strength (rules ``geometric`` and
+    ``corrected``) the corrected model's family (``corrected`` for the DDM, whose A serves every
+    mesh family; ``blocks-corrected`` for the block model: ``corrected_family``)."""
+    family = model_family(parameters)
     if parameters.get("strength", "uniform") in ("geometric", "corrected"):
-        return f"{family}-corrected"
+        return corrected_family(family)
     return family
 
 
@@ -139,8 +151,11 @@ def _family_seeds(plan: CalibrationPlan, family: str) -> Sequence[int]:
 
 
 def fit_points(plan: CalibrationPlan) -> list[dict[str, Any]]:
-    """Uniform-strength runs (a = 1, fracture convention) for the fit: one per DDM family and
-    seed; for the block model one per final radius (square grids)."""
+    """Runs for the fit (fracture convention, factor 1): per DDM family and seed the uniform
+    strength, and the geometric factor without centring on the square grid (the corrected
+    model's A(d/r), used on every DDM family: the geometric factor carries what differs between
+    them); for the block model the uniform strength per final radius and the geometric factor
+    at the largest (square grids)."""
     points: list[dict[str, Any]] = []
     if "ddm" in plan.models:
         points += [
@@ -148,18 +163,26 @@ def fit_points(plan: CalibrationPlan) -> list[dict[str, Any]]:
             for family in plan.families
             for seed in _family_seeds(plan, family)
         ]
+        if plan.corrected:
+            points.append(
+                {
+                    "mesh": "square",
+                    "strength": "geometric",
+                    "final_radius_cells": plan.final_radius_cells,
+                }
+            )
     if "blocks" in plan.models:
         points += [
             {"mesh": "square", "model": "blocks", "final_radius_cells": radius}
             for radius in plan.block_radius_cells
         ]
-        # The corrected block model: the pure geometric factor (no centring term) at A = 1.
-        points.append(
-            {
-                "mesh": "square",
-                "model": "blocks",
-                "strength": "geometric",
-                "final_radius_cells": max(plan.block_radius_cells),
+        if plan.corrected:
+            points.append(
+                {
+                    "mesh": "square",
+                    "model": "blocks",
+                    "strength": "geometric",
+                    "final_radius_cells": max(plan.block_radius_cells),
             }
         )
     return points
@@ -177,13 +200,20 @@ def _block_verification_points(plan: CalibrationPlan, relation_path: str) -> lis
         "relation": relation_path,
         "final_radius_cells": max(plan.block_radius_cells),
     }
-    points = [dict(common), {**common, "strength": "corrected"}]
+    points = [dict(common)]
+    if plan.corrected:
+        points.append({**common, "strength": "corrected"})
     if plan.pore_groups:
         group = next((value for value in plan.pore_groups if value > 0), plan.pore_groups[0])
         toughness = POINT_DEFAULTS["toughness"]
         stress = group * toughness / math.sqrt(POINT_DEFAULTS["element_size"])
         points.append({**common, "ahead_pressure": "pore", "confining_stress": stress})
     return points
+
+
+def fit_family(parameters: dict[str, Any]) -> str:
+    """The relation family a fit run belongs to (:func:`point_family`)."""
+    return point_family(parameters)
 
 
 def verification_points(plan: CalibrationPlan, relation_path: str) -> list[dict[str, Any]]:
@@ -235,6 +265,11 @@ def _ddm_verification_points(plan: CalibrationPlan, relation_path: str) -> list[
             continue
         for seed in _family_seeds(plan, family):
             points.append({**common, "mesh": family, "seed": seed})
+    if plan.corrected:
+        corrected = {**common, "strength": "corrected"}
+        for family in plan.families:
+            for seed in _family_seeds(plan, family):
+                points.append({**corrected, "mesh": family, "seed": seed})
     return points
 
 
@@ -377,7 +412,11 @@ def verification_table(
     baseline_size: dict[str, float] = {}
     for record in fit_records:
         parameters = record["parameters"]
-        if record["status"] == "finished" and parameters.get("seed", 0) == 0:
+        if (
+            record["status"] == "finished"
+            and parameters.get("seed", 0) == 0
+            and parameters.get("strength", "uniform") == "uniform"
+        ):
             # One baseline per family: the seed-0 run, the largest one if there are several.
             family = point_family(parameters)
             size = float(parameters.get("final_radius_cells", 0.0))
@@ -390,7 +429,7 @@ def verification_table(
         if record["status"] != "finished":
             rows.append({"parameters": parameters, "status": record["status"]})
             continue
-        family = point_family(parameters)
+        family = model_family(parameters)
         results = record["results"]
         group = (parameters.get("confining_stress", 0.0) - parameters.get("pore_pressure", 0.0)) * (
             math.sqrt(parameters.get("element_size", POINT_DEFAULTS["element_size"]))
@@ -401,10 +440,7 @@ def verification_table(
             "model": parameters.get("model", "ddm"),
             "seed": parameters.get("seed", 0),
             "ahead_pressure": parameters.get("ahead_pressure", "fracture"),
-            "rule": "relation"
-            if parameters.get("strength_convention", "") != "fracture"
-            or parameters.get("ahead_pressure", "fracture") == "fracture"
-            else "fracture relation in a pore code (naive)",
+            "rule": _rule_label(parameters),
             "pore_group": group,
             "plane_strain_modulus": parameters.get("plane_strain_modulus"),
             "toughness": parameters.get("toughness"),
@@ -417,6 +453,9 @@ def verification_table(
                 [window.get("band_low"), window.get("band_high")] for window in results["windows"]
             ],
         }
+        if row["rule"] == "corrected":
+            row["centroid_circularity"] = results.get("centroid_circularity")
+            row["drift"] = results.get("drift")
         best = best_constant_factor(baseline[family], windows) if family in baseline else None
         if best is not None:
             levels = baseline[family]
@@ -427,14 +466,31 @@ def verification_table(
     return rows
 
 
+def _rule_label(parameters: dict[str, Any]) -> str:
+    if parameters.get("strength") == "corrected":
+        return "corrected"
+    naive = (
+        parameters.get("strength_convention", "") == "fracture"
+        and parameters.get("ahead_pressure", "fracture") == "pore"
+    )
+    return "fracture relation in a pore code (naive)" if naive else "relation"
+
+
 def verification_bands(
     table: Sequence[dict[str, Any]], windows: Sequence[tuple[float, float]]
 ) -> dict[str, list[dict[str, float]]]:
     """Per mesh family and window: the range of the relation's mean errors over the verification
     runs and the widest staircase band (what ``toughcal strength`` reports as the error band)."""
     bands: dict[str, list[dict[str, float]]] = {}
-    for family in sorted({row["mesh"] for row in table if "relation" in row}):
-        rows = [row for row in table if row.get("mesh") == family and row.get("rule") == "relation"]
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for row in table:
+        if "relation" not in row:
+            continue
+        if row.get("rule") == "relation":
+            groups.setdefault(row["mesh"], []).append(row)
+        elif row.get("rule") == "corrected":
+            groups.setdefault(corrected_family(row["mesh"]), []).append(row)
+    for family, rows in sorted(groups.items()):
         entries = []
         for index, (low, high) in enumerate(windows):
             means = [row["relation"][index] for row in rows if row["relation"][index] is not None]
@@ -561,6 +617,13 @@ def _as_grid(points: Sequence[dict[str, Any]]) -> list[dict[str, list]]:
     return [{name: [value] for name, value in point.items()} for point in points]
 
 
+def _circularity_text(row: dict[str, Any]) -> str:
+    text = f"{row['circularity']:.3f}"
+    if row.get("centroid_circularity") is not None:
+        text += f" (about its centre {row['centroid_circularity']:.3f}, drift {row['drift']:.1f} d)"
+    return text
+
+
 def _percent(value) -> str:
     return "" if value is None else f"{100 * value:+.2f}"
 
@@ -593,9 +656,13 @@ def verification_markdown(table: Sequence[dict[str, Any]], plan: CalibrationPlan
             else:
                 cells.append(f"{_percent(mean)} [{_percent(band[0])}, {_percent(band[1])}]")
         lines.append(
-            common + f"{row['rule']} | " + " | ".join(cells) + f" | {row['circularity']:.3f} |"
+            common + f"{row['rule']} | " + " | ".join(cells) + f" | {_circularity_text(row)} |"
         )
-        if "uniform_a1" in row and row["ahead_pressure"] == "fracture":
+        if (
+            "uniform_a1" in row
+            and row["ahead_pressure"] == "fracture"
+            and row["rule"] == "relation"
+        ):
             lines.append(
                 common + "a = 1 | " + " | ".join(_percent(v) for v in row["uniform_a1"]) + " | |"
             )

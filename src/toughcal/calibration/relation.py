@@ -51,6 +51,8 @@ __all__ = [
 RELATION_FAMILIES = ("square", "perturbed", "triangles", "polygons")
 #: Elasticity models and, for the ones with their own calibration, the family name.
 MODEL_FAMILIES = {"blocks": "blocks"}
+#: The corrected model's family (fitted on square grids with the geometric factor).
+CORRECTED_RELATION = "corrected"
 _MESH_KIND_FAMILY = {
     "square": "square",
     "rotated": "square",

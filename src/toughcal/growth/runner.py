@@ -129,14 +129,6 @@ def _corrected(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> n
     return _relation_strength(mesh, case, spec, run, corrected=True)
 
 
-def _geometric(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
-    from ..geometric_correction import geometric_factor
-
-    toughness = case.rock.toughness
-    factor = geometric_factor(mesh, run.injection_point, centring=False)
-    return spec.factor * factor * toughness / math.sqrt(mesh.element_size)
-
-
 def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
     from ..calibration.relation import load_relation, relation_family
     from ..strength import strength_field
@@ -153,11 +145,20 @@ def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
     )
 
 
+def _geometric(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
+    """factor x g_j x K_Ic/sqrt(d) without the centring term: what the calibration fits the
+    corrected model's A(d/r) from (square grids, fracture convention)."""
+    from ..geometric_correction import geometric_factor
+
+    factor = geometric_factor(mesh, run.injection_point, centring=False)
+    return spec.factor * factor * case.rock.toughness / math.sqrt(mesh.element_size)
+
+
 _STRENGTH_BUILDERS: dict[str, Callable[..., np.ndarray]] = {
     "uniform": _uniform,
+    "geometric": _geometric,
     "calibrated": _calibrated,
     "corrected": _corrected,
-    "geometric": _geometric,
     "field": _field_strength,
 }
 STRENGTH_RULES = tuple(_STRENGTH_BUILDERS)
@@ -252,7 +253,10 @@ def _block_response(mesh, case: Case, spec: ToughnessRunSpec, symmetric: bool):
     from ..elasticity.blocks import build_block_response
 
     return build_block_response(
-        mesh, case, spec.block_size, spec.joint_stiffness,
+        mesh,
+        case,
+        spec.block_size,
+        spec.joint_stiffness,
         symmetry="quarter" if symmetric else "none",
     )
 
