@@ -300,7 +300,15 @@ def fit_from_rows(
         parameters = record["parameters"]
         key = (point_family(parameters), int(parameters.get("seed", 0)))
         size = float(parameters.get("final_radius_cells", 0.0))
-        by_key.setdefault(key, []).append((size, _levels(record["results"])))
+        levels = _levels(record["results"])
+        if parameters.get("strength") == "geometric":
+            # sigma_t = factor g_j K_Ic/sqrt(d): the scaling law rescales the uniform level, so
+            # the level that centres break level k is factor (R_k/R_K)^(5/2), not g_j of its
+            # first cell times that (records written before growth_point said so store g_j).
+            levels["factor_used"] = np.full(
+                levels["ratio"].shape, float(parameters.get("strength_factor", 1.0))
+            )
+        by_key.setdefault(key, []).append((size, levels))
     by_family: dict[str, list[dict[str, np.ndarray]]] = {}
     checks: dict[str, list[tuple[float, float, dict, dict]]] = {}
     for (family, _seed), runs in sorted(by_key.items()):
