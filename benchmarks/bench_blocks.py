@@ -12,7 +12,7 @@ calibrated relation of each model's own family: ``square`` for the DDM, ``blocks
 model; ``corrected`` adds the geometric correction, as ``toughcal grow --strength``) or
 ``--strength-rule MODULE:FUNCTION``, a callable ``(mesh, case) -> per-cell tensile strength
 (Pa)``; ``ddm-corrected`` is the displacement-discontinuity model's corrected rule as it is
-(its square-grid A(d/r)) on any model; ``own-digital`` (block model only) is the
+(the relation's ``corrected`` family) on any model; ``own-digital`` (block model only) is the
 investigation of docs/blocks.md: the correction's rule with the block model's own digital-disc
 factor instead of the DDM patch.
 """
@@ -52,8 +52,8 @@ def _strength(rule: str | None, factor: float, mesh, case, model: str = "ddm") -
         from toughcal.calibration.relation import relation_family
         from toughcal.strength import strength_field
 
-        # "ddm-corrected": the displacement-discontinuity model's corrected rule as it is (its
-        # square-grid A(d/r)), whatever the model: what a user who ignores the model gets.
+        # "ddm-corrected": the displacement-discontinuity model's corrected rule as it is (the
+        # relation's "corrected" family), whatever the model: what a user who ignores it gets.
         own_model = "blocks" if model.startswith("blocks") and rule != "ddm-corrected" else "ddm"
         family = relation_family(mesh, own_model)
         rule = "corrected" if rule == "ddm-corrected" else rule
@@ -383,9 +383,10 @@ def _markdown(penny, stiffness, growth, command) -> str:
             "sigma_t = a K_Ic/sqrt(d); calibrated: the packaged relation of the model's own "
             "family (DDM: square, block model: blocks); corrected: that calibration with the "
             "geometric correction (toughcal grow --strength corrected; block model: the "
-            "blocks-corrected A(d/r)); ddm-corrected: the DDM's corrected rule as it is (its "
-            "square-grid A(d/r)) on the block model; own-digital: the correction's rule with the "
-            "block model's own digital-disc factor and an in-sample A (docs/blocks.md); "
+            "blocks-corrected A(d/r)); ddm-corrected: the DDM's corrected rule as it is (the "
+            "relation's corrected family, fitted on the DDM) on the block model; own-digital: "
+            "the correction's rule with the block model's own digital-disc factor and an "
+            "in-sample A (docs/blocks.md); "
             "fracture-pressure convention ahead of the front; square grid 2.5 R_K wide; block "
             "16 R_K wide (far faces 8 R_K away). Radius error of R_eq against the K vertex "
             "R_K = 0.8546 (E' Q0 t/K')^(2/5); circularity = min/max of 16 sector radii.",

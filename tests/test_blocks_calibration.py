@@ -177,7 +177,7 @@ def test_packaged_relation_has_the_blocks_family_with_its_own_provenance():
 def test_corrected_strength_of_the_block_model_uses_its_own_level():
     """corrected = A_blocks-corrected(d/r) g c K_Ic/sqrt(d), with the correction's own g and c
     (the same formula: 1e-13); a relation without ``blocks-corrected`` is refused rather than
-    silently falling back to the DDM's level (21 % lower)."""
+    silently falling back to the DDM's level (22 % lower at r = 20 d)."""
     from toughcal.geometric_correction import geometric_factor
     from toughcal.materials import Rock
     from toughcal.strength import strength_field
