@@ -1,0 +1,1396 @@
+"""Fluid-driven growth by the tensile-strength rule: lubrication flow + displacement discontinuity.
+
+The distinct-element-like model of PHYSICS.md section 4 with a viscous fluid. Broken cells B carry
+a uniform opening w_i >= 0 and a fluid pressure p_i; elasticity ties them through the collocation
+matrix, ``p_i - sigma0 = (C[B, B] w)_i``, so the openings are the unknowns and the net pressure
+``p_net = C[B, B] w`` follows. Fluid flows between broken cells that share an edge.
+
+Discretisation (finite volume on the mesh)
+------------------------------------------
+Mass balance of broken cell i over a time step [t, t + dt] (backward Euler)::
+
+    A_i (w_i - w_i^old) + dt * sum_faces k_f (p_i - p_j) = dt Q0 [i = source] - V_leak,i
+
+with the two-point flux ``k_f (p_i - p_j)`` through face f between i and j: the cubic law
+``q = -(w^3/mu') grad p`` integrated over the face, ``k_f = (w_f^3/mu') L_f / l_f`` with L_f the
+face length and l_f the centroid-to-centroid distance (exact for the square grids' orthogonal
+faces; on other meshes the usual two-point approximation). The face opening is the arithmetic
+mean ``w_f = (w_i + w_j)/2``: it is the linear interpolation of the cell openings at the face
+(second order for a smooth profile), and, unlike a harmonic mean or the minimum, it lets fluid
+enter a cell that has just broken with zero opening, which is how the fracture advances.
+The pressure differences do not depend on sigma0, so the flux uses the net pressure.
+
+The injection ``Q0`` enters the source cell (the cell containing the injection point). Carter
+leak-off (optional) removes ``V_leak,i = 2 C' A_i (sqrt(t + dt - t0_i) - sqrt(t - t0_i))`` over a
+step from a cell exposed at t0_i (its break time; the reference solution's arrival time for the
+initial disc), the exact integral of the leak-off rate ``C'/sqrt(t - t0_i)`` (C' = 2 C_L).
+
+Summed over the cells the fluxes cancel face by face, so the discrete system conserves mass
+exactly; the driver checks ``injected = stored + leaked`` to 1e-6 relative after every step and
+raises :class:`~toughcal.validation.SolverError` otherwise.
+
+Nonlinear and linear solves
+---------------------------
+Each step is solved by Newton's method on the openings, with a backtracking line search on the
+residual norm, Eisenstat-Walker forcing of the inner tolerance, and a stopping test on the
+estimated remaining error of the openings (``newton_tolerance``). The Jacobian
+``J = diag(A) + dt (L_k C[B, B] + S)`` (L_k the weighted graph Laplacian of the faces, S the
+sparse derivative of the conductivities) is dense; see :class:`_NewtonSolver` for how its systems
+are solved without a factorisation per iteration (GMRES, stale bordered LU factors, a fresh
+local block at the tip).
+
+Time stepping and break timing
+------------------------------
+A front cell j (intact, sharing an edge with B) breaks when its effective tensile stress reaches
+its strength, ``sigma_eff_j = sigma_j + p_ahead_j >= sigma_t_j``, with ``sigma_j = -sigma0 -
+(C[j, B] w)`` and p_ahead the area-weighted fluid pressure of its broken neighbours
+(``fracture``, default) or the pore pressure (``pore``). The criterion is tracked as the
+normalised excess ``g_j = (sigma_eff_j - sigma_t_j)/|sigma_t_j|``.
+
+Steps never end with a front cell above its strength by more than ``break_tolerance``: a step
+that would is rejected and retried shorter (secant on the step length), so that no crossing is
+skipped. The next crossing is predicted from the last three accepted values of every front cell
+(the quadratic through them: after a break the excess first dips, as the new cell's suction
+draws fluid, then rises concavely, and a linear prediction would fall short again and again),
+and a step is cut to land on it. When the most loaded cell ends a step within the tolerance of
+its strength it breaks with its symmetric ties (within ``tie_tolerance``, 1e-6 relative: above
+the ~1e-7 accuracy of the solution, so that inexact solves cannot split a symmetric orbit), and
+so does every cell at or above its strength; a cell merely within the tolerance below its
+strength waits for its own crossing, so that which cells break does not depend on where a step
+landed. A step shorter than ``time_tolerance`` times the time is accepted even above strength (a
+crossing inside a very fast transient). New cells start with zero opening; their net pressure
+``C[j, B] w`` is then negative (the suction that draws the fluid in), and Newton starts them
+from a one-cell fill estimate.
+
+Otherwise steps grow by up to ``max_step_growth`` when Newton converges quickly and the openings
+of open cells change by less than ``max_opening_change`` (relative to the largest opening); the
+first step after a break is at most the interval between the last two breaks; steps are cut to
+land on snapshot times and the final time.
+
+Openings stay >= 0: a step whose solution has a negative opening (beyond round-off, 1e-9 of the
+largest opening) is rejected and repeated with half the step. The net pressure is free to be
+negative (near a viscous tip it is). Every choice of the solver is deterministic (no timing
+enters), so runs are reproducible bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import time as clock
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.fft
+import scipy.linalg
+import scipy.sparse
+from threadpoolctl import threadpool_limits
+
+from ..hydraulic_results import HydraulicHistory
+from ..results import equivalent_radius
+from ..validation import InputError, SolverError, check_nonnegative, check_positive
+from .bordered_lu import BorderedLU
+from .krylov import right_preconditioned_gmres
+from .toughness import AHEAD_PRESSURE_CONVENTIONS, boundary_cells
+
+__all__ = [
+    "HydraulicGrowthSettings",
+    "HydraulicInitialState",
+    "MASS_BALANCE_TOLERANCE",
+    "grow_hydraulic",
+    "source_cell",
+    "face_transmissibility",
+]
+
+#: Relative mass-balance tolerance checked after every step (injected = stored + leaked).
+MASS_BALANCE_TOLERANCE = 1e-6
+# Openings below -_NEGATIVE_OPENING * max(w) reject a step; above it they are round-off.
+_NEGATIVE_OPENING = 1e-9
+# Newton safeguards: line-search halvings, and the iteration after which a step that still
+# changes the openings by > 1 % is declared too long (the caller halves it).
+_LINE_SEARCH_HALVINGS = 6
+_FAIL_FAST_ITERATIONS = 8
+
+
+@dataclass(frozen=True)
+class HydraulicGrowthSettings:
+    """Settings of a fluid-driven growth run (SI units).
+
+    injection_rate Q0 (m^3/s); scaled_viscosity mu' = 12 mu (Pa s); scaled_leak_off C' = 2 C_L
+    (m/s^1/2, 0: none); final_time and/or final_radius (the first reached ends the run);
+    ahead_pressure ``fracture`` | ``pore``; confining_stress sigma0 and pore_pressure (Pa,
+    positive magnitudes); injection_point; snapshot_times at which openings and pressures are
+    kept.
+
+    Numerics: break_tolerance (relative, on the effective stress against the strength) within
+    which a break is located; time_tolerance (relative to the time): a step this short is
+    accepted even above strength (fast transients); tie_tolerance for symmetric ties;
+    newton_tolerance (estimated remaining error of the openings, relative to the largest);
+    max_newton_iterations; initial_time_step (default 1e-4 of the initial time);
+    max_step_growth (factor per step); max_opening_change (relative change of the openings per
+    step); max_steps as a guard.
+    """
+
+    injection_rate: float
+    scaled_viscosity: float
+    final_time: float | None = None
+    final_radius: float | None = None
+    scaled_leak_off: float = 0.0
+    ahead_pressure: str = "fracture"
+    confining_stress: float = 0.0
+    pore_pressure: float = 0.0
+    injection_point: tuple[float, float] = (0.0, 0.0)
+    snapshot_times: tuple[float, ...] = field(default_factory=tuple)
+    break_tolerance: float = 1e-3
+    time_tolerance: float = 1e-7
+    tie_tolerance: float = 1e-6
+    newton_tolerance: float = 1e-7
+    max_newton_iterations: int = 30
+    initial_time_step: float | None = None
+    max_step_growth: float = 2.0
+    max_opening_change: float = 0.2
+    max_steps: int = 2_000_000
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "injection_rate", check_positive("injection_rate", self.injection_rate, "m^3/s")
+        )
+        object.__setattr__(
+            self,
+            "scaled_viscosity",
+            check_positive("scaled_viscosity", self.scaled_viscosity, "Pa s"),
+        )
+        check_nonnegative("scaled_leak_off", self.scaled_leak_off, "m/s^1/2")
+        if self.final_time is None and self.final_radius is None:
+            raise InputError("final_time", None, "give a final time or a final radius (or both)")
+        if self.final_time is not None:
+            object.__setattr__(
+                self, "final_time", check_positive("final_time", self.final_time, "s")
+            )
+        if self.final_radius is not None:
+            object.__setattr__(
+                self, "final_radius", check_positive("final_radius", self.final_radius, "m")
+            )
+        if self.ahead_pressure not in AHEAD_PRESSURE_CONVENTIONS:
+            raise InputError("ahead_pressure", self.ahead_pressure, "must be 'fracture' or 'pore'")
+        check_nonnegative("confining_stress", self.confining_stress, "Pa")
+        check_nonnegative("pore_pressure", self.pore_pressure, "Pa")
+        for time in self.snapshot_times:
+            check_positive("snapshot_times", time, "s")
+        object.__setattr__(
+            self, "snapshot_times", tuple(sorted(float(t) for t in self.snapshot_times))
+        )
+        if not 0.0 < self.break_tolerance <= 0.05:
+            raise InputError("break_tolerance", self.break_tolerance, "must be in (0, 0.05]")
+        if not 0.0 < self.time_tolerance <= 1e-2:
+            raise InputError("time_tolerance", self.time_tolerance, "must be in (0, 1e-2]")
+        if not 0.0 <= self.tie_tolerance < 1e-3:
+            raise InputError("tie_tolerance", self.tie_tolerance, "must be in [0, 1e-3)")
+        if not 0.0 < self.newton_tolerance <= 1e-4:
+            raise InputError("newton_tolerance", self.newton_tolerance, "must be in (0, 1e-4]")
+        if self.max_newton_iterations < 2:
+            raise InputError("max_newton_iterations", self.max_newton_iterations, "must be >= 2")
+        if self.initial_time_step is not None:
+            check_positive("initial_time_step", self.initial_time_step, "s")
+        if not 1.0 < self.max_step_growth <= 10.0:
+            raise InputError("max_step_growth", self.max_step_growth, "must be in (1, 10]")
+        if not 0.0 < self.max_opening_change <= 10.0:
+            raise InputError("max_opening_change", self.max_opening_change, "must be in (0, 10]")
+
+
+@dataclass(frozen=True, eq=False)
+class HydraulicInitialState:
+    """The broken set and its fluid at the start of a run.
+
+    cells (k,) broken cell indices; openings (k,) their openings (m, >= 0); time (s, > 0);
+    exposure_times (k,) the times the cells were first wetted (s, <= time; leak-off only);
+    leaked_volume (m^3) lost before ``time``. The injected volume at ``time`` is Q0 time, so
+    the state must store ``Q0 time - leaked_volume``; ``opening_scale`` records how much the
+    builder had to rescale the openings for that (1: none).
+    """
+
+    cells: np.ndarray
+    openings: np.ndarray
+    time: float
+    exposure_times: np.ndarray
+    leaked_volume: float = 0.0
+    opening_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        cells = np.asarray(self.cells, dtype=np.int64).reshape(-1)
+        openings = np.asarray(self.openings, dtype=float).reshape(-1)
+        exposure = np.asarray(self.exposure_times, dtype=float).reshape(-1)
+        if cells.size == 0:
+            raise InputError("initial.cells", 0, "needs at least one broken cell")
+        if np.unique(cells).size != cells.size:
+            raise InputError("initial.cells", "repeated cells", "each cell may appear once")
+        if openings.shape != cells.shape or exposure.shape != cells.shape:
+            raise InputError(
+                "initial.openings", openings.shape, f"must have one value per cell {cells.shape}"
+            )
+        if not np.all(np.isfinite(openings)) or np.any(openings < 0.0):
+            raise InputError("initial.openings", "values", "must be finite and >= 0 (m)")
+        check_positive("initial.time", self.time, "s")
+        if not np.all(np.isfinite(exposure)) or np.any(exposure > self.time):
+            raise InputError(
+                "initial.exposure_times", "values", "must be finite and <= the initial time (s)"
+            )
+        check_nonnegative("initial.leaked_volume", self.leaked_volume, "m^3")
+        object.__setattr__(self, "cells", cells)
+        object.__setattr__(self, "openings", openings)
+        object.__setattr__(self, "exposure_times", exposure)
+        object.__setattr__(self, "time", float(self.time))
+
+
+def source_cell(mesh, point) -> int:
+    """Index of the cell containing ``point`` (the nearest centroid's cell if on an edge).
+
+    Raises InputError if the point lies outside every cell.
+    """
+    point = np.asarray(point, dtype=float)
+    distance = np.hypot(*(mesh.centroids - point).T)
+    for cell in np.argsort(distance)[:8]:
+        polygon = mesh.cell_polygon(int(cell))
+        edges = np.roll(polygon, -1, axis=0) - polygon
+        relative = point - polygon
+        cross = edges[:, 0] * relative[:, 1] - edges[:, 1] * relative[:, 0]
+        scale = np.linalg.norm(edges, axis=1) * mesh.element_size
+        if np.all(cross >= -1e-12 * scale):
+            return int(cell)
+    raise InputError("injection_point", tuple(point.tolist()), "must lie inside the mesh")
+
+
+def face_transmissibility(mesh) -> np.ndarray:
+    """Geometric factor L_f / l_f of every face (n_faces,): face length over the distance between
+    the centroids of its two cells (dimensionless)."""
+    a, b = mesh.faces[:, 0], mesh.faces[:, 1]
+    distance = np.linalg.norm(mesh.centroids[a] - mesh.centroids[b], axis=1)
+    return np.asarray(mesh.face_lengths, dtype=float) / distance
+
+
+# ============================================================================ broken-set state
+
+
+class _GridConvolution:
+    """C x on a uniform grid by FFT over a box that covers the fracture and its front.
+
+    The collocation matrix of a grid is block Toeplitz, ``C[(i, j), (i', j')] = T(i - i',
+    j - j')`` with ``T`` the operator's table (:class:`~toughcal.elasticity.GridOperator`). The
+    product over the cells inside a box of (bx, by) cells is a linear convolution, done by
+    zero-padded real FFTs of size ``next_fast_len(2 b - 1)``. The box grows with a margin of
+    ``margin`` cells so that it (and its cached kernel transform) changes rarely; the flat box
+    positions of the broken cells are cached in break order.
+    """
+
+    def __init__(self, operator, margin: int = 6):
+        self.table = operator.table
+        self.shape = operator.grid.shape
+        self.i, self.j = operator.grid.cell_ij(np.arange(operator.mesh.n_cells))
+        self.margin = int(margin)
+        self.origin = (0, 0)
+        self.box = (0, 0)
+        self.transform = None
+        self.fft_shape = (0, 0)
+        self.positions = np.zeros(0, dtype=np.int64)  # broken cells, in break order
+        self.cells = np.zeros(0, dtype=np.int64)
+
+    def _covers(self, cells) -> bool:
+        i0, j0 = self.origin
+        bx, by = self.box
+        i, j = self.i[cells], self.j[cells]
+        return bool(
+            cells.size == 0
+            or (i.min() >= i0 and i.max() < i0 + bx and j.min() >= j0 and j.max() < j0 + by)
+        )
+
+    def _rebox(self, cells) -> None:
+        nx, ny = self.shape
+        i, j = self.i[cells], self.j[cells]
+        i0 = max(int(i.min()) - self.margin, 0)
+        j0 = max(int(j.min()) - self.margin, 0)
+        i1 = min(int(i.max()) + self.margin + 1, nx)
+        j1 = min(int(j.max()) + self.margin + 1, ny)
+        self.origin, self.box = (i0, j0), (i1 - i0, j1 - j0)
+        bx, by = self.box
+        mx = scipy.fft.next_fast_len(2 * bx - 1, real=True)
+        my = scipy.fft.next_fast_len(2 * by - 1, real=True)
+        local = self.table[nx - bx : nx + bx - 1, ny - by : ny + by - 1]
+        circulant = np.zeros((mx, my))
+        circulant[:bx, :by] = local[bx - 1 :, by - 1 :]
+        circulant[:bx, my - by + 1 :] = local[bx - 1 :, : by - 1]
+        circulant[mx - bx + 1 :, :by] = local[: bx - 1, by - 1 :]
+        circulant[mx - bx + 1 :, my - by + 1 :] = local[: bx - 1, : by - 1]
+        self.transform = scipy.fft.rfft2(circulant)
+        self.fft_shape = (mx, my)
+        self.positions = self.position(self.cells)
+
+    def position(self, cells) -> np.ndarray:
+        i0, j0 = self.origin
+        return (self.i[cells] - i0) * self.box[1] + (self.j[cells] - j0)
+
+    def add(self, cells, front) -> None:
+        """Append broken cells (break order) and make the box cover them and the front."""
+        self.cells = np.concatenate((self.cells, cells))
+        both = np.concatenate((self.cells, front))
+        if self.transform is None or not self._covers(both):
+            self._rebox(both)
+        else:
+            self.positions = np.concatenate((self.positions, self.position(cells)))
+
+    def apply(self, openings: np.ndarray, front_positions: np.ndarray | None):
+        """(C[B, B] w, C[F, B] w) with the front given by its box positions (or None)."""
+        bx, by = self.box
+        values = np.zeros(bx * by)
+        values[self.positions] = openings
+        spectrum = scipy.fft.rfft2(values.reshape(bx, by), s=self.fft_shape)
+        product = scipy.fft.irfft2(spectrum * self.transform, s=self.fft_shape)[:bx, :by].ravel()
+        ahead = product[front_positions] if front_positions is not None else None
+        return product[self.positions], ahead
+
+
+class _BrokenSet:
+    """The broken cells in break order, their internal faces and C[B, B] (grown by blocks)."""
+
+    def __init__(self, mesh, operator, transmissibility: np.ndarray):
+        self.mesh = mesh
+        self.operator = operator
+        self.n_cells = mesh.n_cells
+        self.local = np.full(mesh.n_cells, -1, dtype=np.int64)
+        self.order = np.zeros(0, dtype=np.int64)
+        self.areas = np.zeros(0)
+        self.face_a = np.zeros(0, dtype=np.int64)  # local indices
+        self.face_b = np.zeros(0, dtype=np.int64)
+        self.face_factor = np.zeros(0)  # L_f / l_f
+        self._transmissibility = transmissibility
+        faces = mesh.faces
+        ids = np.arange(faces.shape[0])
+        owners = np.concatenate((faces[:, 0], faces[:, 1]))
+        others = np.concatenate((faces[:, 1], faces[:, 0]))
+        face_ids = np.concatenate((ids, ids))
+        order = np.argsort(owners, kind="stable")
+        self._cell_face_offsets = np.zeros(mesh.n_cells + 1, dtype=np.int64)
+        np.cumsum(np.bincount(owners, minlength=mesh.n_cells), out=self._cell_face_offsets[1:])
+        self._cell_face_other = others[order]
+        self._cell_face_id = face_ids[order]
+        self._capacity = 0
+        self._matrix = np.zeros((0, 0))
+        self.convolution = (
+            _GridConvolution(operator) if getattr(operator, "grid", None) is not None else None
+        )
+        self.front = np.zeros(0, dtype=np.int64)
+        self._front_positions = None
+
+    @property
+    def size(self) -> int:
+        return int(self.order.size)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """C[B, B] (n, n), a view of the grown storage."""
+        return self._matrix[: self.size, : self.size]
+
+    def incident(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(owner, other, face id) for every face of ``cells``."""
+        starts = self._cell_face_offsets[cells]
+        stops = self._cell_face_offsets[cells + 1]
+        counts = stops - starts
+        total = int(counts.sum())
+        position = np.repeat(starts - np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
+        position = position + np.arange(total)
+        owner = np.repeat(cells, counts)
+        return owner, self._cell_face_other[position], self._cell_face_id[position]
+
+    def add(self, cells: np.ndarray) -> None:
+        cells = np.asarray(cells, dtype=np.int64)
+        n, k = self.size, cells.size
+        if k == 0:
+            return
+        if n + k > self._capacity:
+            capacity = max(64, self._capacity)
+            while capacity < n + k:
+                capacity *= 2
+            grown = np.zeros((capacity, capacity))
+            grown[:n, :n] = self._matrix[:n, :n]
+            self._matrix = grown
+            self._capacity = capacity
+        new_order = np.concatenate((self.order, cells))
+        self._matrix[n : n + k, : n + k] = self.operator.block(cells, new_order)
+        if self.operator.symmetric:
+            self._matrix[:n, n : n + k] = self._matrix[n : n + k, :n].T
+        else:
+            self._matrix[:n, n : n + k] = self.operator.block(self.order, cells)
+        self.local[cells] = np.arange(n, n + k)
+        self.order = new_order
+        self.areas = np.concatenate((self.areas, self.mesh.areas[cells]))
+        owner, other, face = self.incident(cells)
+        # A face joins when both its cells are broken; count faces between two new cells once.
+        keep = (self.local[other] >= 0) & ((self.local[other] < n) | (other > owner))
+        self.face_a = np.concatenate((self.face_a, self.local[owner[keep]]))
+        self.face_b = np.concatenate((self.face_b, self.local[other[keep]]))
+        self.face_factor = np.concatenate((self.face_factor, self._transmissibility[face[keep]]))
+        if self.convolution is not None:
+            self.convolution.add(cells, self.front)
+
+    def set_front(self, front: np.ndarray) -> None:
+        """The intact cells whose traction ``tractions(..., front=True)`` returns."""
+        self.front = np.asarray(front, dtype=np.int64)
+        if self.convolution is not None:
+            if not self.convolution._covers(self.front):
+                self.convolution._rebox(np.concatenate((self.order, self.front)))
+            self._front_positions = self.convolution.position(self.front)
+
+    def tractions(self, openings: np.ndarray, front: bool = False):
+        """C[B, B] w, and C[F, B] w for the front cells F (``front=True``; else None)."""
+        if self.convolution is not None:
+            return self.convolution.apply(openings, self._front_positions if front else None)
+        broken = self.matrix @ openings
+        ahead = None
+        if front:
+            ahead = (
+                self.operator.block(self.front, self.order) @ openings
+                if self.front.size
+                else np.zeros(0)
+            )
+        return broken, ahead
+
+
+# ============================================================================ Newton solver
+
+
+class _StepFailure(Exception):
+    """An implicit step did not converge (or broke positivity); the caller shortens it."""
+
+
+@dataclass
+class _StepResult:
+    openings: np.ndarray
+    net_pressure: np.ndarray
+    front_traction: np.ndarray
+    newton_iterations: int
+    linear_iterations: int
+    leaked: float
+
+
+def _refresh_cost(n: int) -> float:
+    """The cost of building a factor of size n, in GMRES iterations (a model, not a timing, so
+    that the solver's choices, and hence the results, do not depend on the machine's load).
+
+    Building: the LU's (2/3) n^3 flops at ~35 Gflop/s (single-thread BLAS-3 here) plus the
+    assembly of L_k C (about three passes over 8 n^2 bytes at ~9 GB/s) and ~1 ms of overhead.
+    One GMRES iteration: a triangular solve pass over the 8 n^2 bytes of the factor plus ~0.5
+    ms for the FFT matvec and the Python-level work. The ratio is ~6 at n = 500, ~16 at 1000
+    and ~40 at 2000.
+    """
+    factorisation = (2.0 / 3.0) * n**3 / 35e9 + 3.0 * 8.0 * n**2 / 9e9 + 1e-3
+    iteration = 8.0 * n**2 / 9e9 + 5e-4
+    return factorisation / iteration
+
+
+@dataclass(eq=False)
+class _Factor:
+    """One stale preconditioner: the LU of J at step length ``dt``, with the face
+    conductivities and the broken-set size it was built with, and its cost accounting."""
+
+    lu: BorderedLU
+    dt: float
+    conductivity: np.ndarray
+    cells: int
+    refresh_cost: float  # in GMRES iterations, see _refresh_cost
+    stale_cost: float = 0.0
+    uses: int = 0
+    last_used: int = 0
+
+
+class _NewtonSolver:
+    """Backward-Euler steps of the coupled system for the current broken set.
+
+    Residual (m^3) of cell i: ``A_i (w_i - w_i^old) + dt [L_k(w) C w]_i - dt Q0 [i = src] +
+    V_leak,i``; Jacobian ``J = diag(A) + dt (L_k C + S)``.
+
+    Linear algebra. J is dense (C couples every pair of broken cells), so a fresh LU per Newton
+    iteration costs O(n^3) (0.15-0.3 s at n = 2000 here) and would dominate. Instead each Newton
+    system is solved by GMRES (right-preconditioned, :mod:`toughcal.growth.krylov`) with the
+    exact, matrix-free J (C x by the operator: FFT on grids; L_k and S sparse) and a *stale*
+    preconditioner, improved by a fresh local block:
+
+    1. the LU of J from an earlier iteration, step or even broken set (:class:`BorderedLU`),
+       bordered with the new rows and columns of the current J when cells break (O(n^2 k));
+    2. then a correction of the residual on the cells whose rows the factor gets most wrong,
+       with the current J restricted to them (dense, small): the cells broken since the
+       factor, and those with a face whose conductivity (~ w^3) changed by more than
+       ``stale_ratio`` relative to the median change (a uniform change, as when the whole
+       fracture opens, is harmless). This is a two-stage multiplicative preconditioner
+       ``x = P^-1 r; x_T += J_TT^-1 (r - J x)_T``; it removes most of the tip's staleness.
+
+    The step length enters globally: with J = diag(A) + dt M and the factor built at dt_f, the
+    preconditioned spectrum spreads over [dt/dt_f, 1] when diag(A) matters (viscous regime).
+    So up to ``factor_slots`` factors at different step lengths are kept, the one nearest in
+    log dt is used, and a new one is built (replacing the least recently used) when none is
+    within a factor ``dt_window``. A factor is also rebuilt when it stops paying: once the GMRES
+    iterations beyond the baseline accumulated since it was built
+    cost more than building it (a deterministic cost model, see ``_build``: the choices must not
+    depend on the machine's load, or the results would not be reproducible; the baseline is a
+    running mean of the iterations fresh factors need in their first three solves), or when
+    GMRES fails. The
+    rebuild is at the current step length: in place when that is within ``rebuild_window`` of
+    the factor's, else in the other slot (both step lengths in use stay served).
+
+    The GMRES tolerance follows Eisenstat and Walker (1996, choice 2): loose while Newton is far
+    from the solution, tighter as the residual falls, within [1e-8, 1e-2].
+    """
+
+    #: Relative conductivity change beyond which a cell's rows count as stale, and the most
+    #: cells corrected by the local block.
+    stale_ratio = 1.5
+    stale_limit = 300
+    #: Factors kept at different step lengths, and the step ratio each one serves.
+    factor_slots = 2
+    dt_window = math.inf
+    rebuild_window = 1.5
+    #: Dimension of the Krylov space (no restarts: a solve that needs more rebuilds the factor).
+    krylov_dimension = 40
+
+    def __init__(self, broken: _BrokenSet, settings: HydraulicGrowthSettings, source: int):
+        self.broken = broken
+        self.settings = settings
+        self.source = source
+        self.viscosity = settings.scaled_viscosity
+        self.factors: list[_Factor] = []
+        self._clock = 0
+        self._conductivity = np.zeros(0)
+        self.baseline = 4.0  # GMRES iterations of fresh factors (running mean, see below)
+        self.counters = {
+            "attempts": 0,
+            "newton_iterations": 0,
+            "gmres_iterations": 0,
+            "factorisations": 0,
+            "borderings": 0,
+            "step_failures": 0,
+            "location_trials": 0,
+        }
+
+    def residual(self, openings, pressure, old, dt, source_volume, leak) -> np.ndarray:
+        b = self.broken
+        face_opening = 0.5 * (openings[b.face_a] + openings[b.face_b])
+        conductivity = b.face_factor * np.maximum(face_opening, 0.0) ** 3 / self.viscosity
+        flux = conductivity * (pressure[b.face_a] - pressure[b.face_b])  # a -> b
+        outflow = np.bincount(b.face_a, flux, b.size) - np.bincount(b.face_b, flux, b.size)
+        residual = b.areas * (openings - old) + dt * outflow + leak
+        residual[self.source] -= source_volume
+        return residual
+
+    def sparse_parts(self, openings, pressure):
+        """(L_k, S) as CSR matrices: the weighted Laplacian and the conductivity derivative."""
+        b = self.broken
+        n = b.size
+        a, c = b.face_a, b.face_b
+        face_opening = np.maximum(0.5 * (openings[a] + openings[c]), 0.0)
+        conductivity = b.face_factor * face_opening**3 / self.viscosity
+        derivative = 1.5 * b.face_factor * face_opening**2 / self.viscosity  # dk/dw_a = dk/dw_c
+        self._conductivity = conductivity
+        rows = np.concatenate((a, c, a, c))
+        cols = np.concatenate((a, c, c, a))
+        laplacian = scipy.sparse.csr_matrix(
+            (np.concatenate((conductivity, conductivity, -conductivity, -conductivity)),
+             (rows, cols)),
+            shape=(n, n),
+        )
+        # outflow_a = k (p_a - p_c): d/dw_a = d/dw_c = dk (p_a - p_c); outflow_c = -outflow_a.
+        difference = derivative * (pressure[a] - pressure[c])
+        sensitivity = scipy.sparse.csr_matrix(
+            (np.concatenate((difference, difference, -difference, -difference)),
+             (np.concatenate((a, a, c, c)), np.concatenate((a, c, c, a)))),
+            shape=(n, n),
+        )
+        return laplacian, sensitivity
+
+    def _dense(self, laplacian, sensitivity, dt, rows: slice, cols: slice) -> np.ndarray:
+        """The block J[rows, cols] (contiguous ranges of the break order), dense."""
+        b = self.broken
+        n = b.size
+        block = laplacian[rows] @ np.ascontiguousarray(b.matrix[:, cols])
+        block += sensitivity[rows][:, cols].toarray()
+        block *= dt
+        row_index = np.arange(n)[rows]
+        col_index = np.arange(n)[cols]
+        common, in_rows, in_cols = np.intersect1d(row_index, col_index, return_indices=True)
+        block[in_rows, in_cols] += b.areas[common]
+        return block
+
+    def _stale_cells(self, factor: _Factor) -> np.ndarray:
+        """Cells whose Jacobian rows ``factor`` gets most wrong (see the class docstring)."""
+        b = self.broken
+        count = factor.conductivity.size
+        with np.errstate(divide="ignore", invalid="ignore"):
+            change = np.log(self._conductivity[:count] / factor.conductivity)
+        finite = np.isfinite(change)
+        if np.any(finite):
+            change = np.abs(change - np.median(change[finite]))
+        change = np.where(finite, change, np.inf)
+        score = np.zeros(b.size)
+        np.maximum.at(score, b.face_a[:count], change)
+        np.maximum.at(score, b.face_b[:count], change)
+        score[factor.cells :] = np.inf
+        score[b.face_a[count:]] = np.inf
+        score[b.face_b[count:]] = np.inf
+        candidates = np.flatnonzero(score > math.log(self.stale_ratio))
+        if candidates.size > self.stale_limit:
+            worst = np.argsort(-score[candidates], kind="stable")[: self.stale_limit]
+            candidates = np.sort(candidates[worst])
+        return candidates
+
+    def _build(self, laplacian, sensitivity, dt) -> _Factor:
+        n = self.broken.size
+        everything = slice(0, n)
+        lu = BorderedLU(
+            self._dense(laplacian, sensitivity, dt, everything, everything), dtype=np.float32
+        )
+        self.counters["factorisations"] += 1
+        return _Factor(lu, dt, self._conductivity.copy(), n, _refresh_cost(n))
+
+    def _replace(self, factor: _Factor | None, laplacian, sensitivity, dt) -> _Factor:
+        """Build a factor at dt in place of ``factor`` (or of the least recently used one when
+        all slots are taken, or in a free slot)."""
+        fresh = self._build(laplacian, sensitivity, dt)
+        if factor is None and len(self.factors) >= self.factor_slots:
+            factor = min(self.factors, key=lambda item: item.last_used)
+        if factor is not None:
+            self.factors[self.factors.index(factor)] = fresh
+        else:
+            self.factors.append(fresh)
+        return fresh
+
+    def _border(self, factor: _Factor, laplacian, sensitivity, dt) -> None:
+        n_old, n = factor.lu.size, self.broken.size
+        old, new = slice(0, n_old), slice(n_old, n)
+        factor.lu.extend(
+            self._dense(laplacian, sensitivity, dt, old, new),
+            self._dense(laplacian, sensitivity, dt, new, old),
+            self._dense(laplacian, sensitivity, dt, new, new),
+        )
+        self.counters["borderings"] += 1
+
+    def _linear_solve(self, laplacian, sensitivity, dt, rhs, rtol) -> tuple[np.ndarray, int]:
+        """Solve J x = rhs to relative residual ``rtol``; returns (x, GMRES iterations)."""
+        b = self.broken
+        self._clock += 1
+        factor = None
+        if self.factors:
+            factor = min(self.factors, key=lambda item: abs(math.log(dt / item.dt)))
+        if factor is None or abs(math.log(dt / factor.dt)) > math.log(self.dt_window):
+            fresh = self._replace(None, laplacian, sensitivity, dt)
+            fresh.last_used = self._clock
+            return fresh.lu.solve(rhs), 0
+        factor.last_used = self._clock
+        if factor.lu.size < b.size:
+            self._border(factor, laplacian, sensitivity, dt)
+        areas = b.areas
+
+        def product(vector):
+            traction, _ = b.tractions(vector)
+            return areas * vector + dt * (laplacian @ traction + sensitivity @ vector)
+
+        apply = product
+        precondition = factor.lu.solve
+        stale = self._stale_cells(factor)
+        if stale.size:
+            columns = b.matrix[:, stale]  # C[:, T]
+            block = laplacian[stale] @ columns
+            block += sensitivity[stale][:, stale].toarray()
+            block *= dt
+            block[np.arange(stale.size), np.arange(stale.size)] += areas[stale]
+            local = scipy.linalg.lu_factor(block, check_finite=False)
+            sensitivity_columns = sensitivity[:, stale]
+            cache: dict[str, np.ndarray] = {}
+
+            def precondition(vector):
+                x = factor.lu.solve(vector)
+                jx = product(x)
+                y = scipy.linalg.lu_solve(local, (vector - jx)[stale], check_finite=False)
+                x[stale] += y
+                # GMRES applies J to the result next: J x_new = J x + J[:, T] y with
+                # J[:, T] = diag(A)[:, T] + dt (L_k C[:, T] + S[:, T]), no second FFT.
+                jx += dt * (laplacian @ (columns @ y) + sensitivity_columns @ y)
+                jx[stale] += areas[stale] * y
+                cache["input"], cache["output"] = x, jx
+                return x
+
+            def apply(vector):
+                if cache.get("input") is vector:
+                    return cache["output"]
+                return product(vector)
+
+        solution, iterations, converged = right_preconditioned_gmres(
+            apply, precondition, rhs, rtol=rtol, max_iterations=self.krylov_dimension
+        )
+        self.counters["gmres_iterations"] += iterations
+        factor.uses += 1
+        if factor.uses <= 3:  # what a fresh factor achieves: the running baseline
+            self.baseline += 0.1 * (iterations - self.baseline)
+        elif iterations > self.baseline:
+            factor.stale_cost += iterations - self.baseline
+        if not converged:
+            fresh = self._replace(factor, laplacian, sensitivity, dt)
+            fresh.last_used = self._clock
+            return fresh.lu.solve(rhs), iterations
+        if factor.stale_cost > factor.refresh_cost:
+            # Rebuild in place near the factor's own step length; far from it, build the new
+            # factor in the other slot so that both step lengths stay served.
+            near = abs(math.log(dt / factor.dt)) <= math.log(self.rebuild_window)
+            factor.last_used = self._clock - 1 if not near else factor.last_used
+            target = factor if near else None
+            self._replace(target, laplacian, sensitivity, dt).last_used = self._clock
+        return solution, iterations
+
+    def step(self, old, guess, time, dt, exposure) -> _StepResult:
+        """Solve one step of length dt from openings ``old`` at ``time``."""
+        settings = self.settings
+        b = self.broken
+        self.counters["attempts"] += 1
+        source_volume = settings.injection_rate * dt
+        if settings.scaled_leak_off > 0.0:
+            elapsed = np.maximum(time - exposure, 0.0)
+            leak = (
+                2.0
+                * settings.scaled_leak_off
+                * b.areas
+                * (np.sqrt(elapsed + dt) - np.sqrt(elapsed))
+            )
+        else:
+            leak = np.zeros(b.size)
+        openings = np.maximum(np.asarray(guess, dtype=float).copy(), 0.0)
+        pressure, _ = b.tractions(openings)
+        residual = self.residual(openings, pressure, old, dt, source_volume, leak)
+        residual_norm = float(np.linalg.norm(residual))
+        floor = 1e-14 * max(source_volume, float(b.areas @ old))
+        linear = 0
+        iteration = 0
+        previous_size = None
+        previous_norm = None
+        forcing = 1e-3
+        converged = False
+        while iteration < settings.max_newton_iterations:
+            iteration += 1
+            if previous_norm is not None:  # Eisenstat-Walker choice 2 (gamma 0.9, alpha 2)
+                candidate = 0.9 * (residual_norm / previous_norm) ** 2
+                if 0.9 * forcing**2 > 0.1:
+                    candidate = max(candidate, 0.9 * forcing**2)
+                forcing = min(max(candidate, 1e-8), 1e-2)
+            laplacian, sensitivity = self.sparse_parts(openings, pressure)
+            try:
+                update, iterations = self._linear_solve(
+                    laplacian, sensitivity, dt, -residual, forcing
+                )
+            except (SolverError, ValueError, np.linalg.LinAlgError) as error:
+                raise _StepFailure(str(error)) from None
+            self.counters["newton_iterations"] += 1
+            linear += iterations
+            if not np.all(np.isfinite(update)):
+                raise _StepFailure("non-finite Newton update")
+            # Backtracking line search on ||F||: halve the update until the residual decreases.
+            fraction = 1.0
+            for _ in range(_LINE_SEARCH_HALVINGS + 1):
+                trial = openings + fraction * update
+                trial_pressure, _ = b.tractions(trial)
+                trial_residual = self.residual(trial, trial_pressure, old, dt, source_volume, leak)
+                trial_norm = float(np.linalg.norm(trial_residual))
+                if trial_norm < residual_norm or trial_norm <= floor:
+                    break
+                fraction *= 0.5
+            else:
+                raise _StepFailure("the Newton update does not reduce the residual")
+            openings, pressure = trial, trial_pressure
+            previous_norm = residual_norm
+            residual, residual_norm = trial_residual, trial_norm
+            scale = max(float(np.max(np.abs(openings))), 1e-300)
+            size = fraction * float(np.max(np.abs(update)))
+            # Remaining error estimate: the update itself, or, once the iteration contracts
+            # (rate r = |update|/|previous update| < 1/2, full steps), r/(1 - r) times it.
+            estimate = size
+            if fraction == 1.0 and previous_size is not None and size < 0.5 * previous_size:
+                contraction = size / previous_size
+                estimate = size * contraction / (1.0 - contraction)
+            previous_size = size
+            if estimate <= settings.newton_tolerance * scale:
+                converged = True
+                break
+            if iteration >= _FAIL_FAST_ITERATIONS and size > 1e-2 * scale:
+                raise _StepFailure("Newton is not converging (step too long)")
+        if not converged:
+            raise _StepFailure(f"Newton did not converge in {settings.max_newton_iterations}")
+        scale = float(np.max(openings))
+        if np.any(openings < -_NEGATIVE_OPENING * scale):
+            raise _StepFailure("negative opening")
+        pressure, ahead = b.tractions(openings, front=True)
+        return _StepResult(openings, pressure, ahead, iteration, linear, float(np.sum(leak)))
+
+
+# ============================================================================ the driver
+
+
+@dataclass(frozen=True, eq=False)
+class _State:
+    """The committed state of a run; replaced whole (one assignment), so that an interrupt
+    always finds a consistent one. Counts say how much of the append-only records it owns."""
+
+    time: float
+    openings: np.ndarray  # (broken_count,) in break order
+    net_pressure: np.ndarray
+    leaked: float
+    broken_count: int
+    n_events: int
+    n_steps: int
+    n_snapshots: int
+
+
+class _Recorder:
+    """Append-only records of events, steps and snapshots."""
+
+    def __init__(self, n_cells: int):
+        self.break_event = np.full(n_cells, -1, dtype=np.int64)
+        self.break_net_pressure = np.zeros(n_cells)
+        # (volume, time, source net pressure, broken count, cascade)
+        self.events: list[tuple] = []
+        # (time, dt, R_eq, w_src, p_src, injected, stored, leaked, newton, linear, broken)
+        self.steps: list[tuple] = []
+        # (time, full openings, full net pressures)
+        self.snapshots: list[tuple] = []
+
+    def event(self, cells, ahead_net_pressure, row) -> None:
+        index = len(self.events)
+        self.break_event[cells] = index
+        self.break_net_pressure[cells] = ahead_net_pressure
+        self.events.append(row)
+
+    def truncate(self, state: _State) -> None:
+        """Forget what the committed state does not own (after an interrupt)."""
+        undone = self.break_event >= state.n_events
+        self.break_event[undone] = -1
+        self.break_net_pressure[undone] = 0.0
+        del self.events[state.n_events :]
+        del self.steps[state.n_steps :]
+        del self.snapshots[state.n_snapshots :]
+
+
+def _column(rows, index, dtype=float) -> np.ndarray:
+    return np.asarray([row[index] for row in rows], dtype=dtype)
+
+
+def grow_hydraulic(
+    mesh,
+    operator,
+    tensile_strength: np.ndarray,
+    settings: HydraulicGrowthSettings,
+    initial: HydraulicInitialState,
+    *,
+    metadata: dict[str, Any] | None = None,
+    progress: Callable[[float, dict[str, float]], None] | None = None,
+    checkpoint: Callable[[HydraulicHistory], None] | None = None,
+    checkpoint_interval: float = 20.0,
+) -> HydraulicHistory:
+    """Grow a fluid-driven fracture by the tensile-strength rule; return its history.
+
+    ``operator`` is the elasticity operator of ``mesh`` (:func:`toughcal.elasticity.make_operator`
+    with E'); ``tensile_strength`` the per-cell strength (Pa, (n_cells,)); ``initial`` the broken
+    disc and its fluid (see :func:`toughcal.growth.hydraulic_runner.reference_initial_state`).
+    ``progress(fraction, info)`` is called after every accepted step; ``checkpoint(history)``
+    receives the partial history (status ``running``) every ``checkpoint_interval`` seconds of
+    wall time. A KeyboardInterrupt ends the run cleanly at the last accepted step: the history
+    so far is returned with status ``interrupted``.
+
+    BLAS runs on one thread (as in the toughness driver): reproducible bit for bit, and the
+    machine's other cores stay free for other runs.
+    """
+    with threadpool_limits(limits=1, user_api="blas"):
+        run = _Run(mesh, operator, tensile_strength, settings, initial, metadata)
+        return run.run(progress, checkpoint, checkpoint_interval)
+
+
+class _Run:
+    def __init__(self, mesh, operator, strength, settings, initial, metadata):
+        n_cells = mesh.n_cells
+        strength = np.asarray(strength, dtype=float)
+        if strength.shape != (n_cells,):
+            raise InputError(
+                "tensile_strength", strength.shape, f"must have one value per cell ({n_cells})"
+            )
+        if not np.all(np.isfinite(strength)):
+            bad = int(np.flatnonzero(~np.isfinite(strength))[0])
+            raise InputError("tensile_strength", f"cell {bad}", "must be finite for every cell")
+        if getattr(operator, "mesh", None) is not mesh:
+            raise InputError("operator", type(operator).__name__, "must be the operator of mesh")
+        if np.any(initial.cells >= n_cells) or np.any(initial.cells < 0):
+            raise InputError("initial.cells", "indices", f"must be in [0, {n_cells})")
+        self.mesh = mesh
+        self.strength = strength
+        self.settings = settings
+        self.initial = initial
+        self.metadata = dict(metadata or {})
+        self.on_boundary = boundary_cells(mesh)
+        if np.any(self.on_boundary[initial.cells]):
+            raise InputError("domain_size", "mesh", "must be larger than the initial broken disc")
+        self.source_cell = source_cell(mesh, settings.injection_point)
+        if not np.any(initial.cells == self.source_cell):
+            raise InputError(
+                "initial.cells", "source cell", "the initial broken set must contain the source"
+            )
+        if settings.final_time is not None and settings.final_time <= initial.time:
+            raise InputError(
+                "final_time",
+                settings.final_time,
+                f"must be later than the initial time {initial.time:.6g} s",
+            )
+        self.broken = _BrokenSet(mesh, operator, face_transmissibility(mesh))
+        self.broken.add(initial.cells)
+        self.source = int(self.broken.local[self.source_cell])
+        self.solver = _NewtonSolver(self.broken, settings, self.source)
+        self.recorder = _Recorder(n_cells)
+        if settings.ahead_pressure == "fracture":
+            self.intercept = 0.0
+        else:
+            self.intercept = -(settings.confining_stress - settings.pore_pressure)
+        self.exposure = initial.exposure_times.copy()
+        self._longest_recent = 0.0
+        self._update_front()
+        time = initial.time
+        openings = initial.openings.copy()
+        net_pressure, _ = self.broken.tractions(openings)
+        self.recorder.event(
+            initial.cells,
+            0.0,
+            (settings.injection_rate * time, time, float(net_pressure[self.source]),
+             self.broken.size, False),
+        )
+        self.state = _State(
+            time, openings, net_pressure, float(initial.leaked_volume), self.broken.size, 1, 0, 0
+        )
+        self._commit_step(self.state, 0.0, 0, 0)
+
+    # ---------------------------------------------------------------- front and criterion
+    def _update_front(self) -> None:
+        b = self.broken
+        owner, other, _ = b.incident(b.order)
+        intact = b.local[other] < 0
+        front = np.unique(other[intact])
+        position = np.searchsorted(front, other[intact])
+        neighbour = b.local[owner[intact]]
+        self.front_pairs = (position, neighbour)
+        self.front_weights = np.bincount(position, b.areas[neighbour], front.size)
+        self.front = front
+        b.set_front(front)
+
+    def _criterion(self, net_pressure: np.ndarray, front_traction: np.ndarray):
+        """(normalised excess f_j, ahead net pressure) at the front cells.
+
+        f_j = (sigma_eff_j - sigma_t_j)/scale_j, scale_j = max(|sigma_t_j|, |intercept|) (the
+        pore convention's intercept -(sigma0 - p_pore)), so that break_tolerance is relative.
+        """
+        position, neighbour = self.front_pairs
+        ahead = (
+            np.bincount(position, self.broken.areas[neighbour] * net_pressure[neighbour],
+                        self.front.size)
+            / self.front_weights
+        )
+        if self.settings.ahead_pressure == "fracture":
+            effective = ahead - front_traction
+        else:
+            effective = self.intercept - front_traction
+        strength = self.strength[self.front]
+        scale = np.maximum(np.abs(strength), abs(self.intercept))
+        scale = np.where(scale > 0.0, scale, np.maximum(np.abs(effective), 1.0))
+        return (effective - strength) / scale, ahead
+
+    def _excess_at(self, openings) -> tuple[np.ndarray, np.ndarray]:
+        net, front_traction = self.broken.tractions(openings, front=True)
+        return self._criterion(net, front_traction)
+
+    # ---------------------------------------------------------------- commits
+    def _commit_step(self, state: _State, dt: float, newton: int, linear: int) -> None:
+        b = self.broken
+        count = state.broken_count
+        source = self.source
+        row = (
+            state.time,
+            dt,
+            float(equivalent_radius(float(b.areas[:count].sum()))),
+            float(state.openings[source]),
+            float(state.net_pressure[source]),
+            self.settings.injection_rate * state.time,
+            float(b.areas[:count] @ state.openings),
+            state.leaked,
+            int(newton),
+            int(linear),
+            count,
+        )
+        self.recorder.steps.append(row)
+        self.state = _replace(state, n_steps=len(self.recorder.steps))
+        injected, stored, leaked = row[5], row[6], row[7]
+        error = abs(injected - stored - leaked) / injected
+        if not error <= MASS_BALANCE_TOLERANCE:
+            raise SolverError(
+                f"mass balance violated at t = {row[0]:.6g} s: relative error {error:.3e} "
+                f"(injected {injected:.6g}, stored {stored:.6g}, leaked {leaked:.6g} m^3)"
+            )
+
+    def _commit_snapshot(self) -> None:
+        state = self.state
+        order = self.broken.order[: state.broken_count]
+        openings = np.zeros(self.mesh.n_cells)
+        pressures = np.zeros(self.mesh.n_cells)
+        openings[order] = state.openings
+        pressures[order] = state.net_pressure
+        self.recorder.snapshots.append((state.time, openings, pressures))
+        self.state = _replace(state, n_snapshots=len(self.recorder.snapshots))
+
+    # ---------------------------------------------------------------- run
+    def run(self, progress, checkpoint, interval) -> HydraulicHistory:
+        settings = self.settings
+        b = self.broken
+        final_time = settings.final_time if settings.final_time is not None else math.inf
+        final_radius = settings.final_radius if settings.final_radius is not None else math.inf
+        snapshots = [t for t in settings.snapshot_times if t > self.state.time]
+        dt = settings.initial_time_step or 1e-4 * self.state.time
+        n_cells = self.mesh.n_cells
+        # The normalised excess of every front cell at the last two accepted states (since the
+        # last break) and the lengths of the steps between them: they predict the next crossing.
+        # Slope dw/dt of the last step, for the Newton guess (new cells start with slope 0).
+        excess_history = [np.full(n_cells, np.nan), np.full(n_cells, np.nan)]
+        history_steps = [np.nan, np.nan]
+        slope = None
+        status = "running"
+        last_checkpoint = clock.monotonic()
+        try:
+            # Cells already at strength in the initial state break at once.
+            self._break_at_state(cascade=True)
+            excess, _ = self._excess_at(self.state.openings)
+            while True:
+                state = self.state
+                time = state.time
+                if time >= final_time * (1.0 - 1e-14):
+                    status = "final_time"
+                    break
+                if state.n_steps > settings.max_steps:
+                    status = "max_steps"
+                    break
+                if self.front.size == 0:
+                    status = "no_front"
+                    break
+                step = min(dt, final_time - time)
+                if snapshots:
+                    step = min(step, snapshots[0] - time)
+                predicted = _predicted_crossing(
+                    excess,
+                    excess_history[1][self.front],
+                    excess_history[0][self.front],
+                    history_steps[1],
+                    history_steps[0],
+                )
+                if predicted > 0.0:
+                    step = min(step, predicted)
+                if slope is not None and slope.size < state.openings.size:
+                    slope = np.concatenate((slope, np.zeros(state.openings.size - slope.size)))
+                result, step = self._advance(state, step, slope)
+                new_time = time + step
+                if abs(final_time - new_time) <= 1e-12 * final_time:
+                    new_time = final_time
+                if snapshots and abs(new_time - snapshots[0]) <= 1e-12 * snapshots[0]:
+                    new_time = snapshots[0]
+                new_state = _replace(
+                    state,
+                    time=new_time,
+                    openings=result.openings,
+                    net_pressure=result.net_pressure,
+                    leaked=state.leaked + result.leaked,
+                )
+                self._commit_step(new_state, step, result.newton_iterations,
+                                  result.linear_iterations)
+                slope = (result.openings - state.openings) / step
+                new_excess, _ = self._criterion(result.net_pressure, result.front_traction)
+                excess_history[0] = excess_history[1]
+                excess_history[1] = np.full(n_cells, np.nan)
+                excess_history[1][self.front] = excess
+                history_steps = [history_steps[1], step]
+                excess = new_excess
+                dt = self._next_step(step if self.shortened else dt, step, state.openings, result)
+                if snapshots and new_time == snapshots[0]:
+                    snapshots.pop(0)
+                    self._commit_snapshot()
+                if self._break_at_state(cascade=False):
+                    times = [row[1] for row in self.recorder.events[-2:]]
+                    if len(times) == 2 and times[1] > times[0]:
+                        # The next crossing is likely about one break interval away.
+                        dt = min(dt, times[1] - times[0])
+                    excess, _ = self._excess_at(self.state.openings)
+                    excess_history = [np.full(n_cells, np.nan), np.full(n_cells, np.nan)]
+                    history_steps = [np.nan, np.nan]
+                    count = self.state.broken_count
+                    if np.any(self.on_boundary[b.order[:count]]):
+                        status = "boundary"
+                        break
+                    if equivalent_radius(float(b.areas[:count].sum())) >= final_radius:
+                        status = "final_radius"
+                        break
+                if progress is not None:
+                    radius = float(equivalent_radius(float(b.areas.sum())))
+                    fraction = max(
+                        new_time / final_time if math.isfinite(final_time) else 0.0,
+                        radius / final_radius if math.isfinite(final_radius) else 0.0,
+                    )
+                    progress(
+                        min(fraction, 1.0),
+                        {"time": new_time, "radius": radius, "broken": float(b.size)},
+                    )
+                if checkpoint is not None and clock.monotonic() - last_checkpoint > interval:
+                    checkpoint(self._history("running"))
+                    last_checkpoint = clock.monotonic()
+        except KeyboardInterrupt:
+            status = "interrupted"
+            self.recorder.truncate(self.state)
+        if status != "interrupted":
+            snapshots_taken = self.recorder.snapshots
+            if not snapshots_taken or snapshots_taken[-1][0] != self.state.time:
+                self._commit_snapshot()
+        return self._history(status)
+
+    # ---------------------------------------------------------------- pieces
+    def _next_step(self, natural: float, taken: float, old: np.ndarray, result) -> float:
+        """The natural step length after a step of length ``taken``.
+
+        The natural length is kept when a step was cut (to land on a break, a snapshot or the
+        final time), so a break does not restart the step sequence from a tiny step. It grows by
+        ``max_step_growth`` after an easy Newton solve, stays after a harder one, halves after a
+        hard one, and is capped so that the openings of cells already open change by about
+        ``max_opening_change`` (relative to the largest opening) per step; cells that were
+        empty at the start of the step (just broken) are filling and do not count.
+        """
+        settings = self.settings
+        self._longest_recent = max(0.5 * self._longest_recent, taken)
+        iterations = result.newton_iterations
+        growth = settings.max_step_growth if iterations <= 4 else (1.0 if iterations <= 8 else 0.5)
+        length = max(natural, taken) * growth
+        # A natural length not taken for a while (steps cut by breaks) may not grow further.
+        length = min(length, self._longest_recent * settings.max_step_growth**2)
+        open_cells = old > 0.0
+        if np.any(open_cells):
+            change = float(np.max(np.abs(result.openings[open_cells] - old[open_cells])))
+            change /= max(float(np.max(result.openings)), 1e-300)
+            if change > 0.0:
+                length = min(length, taken * max(settings.max_opening_change / change, 0.2))
+        return length
+
+    def _advance(self, state: _State, step: float, guess_slope):
+        """Take one step of at most ``step`` from ``state``, never ending a step with a front
+        cell above its strength by more than the break tolerance.
+
+        Returns (result, step length). A step whose solve fails is halved (``self.shortened``
+        then tells the step controller). A step that ends above strength is rejected and
+        retried shorter, at the root of the line through the criterion at its start and end
+        (kept within [0.05, 0.9] of the rejected length); a retried step that ends below is
+        accepted, and the crossing is approached from there by the predictor of the run loop.
+        Every accepted state therefore has all front cells at most ``break_tolerance`` above
+        strength. A step shorter than ``time_tolerance`` times the time is accepted even above
+        (a crossing inside a fast transient, the fluid model's cascade).
+        """
+        settings = self.settings
+        tolerance = settings.break_tolerance
+        time = state.time
+        openings = state.openings
+        start_value = None
+        empty = openings <= 0.0
+
+        def attempt(length):
+            guess = openings.copy() if guess_slope is None else openings + length * guess_slope
+            if np.any(empty):
+                guess[empty] = self._fill_guess(state, length, empty)
+            return self.solver.step(openings, guess, time, length, self.exposure)
+
+        minimum = 1e-14 * time
+        length = step
+        self.shortened = False
+        while True:
+            try:
+                result = attempt(length)
+            except _StepFailure as failure:
+                self.solver.counters["step_failures"] += 1
+                self.shortened = True
+                length *= 0.5
+                if length < minimum:
+                    raise SolverError(
+                        f"time step fell below {minimum:.3g} s at t = {time:.6g} s: {failure}"
+                    ) from None
+                continue
+            value = float(np.max(self._criterion(result.net_pressure, result.front_traction)[0]))
+            if value <= tolerance or length <= settings.time_tolerance * time:
+                return result, length
+            self.solver.counters["location_trials"] += 1
+            if start_value is None:
+                start_value = float(np.max(self._excess_at(openings)[0]))
+                points = [(0.0, start_value)]
+            points.append((length, value))
+            # The secant through the last two attempts (the first time: the start and this one).
+            (x0, y0), (x1, y1) = points[-2], points[-1]
+            root = x1 - y1 * (x1 - x0) / (y1 - y0) if y1 != y0 else 0.5 * x1
+            length = min(max(root, 0.05 * length), 0.9 * length)
+
+    def _fill_guess(self, state: _State, length: float, empty: np.ndarray) -> np.ndarray:
+        """Openings of empty (just broken) cells after a step of ``length``, for the Newton
+        guess: one backward-Euler step of each cell alone, with the face conductivities and
+        the neighbours' pressures frozen, ``A_j w / dt = k_j (pbar_j - p_j - C_jj w)`` (k_j the
+        sum of its face conductivities, pbar_j their weighted neighbour pressure, p_j its
+        current net pressure, C_jj its self-influence)."""
+        b = self.broken
+        openings, pressure = state.openings, state.net_pressure
+        a, c = b.face_a, b.face_b
+        face_opening = 0.5 * (openings[a] + openings[c])
+        conductivity = b.face_factor * face_opening**3 / self.settings.scaled_viscosity
+        total = np.bincount(a, conductivity, b.size) + np.bincount(c, conductivity, b.size)
+        driving = (
+            np.bincount(a, conductivity * pressure[c], b.size)
+            + np.bincount(c, conductivity * pressure[a], b.size)
+        )
+        index = np.flatnonzero(empty)
+        k = total[index]
+        self_influence = b.matrix[index, index]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fill = (driving[index] - k * pressure[index]) / (
+                b.areas[index] / length + k * self_influence
+            )
+        return np.where(np.isfinite(fill) & (fill > 0.0), fill, 0.0)
+
+    def _break_at_state(self, cascade: bool) -> bool:
+        """Break every front cell within the tolerance of its strength at the committed state;
+        repeat while cells of the new front are at strength (same state). Returns whether
+        anything broke."""
+        settings = self.settings
+        b = self.broken
+        broke_any = False
+        while self.front.size:
+            state = self.state
+            excess, ahead = self._excess_at(state.openings)
+            most = float(np.max(excess))
+            if most < -settings.break_tolerance:
+                break
+            # The most loaded cell (located within the tolerance of its strength) and its
+            # symmetric ties break, and every cell at or above its strength; cells merely
+            # within the tolerance below their strength wait for their own crossing.
+            breaking = excess >= min(most - settings.tie_tolerance, 0.0)
+            cells = self.front[breaking]
+            b.add(cells)
+            openings = np.concatenate((state.openings, np.zeros(cells.size)))
+            net_pressure, _ = b.tractions(openings)
+            self.exposure = np.concatenate((self.exposure, np.full(cells.size, state.time)))
+            self.recorder.event(
+                cells,
+                ahead[breaking],
+                (
+                    settings.injection_rate * state.time,
+                    state.time,
+                    float(net_pressure[self.source]),
+                    b.size,
+                    bool(cascade or broke_any),
+                ),
+            )
+            self.state = _replace(
+                state,
+                openings=openings,
+                net_pressure=net_pressure,
+                broken_count=b.size,
+                n_events=len(self.recorder.events),
+            )
+            broke_any = True
+            self._update_front()
+            if np.any(self.on_boundary[cells]):
+                break
+        return broke_any
+
+    def _history(self, status: str) -> HydraulicHistory:
+        recorder = self.recorder
+        state = self.state
+        events = recorder.events[: state.n_events]
+        steps = recorder.steps[: state.n_steps]
+        snapshots = recorder.snapshots[: state.n_snapshots]
+        n_cells = self.mesh.n_cells
+        break_event = recorder.break_event.copy()
+        break_pressure = recorder.break_net_pressure.copy()
+        undone = break_event >= state.n_events
+        break_event[undone] = -1
+        break_pressure[undone] = 0.0
+        event_pressure = _column(events, 2)
+        return HydraulicHistory(
+            centroids=np.asarray(self.mesh.centroids, dtype=float),
+            areas=np.asarray(self.mesh.areas, dtype=float),
+            injection_point=np.asarray(self.settings.injection_point, dtype=float),
+            element_size=float(self.mesh.element_size),
+            break_event=break_event,
+            break_net_pressure=break_pressure,
+            event_volume=_column(events, 0),
+            event_time=_column(events, 1),
+            event_net_pressure=event_pressure,
+            event_net_pressure_after=event_pressure.copy(),
+            event_broken_count=_column(events, 3, np.int64),
+            event_cascade=_column(events, 4, bool),
+            final_time=float(state.time),
+            final_volume=float(self.settings.injection_rate * state.time),
+            final_net_pressure=float(state.net_pressure[self.source]),
+            status=status,
+            snapshot_times=np.asarray([row[0] for row in snapshots], dtype=float),
+            snapshot_openings=(
+                np.vstack([row[1] for row in snapshots]) if snapshots else np.zeros((0, n_cells))
+            ),
+            tensile_strength=self.strength,
+            vertices=np.asarray(self.mesh.vertices, dtype=float),
+            cells=np.asarray(self.mesh.cells, dtype=np.int64),
+            metadata={**self.metadata, "solver": dict(self.solver.counters)},
+            step_time=_column(steps, 0),
+            step_time_step=_column(steps, 1),
+            step_equivalent_radius=_column(steps, 2),
+            step_source_opening=_column(steps, 3),
+            step_source_net_pressure=_column(steps, 4),
+            step_injected_volume=_column(steps, 5),
+            step_stored_volume=_column(steps, 6),
+            step_leaked_volume=_column(steps, 7),
+            step_newton_iterations=_column(steps, 8, np.int64),
+            step_linear_iterations=_column(steps, 9, np.int64),
+            step_broken_count=_column(steps, 10, np.int64),
+            snapshot_net_pressures=(
+                np.vstack([row[2] for row in snapshots]) if snapshots else np.zeros((0, n_cells))
+            ),
+            source_cell=int(self.source_cell),
+            initial_time=float(self.initial.time),
+            final_source_opening=float(state.openings[self.source]),
+        )
+
+
+def _predicted_crossing(now, before, earlier, last_step, step_before) -> float:
+    """Time until the first front cell's normalised excess reaches 0 (inf if none).
+
+    ``now``, ``before``, ``earlier``: excess per front cell at the current state and the two
+    accepted states before it (NaN where unknown), ``last_step`` and ``step_before`` the step
+    lengths between them. With three values the quadratic through them is extrapolated (the
+    excess is concave in time while new cells fill, and a chord then overestimates the rate,
+    so a linear prediction falls short again and again); with two, the line. The stable root
+    form ``tau = -2 g/(s + sqrt(s^2 - 4 q g))`` of ``g + s tau + q tau^2 = 0`` is used.
+    """
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        first = (now - before) / last_step
+        if np.isfinite(step_before):
+            curvature = (first - (before - earlier) / step_before) / (last_step + step_before)
+            curvature = np.where(np.isfinite(curvature), curvature, 0.0)
+        else:
+            curvature = np.zeros_like(now)
+        rate = first + curvature * last_step
+        discriminant = rate * rate - 4.0 * curvature * now
+        denominator = rate + np.sqrt(np.maximum(discriminant, 0.0))
+        crossing = np.where(
+            np.isfinite(first) & (discriminant >= 0.0) & (denominator > 0.0) & (now < 0.0),
+            -2.0 * now / denominator,
+            np.inf,
+        )
+    return float(np.min(crossing)) if crossing.size else math.inf
+
+
+def _replace(state: _State, **changes) -> _State:
+    values = {name: getattr(state, name) for name in state.__dataclass_fields__}
+    values.update(changes)
+    return _State(**values)
