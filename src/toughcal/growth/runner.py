@@ -39,6 +39,7 @@ __all__ = [
 #: Expected broken cells above which "auto" chooses the iterative back end (memory of the factor).
 DIRECT_LIMIT = 20_000
 RESPONSE_KINDS = ("auto", "direct", "iterative")
+MODELS = ("ddm", "blocks")
 
 
 @dataclass(frozen=True)
@@ -53,11 +54,17 @@ class StrengthSpec:
     rule: str = "uniform"
     factor: float = 1.0
     field_path: str | None = None
+    relation_path: str | None = None
+    #: Convention the calibrated strength is computed for (None: the run's own). Setting it to
+    #: "fracture" in a pore-convention run reproduces the naive use of the fracture relation.
+    convention: str | None = None
 
     def __post_init__(self) -> None:
         if self.rule not in STRENGTH_RULES:
             raise InputError("strength", self.rule, f"must be one of {', '.join(STRENGTH_RULES)}")
         check_positive("strength_factor", self.factor)
+        if self.convention not in (None, "fracture", "pore"):
+            raise InputError("convention", self.convention, "must be 'fracture' or 'pore'")
         if (self.rule == "field") != (self.field_path is not None):
             raise InputError(
                 "strength_field", self.field_path, "is given with --strength-field only"
@@ -75,8 +82,18 @@ class ToughnessRunSpec:
     final_radius: float | None = None
     snapshot_times: tuple[float, ...] = ()
     response: str = "auto"
+    #: Elasticity model: "ddm" (displacement discontinuities) or "blocks" (block-and-joint FEM).
+    model: str = "ddm"
+    block_size: float | None = None
+    joint_stiffness: float | None = None
 
     def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise InputError("model", self.model, f"must be one of {', '.join(MODELS)}")
+        if self.block_size is not None:
+            check_positive("block_size", self.block_size, "m")
+        if self.joint_stiffness is not None:
+            check_positive("joint_stiffness", self.joint_stiffness, "Pa/m")
         if self.ahead_pressure not in AHEAD_PRESSURE_CONVENTIONS:
             raise InputError("ahead_pressure", self.ahead_pressure, "must be 'fracture' or 'pore'")
         if self.response not in RESPONSE_KINDS:
@@ -100,15 +117,26 @@ def _uniform(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.
 
 
 def _calibrated(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
-    from ..strength import strength_field
-
-    return strength_field(mesh, case.rock, run.injection_point, run.ahead_pressure, corrected=False)
+    return _relation_strength(mesh, case, spec, run, corrected=False)
 
 
 def _corrected(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
+    return _relation_strength(mesh, case, spec, run, corrected=True)
+
+
+def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
+    from ..calibration.relation import load_relation
     from ..strength import strength_field
 
-    return strength_field(mesh, case.rock, run.injection_point, run.ahead_pressure, corrected=True)
+    relation = load_relation(spec.relation_path)
+    return strength_field(
+        mesh,
+        case.rock,
+        run.injection_point,
+        spec.convention or run.ahead_pressure,
+        corrected=corrected,
+        relation=relation,
+    )
 
 
 _STRENGTH_BUILDERS: dict[str, Callable[..., np.ndarray]] = {
@@ -137,20 +165,8 @@ def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
     """Build (mesh, response, strength, settings) for a run."""
     spec = resolve_run_spec(case, spec)
     mesh = build_mesh(spec.mesh, spec.injection_point)
-    modulus = plane_strain_modulus(case.rock)
-    operator = make_operator(mesh, modulus)
     strength = _STRENGTH_BUILDERS[spec.strength.rule](mesh, case, spec.strength, spec)
-    d = mesh.element_size
-    reference = float(KVertex(case).radius(case.time))
-    stop = min(reference, spec.final_radius) if spec.final_radius else reference
-    expected = int(1.3 * math.pi * (stop / d) ** 2) + 64
-    kind = spec.response
-    if kind == "auto":
-        kind = "direct" if expected <= DIRECT_LIMIT else "iterative"
-    if kind == "direct":
-        response = DirectResponse(operator, capacity=min(expected, mesh.n_cells))
-    else:
-        response = IterativeResponse(operator)
+    response = _RESPONSE_BUILDERS[spec.model](mesh, case, spec)
     settings = ToughnessGrowthSettings(
         injection_rate=case.injection.injection_rate,
         final_time=case.time,
@@ -162,6 +178,42 @@ def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
         snapshot_times=tuple(t for t in spec.snapshot_times if t < case.time),
     )
     return mesh, response, strength, settings, spec
+
+
+def _expected_broken(mesh, case: Case, spec: ToughnessRunSpec) -> int:
+    reference = float(KVertex(case).radius(case.time))
+    stop = min(reference, spec.final_radius) if spec.final_radius else reference
+    return int(1.3 * math.pi * (stop / mesh.element_size) ** 2) + 64
+
+
+def _ddm_response(mesh, case: Case, spec: ToughnessRunSpec):
+    operator = make_operator(mesh, plane_strain_modulus(case.rock))
+    expected = _expected_broken(mesh, case, spec)
+    kind = spec.response
+    if kind == "auto":
+        kind = "direct" if expected <= DIRECT_LIMIT else "iterative"
+    if kind == "direct":
+        return DirectResponse(operator, capacity=min(expected, mesh.n_cells))
+    return IterativeResponse(operator)
+
+
+def _block_response(mesh, case: Case, spec: ToughnessRunSpec):
+    """The block-and-joint back end; the quarter model when the problem has the grid's symmetry
+    (injection at the central cell of an axis-aligned grid, strength a function of distance)."""
+    from ..elasticity.blocks import build_block_response
+
+    symmetric = (
+        mesh.kind == "square"
+        and tuple(spec.injection_point) == (0.0, 0.0)
+        and spec.strength.rule in ("uniform", "calibrated")
+    )
+    return build_block_response(
+        mesh, case, spec.block_size, spec.joint_stiffness,
+        symmetry="quarter" if symmetric else "none",
+    )
+
+
+_RESPONSE_BUILDERS: dict[str, Callable] = {"ddm": _ddm_response, "blocks": _block_response}
 
 
 def run_toughness(
@@ -185,6 +237,7 @@ def run_toughness(
         "injection_point": list(spec.injection_point),
         "final_radius": spec.final_radius,
         "response": type(response).__name__,
+        "elasticity_model": spec.model,
     }
     return grow_toughness_dominated(
         mesh, response, strength, settings, metadata=metadata, progress=progress

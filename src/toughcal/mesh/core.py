@@ -14,6 +14,7 @@ first bad cell.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -232,8 +233,14 @@ class Mesh:
         """Per-cell edges as (n_cells, max_corners, 2) start and end points and a validity mask.
 
         Padding corners have ``mask = False`` and zero-length edges (start = end = first corner).
+        Computed on first use and kept (read-only).
         """
-        return _cell_edges(self.vertices, self.cells, self.corner_counts)
+        return self._edge_arrays
+
+    @functools.cached_property
+    def _edge_arrays(self):
+        arrays = _cell_edges(self.vertices, self.cells, self.corner_counts)
+        return tuple(_readonly(array) for array in arrays)
 
     def _check_grid(self):
         grid = self.grid
@@ -316,7 +323,9 @@ def _check_padding(cells: np.ndarray, n_vertices: int) -> np.ndarray:
 
 def _check_duplicate_vertices(vertices, cells, corner_counts):
     """Refuse distinct vertex indices at the same position used by cells."""
-    used = np.unique(cells[cells >= 0])
+    is_used = np.zeros(len(vertices), dtype=bool)
+    is_used[cells[cells >= 0]] = True
+    used = np.flatnonzero(is_used)
     points = vertices[used]
     extent = float(np.ptp(points, axis=0).max()) if len(points) > 1 else 0.0
     if len(points) < 2 or extent == 0.0:

@@ -1,0 +1,119 @@
+"""Figures of the calibration: a against d/R per mesh family, radius errors by window."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["plot_strength_factor", "plot_radius_errors", "plot_calibration"]
+
+
+def plot_strength_factor(relation, pooled, axes) -> None:
+    """Per family: the factor centring each break level (dots) and the fitted a(d/r) (line)."""
+    for index, (family, data) in enumerate(sorted(pooled.items())):
+        colour = f"C{index}"
+        x = 1.0 / data["scaled_distance"]
+        keep = data["scaled_distance"] >= 8.0
+        axes.plot(x[keep], data["centring"][keep], ".", color=colour, ms=2, alpha=0.35)
+        grid = np.linspace(0.0, x[keep].max(), 50)
+        fit = relation.families[family].strength
+        axes.plot(
+            grid,
+            fit(grid),
+            "-",
+            color=colour,
+            label=f"{family}: {fit.limit:.4f} (1 + {fit.slope:.3f} d/r)",
+        )
+    axes.axhline(
+        1 / np.sqrt(2), color="0.5", ls=":", label="straight front, plane strain: 1/sqrt(2)"
+    )
+    axes.set_xlabel("d / r")
+    axes.set_ylabel("a that centres the level on the K vertex")
+    axes.set_xlim(left=0)
+    axes.legend(fontsize=7)
+
+
+def _window_values(values) -> np.ndarray:
+    return np.array([np.nan if value is None else 100 * value for value in values])
+
+
+def plot_radius_errors(table, windows, axes_fracture, axes_pore=None) -> None:
+    """Square-grid window errors. Left: fracture convention, a = 1 / best constant a / the
+    relation. Right: pore convention, the relation and the naive fracture relation, per G.
+
+    The parameter sets give identical dimensionless runs, so each curve is drawn once (the first
+    row of its kind)."""
+    centres = np.array([(low + high) / 2 for low, high in windows])
+    drawn = set()
+    for row in table:
+        if row.get("mesh") != "square" or "relation" not in row:
+            continue
+        rule = row.get("rule", "relation")
+        naive = rule != "relation"
+        key = (row["ahead_pressure"], naive, round(row["pore_group"], 6))
+        if key in drawn:
+            continue
+        drawn.add(key)
+        values = _window_values(row["relation"])
+        if row["ahead_pressure"] == "fracture":
+            axes_fracture.plot(centres, values, "o-", color="C0", label="calibrated relation")
+            if "uniform_a1" in row:
+                axes_fracture.plot(
+                    centres, _window_values(row["uniform_a1"]), "s--", color="k", label="a = 1"
+                )
+                axes_fracture.plot(
+                    centres,
+                    _window_values(row["best_constant"]),
+                    "^:",
+                    color="C1",
+                    label=f"best constant a = {row['best_constant_factor']:.3f}",
+                )
+        elif axes_pore is not None:
+            group = row["pore_group"]
+            if naive:
+                axes_pore.plot(
+                    centres, values, "x--", label=f"fracture relation (naive), G={group:g}"
+                )
+            else:
+                axes_pore.plot(
+                    centres,
+                    values,
+                    "o-",
+                    ms=7 - 2 * len(drawn) % 5,
+                    label=f"pore relation, G={group:g}",
+                )
+    for axes, title in (
+        (axes_fracture, "fracture-pressure convention"),
+        (axes_pore, "pore-pressure convention"),
+    ):
+        if axes is None:
+            continue
+        axes.axhspan(-1, 1, color="g", alpha=0.1, label="+-1 %")
+        axes.axhline(0, color="0.6", lw=0.6)
+        axes.set_xlabel("R / d (window centre)")
+        axes.set_ylabel("radius error against the K vertex (%)")
+        axes.set_title(title, fontsize=9)
+        axes.legend(fontsize=7)
+
+
+def plot_calibration(relation, pooled, fit_records, table, plan, output) -> list[Path]:
+    output = Path(output)
+    paths = []
+    figure, axes = plt.subplots(figsize=(6.5, 4.5))
+    plot_strength_factor(relation, pooled, axes)
+    figure.tight_layout()
+    paths.append(output / "strength_factor.png")
+    figure.savefig(paths[-1], dpi=110)
+    plt.close(figure)
+    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
+    plot_radius_errors(table, plan.windows, left, right)
+    figure.tight_layout()
+    paths.append(output / "radius_error.png")
+    figure.savefig(paths[-1], dpi=110)
+    plt.close(figure)
+    return paths
