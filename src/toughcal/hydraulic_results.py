@@ -12,6 +12,8 @@ fluid model adds:
   ``step_broken_count``;
 - ``snapshot_net_pressures`` (m, n_cells): net pressure p_f - sigma0 of broken cells at the
   snapshot times (0 for intact cells), beside the inherited ``snapshot_openings``;
+- ``break_effective_stress`` (n_cells,): the effective tensile stress sigma + p_ahead (Pa) of
+  each cell when it broke (0 for intact and initial cells), to be compared with its strength;
 - scalars ``source_cell``, ``initial_time`` (s, the time of the initial state) and
   ``final_source_opening`` (m).
 
@@ -79,6 +81,7 @@ class HydraulicHistory(GrowthHistory):
     )
     step_broken_count: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     snapshot_net_pressures: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    break_effective_stress: np.ndarray = field(default_factory=_empty)
     source_cell: int = -1
     initial_time: float = 0.0
     final_source_opening: float = 0.0

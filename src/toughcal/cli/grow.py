@@ -37,6 +37,12 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--output", metavar="DIR", help="write history.npz, summary.json, figure.png"
     )
+    parser.add_argument(
+        "--fluid",
+        action="store_true",
+        help="fluid-driven growth (lubrication flow + elasticity, time-stepped), compared with "
+        "the Dontsov (2016) solution",
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
     parser.set_defaults(handler=run)

@@ -110,6 +110,8 @@ _NEGATIVE_OPENING = 1e-9
 # Newton safeguards: line-search halvings, and the iteration after which a step that still
 # changes the openings by > 1 % is declared too long (the caller halves it).
 _LINE_SEARCH_HALVINGS = 6
+# Re-solves allowed for the set of dry cells to settle (leak-off).
+_ACTIVE_SET_PASSES = 8
 _FAIL_FAST_ITERATIONS = 8
 
 
@@ -557,6 +559,7 @@ class _NewtonSolver:
         self.source = source
         self.viscosity = settings.scaled_viscosity
         self.factors: list[_Factor] = []
+        self.last_factor: _Factor | None = None
         self._clock = 0
         self._conductivity = np.zeros(0)
         self.baseline = 4.0  # GMRES iterations of fresh factors (running mean, see below)
@@ -570,7 +573,8 @@ class _NewtonSolver:
             "location_trials": 0,
         }
 
-    def residual(self, openings, pressure, old, dt, source_volume, leak) -> np.ndarray:
+    def residual(self, openings, pressure, old, dt, source_volume, leak, dry=None) -> np.ndarray:
+        """Mass residual (m^3) per cell; for dry cells the constraint ``A_i w_i`` instead."""
         b = self.broken
         face_opening = 0.5 * (openings[b.face_a] + openings[b.face_b])
         conductivity = b.face_factor * np.maximum(face_opening, 0.0) ** 3 / self.viscosity
@@ -578,6 +582,8 @@ class _NewtonSolver:
         outflow = np.bincount(b.face_a, flux, b.size) - np.bincount(b.face_b, flux, b.size)
         residual = b.areas * (openings - old) + dt * outflow + leak
         residual[self.source] -= source_volume
+        if dry is not None and np.any(dry):
+            residual[dry] = b.areas[dry] * openings[dry]
         return residual
 
     def sparse_parts(self, openings, pressure):
@@ -671,8 +677,11 @@ class _NewtonSolver:
         )
         self.counters["borderings"] += 1
 
-    def _linear_solve(self, laplacian, sensitivity, dt, rhs, rtol) -> tuple[np.ndarray, int]:
-        """Solve J x = rhs to relative residual ``rtol``; returns (x, GMRES iterations)."""
+    def _linear_solve(self, laplacian, sensitivity, dt, rhs, rtol, dry) -> tuple[np.ndarray, int]:
+        """Solve J x = rhs to relative residual ``rtol``; returns (x, GMRES iterations).
+
+        Rows of dry cells are ``A_i e_i`` (the constraint w_i = 0); the factors never hold them
+        (they are built from the wet Jacobian), the local block corrects them."""
         b = self.broken
         self._clock += 1
         factor = None
@@ -681,25 +690,38 @@ class _NewtonSolver:
         if factor is None or abs(math.log(dt / factor.dt)) > math.log(self.dt_window):
             fresh = self._replace(None, laplacian, sensitivity, dt)
             fresh.last_used = self._clock
+            self.last_factor = fresh
             return fresh.lu.solve(rhs), 0
         factor.last_used = self._clock
+        self.last_factor = factor
         if factor.lu.size < b.size:
             self._border(factor, laplacian, sensitivity, dt)
         areas = b.areas
 
+        any_dry = bool(np.any(dry))
+
         def product(vector):
             traction, _ = b.tractions(vector)
-            return areas * vector + dt * (laplacian @ traction + sensitivity @ vector)
+            result = areas * vector + dt * (laplacian @ traction + sensitivity @ vector)
+            if any_dry:
+                result[dry] = areas[dry] * vector[dry]
+            return result
 
         apply = product
         precondition = factor.lu.solve
         stale = self._stale_cells(factor)
+        if any_dry:
+            stale = np.union1d(stale, np.flatnonzero(dry))
         if stale.size:
             columns = b.matrix[:, stale]  # C[:, T]
             block = laplacian[stale] @ columns
             block += sensitivity[stale][:, stale].toarray()
             block *= dt
             block[np.arange(stale.size), np.arange(stale.size)] += areas[stale]
+            if any_dry:
+                rows = dry[stale]
+                block[rows] = 0.0
+                block[np.flatnonzero(rows), np.flatnonzero(rows)] = areas[stale][rows]
             local = scipy.linalg.lu_factor(block, check_finite=False)
             sensitivity_columns = sensitivity[:, stale]
             cache: dict[str, np.ndarray] = {}
@@ -713,6 +735,8 @@ class _NewtonSolver:
                 # J[:, T] = diag(A)[:, T] + dt (L_k C[:, T] + S[:, T]), no second FFT.
                 jx += dt * (laplacian @ (columns @ y) + sensitivity_columns @ y)
                 jx[stale] += areas[stale] * y
+                if any_dry:
+                    jx[dry] = areas[dry] * x[dry]
                 cache["input"], cache["output"] = x, jx
                 return x
 
@@ -744,24 +768,85 @@ class _NewtonSolver:
         return solution, iterations
 
     def step(self, old, guess, time, dt, exposure) -> _StepResult:
-        """Solve one step of length dt from openings ``old`` at ``time``."""
+        """Solve one step of length dt from openings ``old`` at ``time``.
+
+        With leak-off, cells that cannot hold fluid against it are *dry*: a cell whose opening
+        would go negative is held at w = 0 and everything that reaches it leaks off (its
+        leak-off is then the remainder, at most the Carter volume); a dry cell rejoins when what
+        reaches it exceeds the Carter volume. The set is found by re-solving until it is stable
+        (an active-set method for the constraint w >= 0 in the leak-off term).
+        """
         settings = self.settings
         b = self.broken
         self.counters["attempts"] += 1
         source_volume = settings.injection_rate * dt
         if settings.scaled_leak_off > 0.0:
             elapsed = np.maximum(time - exposure, 0.0)
-            leak = (
+            carter = (
                 2.0
                 * settings.scaled_leak_off
                 * b.areas
                 * (np.sqrt(elapsed + dt) - np.sqrt(elapsed))
             )
         else:
-            leak = np.zeros(b.size)
+            carter = np.zeros(b.size)
+        dry = np.zeros(b.size, dtype=bool)
         openings = np.maximum(np.asarray(guess, dtype=float).copy(), 0.0)
+        iterations = linear = 0
+        for _ in range(_ACTIVE_SET_PASSES):
+            openings, pressure, residual, newton, gmres = self._newton(
+                old, openings, dt, source_volume, carter, dry
+            )
+            iterations += newton
+            linear += gmres
+            if settings.scaled_leak_off == 0.0:
+                break
+            remainder = self._remainder(openings, pressure, old, dt, source_volume)
+            wake = dry & (remainder > carter)
+            scale = max(float(np.max(openings)), 1e-300)
+            parch = ~dry & (openings < -_NEGATIVE_OPENING * scale)
+            if not (np.any(wake) or np.any(parch)):
+                break
+            dry = (dry & ~wake) | parch
+            openings = np.where(dry, 0.0, np.maximum(openings, 0.0))
+        else:
+            raise _StepFailure("the set of dry (leaking) cells does not settle")
+        leak = carter.copy()
+        if np.any(dry):
+            leak[dry] = self._remainder(openings, pressure, old, dt, source_volume)[dry]
+            if np.any(leak[dry] < -1e-12 * max(source_volume, float(np.max(carter)))):
+                raise _StepFailure("a dry cell would give fluid (negative opening)")
+        # Mass conservation made exact: the fluxes sum to zero identically, so the residuals
+        # of the wet cells sum to the step's mass defect m, which is linear in the openings.
+        # Each step starts from the previous step's openings, so defects would accumulate;
+        # remove m with delta = -m u/(A.u), u ~ J^-1 1 (the preconditioner's; zero on dry
+        # cells), which leaves every residual near -m/n (tiny, uniform) instead of
+        # correcting one place.
+        defect = float(np.sum(residual[~dry]))
+        if defect != 0.0 and self.last_factor is not None:
+            direction = self.last_factor.lu.solve(np.ones(b.size))
+            direction[dry] = 0.0
+            weight = float(b.areas @ direction)
+            if weight > 0.0:
+                openings = openings - (defect / weight) * direction
+        scale = float(np.max(openings))
+        if np.any(openings < -_NEGATIVE_OPENING * scale):
+            raise _StepFailure("negative opening")
+        pressure, ahead = b.tractions(openings, front=True)
+        return _StepResult(openings, pressure, ahead, iterations, linear, float(np.sum(leak)))
+
+    def _remainder(self, openings, pressure, old, dt, source_volume) -> np.ndarray:
+        """Per cell, the fluid a step leaves for leak-off: A (w_old - w) - dt outflow + source."""
+        remainder = -self.residual(openings, pressure, old, dt, source_volume, 0.0)
+        return remainder
+
+    def _newton(self, old, guess, dt, source_volume, leak, dry):
+        """Newton's method for one step; returns (w, p, residual, iterations, GMRES)."""
+        settings = self.settings
+        b = self.broken
+        openings = guess.copy()
         pressure, _ = b.tractions(openings)
-        residual = self.residual(openings, pressure, old, dt, source_volume, leak)
+        residual = self.residual(openings, pressure, old, dt, source_volume, leak, dry)
         residual_norm = float(np.linalg.norm(residual))
         floor = 1e-14 * max(source_volume, float(b.areas @ old))
         linear = 0
@@ -769,7 +854,6 @@ class _NewtonSolver:
         previous_size = None
         previous_norm = None
         forcing = 1e-3
-        converged = False
         while iteration < settings.max_newton_iterations:
             iteration += 1
             if previous_norm is not None:  # Eisenstat-Walker choice 2 (gamma 0.9, alpha 2)
@@ -780,7 +864,7 @@ class _NewtonSolver:
             laplacian, sensitivity = self.sparse_parts(openings, pressure)
             try:
                 update, iterations = self._linear_solve(
-                    laplacian, sensitivity, dt, -residual, forcing
+                    laplacian, sensitivity, dt, -residual, forcing, dry
                 )
             except (SolverError, ValueError, np.linalg.LinAlgError) as error:
                 raise _StepFailure(str(error)) from None
@@ -793,7 +877,9 @@ class _NewtonSolver:
             for _ in range(_LINE_SEARCH_HALVINGS + 1):
                 trial = openings + fraction * update
                 trial_pressure, _ = b.tractions(trial)
-                trial_residual = self.residual(trial, trial_pressure, old, dt, source_volume, leak)
+                trial_residual = self.residual(
+                    trial, trial_pressure, old, dt, source_volume, leak, dry
+                )
                 trial_norm = float(np.linalg.norm(trial_residual))
                 if trial_norm < residual_norm or trial_norm <= floor:
                     break
@@ -813,17 +899,10 @@ class _NewtonSolver:
                 estimate = size * contraction / (1.0 - contraction)
             previous_size = size
             if estimate <= settings.newton_tolerance * scale:
-                converged = True
-                break
+                return openings, pressure, residual, iteration, linear
             if iteration >= _FAIL_FAST_ITERATIONS and size > 1e-2 * scale:
                 raise _StepFailure("Newton is not converging (step too long)")
-        if not converged:
-            raise _StepFailure(f"Newton did not converge in {settings.max_newton_iterations}")
-        scale = float(np.max(openings))
-        if np.any(openings < -_NEGATIVE_OPENING * scale):
-            raise _StepFailure("negative opening")
-        pressure, ahead = b.tractions(openings, front=True)
-        return _StepResult(openings, pressure, ahead, iteration, linear, float(np.sum(leak)))
+        raise _StepFailure(f"Newton did not converge in {settings.max_newton_iterations}")
 
 
 # ============================================================================ the driver
@@ -850,6 +929,7 @@ class _Recorder:
     def __init__(self, n_cells: int):
         self.break_event = np.full(n_cells, -1, dtype=np.int64)
         self.break_net_pressure = np.zeros(n_cells)
+        self.break_effective_stress = np.zeros(n_cells)
         # (volume, time, source net pressure, broken count, cascade)
         self.events: list[tuple] = []
         # (time, dt, R_eq, w_src, p_src, injected, stored, leaked, newton, linear, broken)
@@ -857,10 +937,11 @@ class _Recorder:
         # (time, full openings, full net pressures)
         self.snapshots: list[tuple] = []
 
-    def event(self, cells, ahead_net_pressure, row) -> None:
+    def event(self, cells, ahead_net_pressure, effective_stress, row) -> None:
         index = len(self.events)
         self.break_event[cells] = index
         self.break_net_pressure[cells] = ahead_net_pressure
+        self.break_effective_stress[cells] = effective_stress
         self.events.append(row)
 
     def truncate(self, state: _State) -> None:
@@ -868,6 +949,7 @@ class _Recorder:
         undone = self.break_event >= state.n_events
         self.break_event[undone] = -1
         self.break_net_pressure[undone] = 0.0
+        self.break_effective_stress[undone] = 0.0
         del self.events[state.n_events :]
         del self.steps[state.n_steps :]
         del self.snapshots[state.n_snapshots :]
@@ -959,6 +1041,7 @@ class _Run:
         self.recorder.event(
             initial.cells,
             0.0,
+            0.0,
             (settings.injection_rate * time, time, float(net_pressure[self.source]),
              self.broken.size, False),
         )
@@ -981,10 +1064,12 @@ class _Run:
         b.set_front(front)
 
     def _criterion(self, net_pressure: np.ndarray, front_traction: np.ndarray):
-        """(normalised excess f_j, ahead net pressure) at the front cells.
+        """(normalised excess g_j, ahead net pressure, effective stress) at the front cells.
 
-        f_j = (sigma_eff_j - sigma_t_j)/scale_j, scale_j = max(|sigma_t_j|, |intercept|) (the
-        pore convention's intercept -(sigma0 - p_pore)), so that break_tolerance is relative.
+        ``g_j = (sigma_eff_j - sigma_t_j)/scale_j`` with ``scale_j = |sigma_t_j - intercept|``,
+        the tension the fracture must induce at the element for it to break (intercept 0 in
+        the fracture convention, -(sigma0 - p_pore) in the pore convention, where a calibrated
+        strength may be negative), so that ``break_tolerance`` is relative to that.
         """
         position, neighbour = self.front_pairs
         ahead = (
@@ -997,11 +1082,11 @@ class _Run:
         else:
             effective = self.intercept - front_traction
         strength = self.strength[self.front]
-        scale = np.maximum(np.abs(strength), abs(self.intercept))
+        scale = np.abs(strength - self.intercept)
         scale = np.where(scale > 0.0, scale, np.maximum(np.abs(effective), 1.0))
-        return (effective - strength) / scale, ahead
+        return (effective - strength) / scale, ahead, effective
 
-    def _excess_at(self, openings) -> tuple[np.ndarray, np.ndarray]:
+    def _excess_at(self, openings):
         net, front_traction = self.broken.tractions(openings, front=True)
         return self._criterion(net, front_traction)
 
@@ -1063,7 +1148,7 @@ class _Run:
         try:
             # Cells already at strength in the initial state break at once.
             self._break_at_state(cascade=True)
-            excess, _ = self._excess_at(self.state.openings)
+            excess = self._excess_at(self.state.openings)[0]
             while True:
                 state = self.state
                 time = state.time
@@ -1106,7 +1191,7 @@ class _Run:
                 self._commit_step(new_state, step, result.newton_iterations,
                                   result.linear_iterations)
                 slope = (result.openings - state.openings) / step
-                new_excess, _ = self._criterion(result.net_pressure, result.front_traction)
+                new_excess = self._criterion(result.net_pressure, result.front_traction)[0]
                 excess_history[0] = excess_history[1]
                 excess_history[1] = np.full(n_cells, np.nan)
                 excess_history[1][self.front] = excess
@@ -1121,7 +1206,7 @@ class _Run:
                     if len(times) == 2 and times[1] > times[0]:
                         # The next crossing is likely about one break interval away.
                         dt = min(dt, times[1] - times[0])
-                    excess, _ = self._excess_at(self.state.openings)
+                    excess = self._excess_at(self.state.openings)[0]
                     excess_history = [np.full(n_cells, np.nan), np.full(n_cells, np.nan)]
                     history_steps = [np.nan, np.nan]
                     count = self.state.broken_count
@@ -1267,7 +1352,7 @@ class _Run:
         broke_any = False
         while self.front.size:
             state = self.state
-            excess, ahead = self._excess_at(state.openings)
+            excess, ahead, effective = self._excess_at(state.openings)
             most = float(np.max(excess))
             if most < -settings.break_tolerance:
                 break
@@ -1283,6 +1368,7 @@ class _Run:
             self.recorder.event(
                 cells,
                 ahead[breaking],
+                effective[breaking],
                 (
                     settings.injection_rate * state.time,
                     state.time,
@@ -1316,6 +1402,8 @@ class _Run:
         undone = break_event >= state.n_events
         break_event[undone] = -1
         break_pressure[undone] = 0.0
+        break_effective = recorder.break_effective_stress.copy()
+        break_effective[undone] = 0.0
         event_pressure = _column(events, 2)
         return HydraulicHistory(
             centroids=np.asarray(self.mesh.centroids, dtype=float),
@@ -1359,6 +1447,7 @@ class _Run:
             source_cell=int(self.source_cell),
             initial_time=float(self.initial.time),
             final_source_opening=float(state.openings[self.source]),
+            break_effective_stress=break_effective,
         )
 
 

@@ -1,0 +1,135 @@
+"""``toughcal grow --fluid``: the fluid-driven tensile-strength model on a case.
+
+Takes every flag of ``toughcal grow`` (case, mesh, element size, strength rule, pressure
+convention, final time or radius, output directory, ``--json``, progress); ``reference_radius``
+and ``radius_error`` are then against the Dontsov (2016) solution, and ``--json`` adds
+``opening_at_injection``, ``net_pressure_at_injection`` (the source element) and
+``reference_opening_at_injection``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time as clock
+from pathlib import Path
+
+from ..growth.hydraulic_runner import HydraulicRunSpec, hydraulic_summary, run_hydraulic
+from ..results import atomic_write_bytes
+from ..validation import InputError
+from .common import print_json, resolve_case, to_jsonable
+from .grow import run_spec_from_args
+from .progress import ProgressReporter
+
+__all__ = ["run_fluid", "hydraulic_spec_from_args", "SNAPSHOT_FRACTIONS"]
+
+#: Snapshot times (fractions of the final time) kept for the profile figure.
+SNAPSHOT_FRACTIONS = (0.1, 0.3)
+
+
+def hydraulic_spec_from_args(args: argparse.Namespace, final_time: float) -> HydraulicRunSpec:
+    """The :class:`HydraulicRunSpec` of the ``toughcal grow`` flags (``--model ddm`` only)."""
+    if getattr(args, "model", "ddm") != "ddm":
+        raise InputError(
+            "model", args.model, "--fluid runs on displacement discontinuities only (--model ddm)"
+        )
+    toughness_spec = run_spec_from_args(args)
+    return HydraulicRunSpec(
+        mesh=toughness_spec.mesh,
+        strength=toughness_spec.strength,
+        ahead_pressure=toughness_spec.ahead_pressure,
+        injection_point=toughness_spec.injection_point,
+        final_radius=toughness_spec.final_radius,
+        snapshot_times=tuple(fraction * final_time for fraction in SNAPSHOT_FRACTIONS),
+    )
+
+
+def _write_outputs(directory: Path, history, summary, case) -> None:
+    from ..report.hydraulic_plots import plot_hydraulic, plot_profiles
+
+    directory.mkdir(parents=True, exist_ok=True)
+    history.save(directory / "history.npz")
+    atomic_write_bytes(
+        directory / "summary.json",
+        json.dumps(to_jsonable(summary), indent=2, allow_nan=False).encode(),
+    )
+    plot_hydraulic(history, case, directory / "figure.png")
+    plot_profiles(history, case, directory / "profiles.png")
+
+
+def _print_table(summary) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="toughcal grow --fluid (against Dontsov 2016)", show_header=True)
+    for name, justify in (("quantity", "left"), ("model", "right"), ("reference", "right"),
+                          ("error", "right")):
+        table.add_column(name, justify=justify)
+    table.add_row("time (s)", f"{summary['time']:.6g}", f"tau = {summary['tau']:.4g}", "")
+    table.add_row(
+        "radius R_eq (m)",
+        f"{summary['equivalent_radius']:.4f}",
+        f"{summary['reference_radius']:.4f}",
+        f"{100 * summary['radius_error']:+.2f} %",
+    )
+    table.add_row(
+        "opening at injection (mm)",
+        f"{1e3 * summary['opening_at_injection']:.4f}",
+        f"{1e3 * summary['reference_opening_at_injection']:.4f}",
+        f"{100 * summary['opening_error']:+.2f} %",
+    )
+    table.add_row(
+        "net pressure at injection (MPa)",
+        f"{summary['net_pressure_at_injection'] / 1e6:.4f}",
+        f"{summary['reference_net_pressure_at_injection'] / 1e6:.4f} (rho 0.1)",
+        f"{100 * summary['net_pressure_error']:+.2f} %",
+    )
+    table.add_row("K-vertex radius (m)", "", f"{summary['k_vertex_radius']:.4f}", "")
+    table.add_row("circularity (16 sectors)", f"{summary['circularity']:.3f}", "1", "")
+    table.add_row("broken elements", str(summary["broken_elements"]), "", "")
+    table.add_row("element size d (m)", f"{summary['element_size']:.4g}", "", "")
+    table.add_row("time steps / Newton", f"{summary['steps']} / {summary['newton_iterations']}",
+                  "", "")
+    table.add_row("mass balance (max rel.)", f"{summary['max_mass_balance_error']:.1e}", "", "")
+    table.add_row("status", summary["status"], "", "")
+    Console().print(table)
+
+
+def run_fluid(args: argparse.Namespace) -> int:
+    """The handler of ``toughcal grow --fluid``."""
+    case = resolve_case(args)
+    spec = hydraulic_spec_from_args(args, case.time)
+    output = Path(args.output) if args.output else None
+    reporter = ProgressReporter("fluid growth", enabled=not args.quiet and not args.json)
+
+    def checkpoint(history) -> None:
+        if output is not None:
+            output.mkdir(parents=True, exist_ok=True)
+            history.save(output / "history.npz")
+
+    started = clock.perf_counter()
+    with reporter:
+        history = run_hydraulic(case, spec, progress=reporter.update, checkpoint=checkpoint)
+    summary = hydraulic_summary(history, case)
+    summary["wall_time"] = clock.perf_counter() - started
+    if history.status == "interrupted":
+        directory = output or Path("toughcal-grow-interrupted")
+        _write_outputs(directory, history, summary, case)
+        print(
+            f"toughcal: interrupted; the history so far is in {directory / 'history.npz'}",
+            file=sys.stderr,
+        )
+        return 130
+    if output is not None:
+        _write_outputs(output, history, summary, case)
+    if args.json:
+        print_json(summary)
+    else:
+        _print_table(summary)
+    if history.status == "boundary":
+        print(
+            "toughcal: warning: the fracture reached the mesh boundary; enlarge --domain-size",
+            file=sys.stderr,
+        )
+    return 0
