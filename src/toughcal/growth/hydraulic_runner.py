@@ -43,10 +43,15 @@ __all__ = [
     "run_hydraulic",
     "hydraulic_summary",
     "DEFAULT_CELLS_ACROSS_RADIUS",
+    "DEFAULT_DOMAIN_RADII",
 ]
 
 #: Default element size: the final reference radius over this many elements (as `toughcal grow`).
 DEFAULT_CELLS_ACROSS_RADIUS = 20.0
+#: Default domain (full width) in final reference radii. Wider than the toughness model's 2.5:
+#: on coarse meshes the fluid model runs ahead of the reference (viscous and leak-off cases),
+#: and the cost does not depend on the domain (the FFT box covers the fracture only).
+DEFAULT_DOMAIN_RADII = 3.0
 
 
 @dataclass(frozen=True)
@@ -84,7 +89,7 @@ def _stop_radius(case: Case, spec: HydraulicRunSpec, reference) -> float:
 
 
 def resolve_hydraulic_spec(case: Case, spec: HydraulicRunSpec, reference=None) -> HydraulicRunSpec:
-    """Fill the case-dependent defaults: element size R_stop/20 and domain 2.5 R_stop, with
+    """Fill the case-dependent defaults: element size R_stop/20 and domain 3 R_stop, with
     R_stop the Dontsov radius at the final time (or the final radius if smaller)."""
     reference = reference or DontsovSolution(case)
     stop = _stop_radius(case, spec, reference)
@@ -95,7 +100,7 @@ def resolve_hydraulic_spec(case: Case, spec: HydraulicRunSpec, reference=None) -
             if mesh.element_size is not None
             else stop / DEFAULT_CELLS_ACROSS_RADIUS
         )
-        domain = mesh.domain_size if mesh.domain_size is not None else 2.5 * stop
+        domain = mesh.domain_size if mesh.domain_size is not None else DEFAULT_DOMAIN_RADII * stop
         mesh = replace(mesh, element_size=size, domain_size=domain)
     return replace(spec, mesh=mesh)
 

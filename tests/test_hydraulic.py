@@ -1,0 +1,508 @@
+"""Fluid-driven growth by the tensile-strength rule (lubrication flow + displacement discontinuity).
+
+Checks against closed forms and against the other models: the linear-algebra pieces against
+dense solves, mass conservation and positivity at every step, every break at its strength, the
+viscosity-dominated case converging to the Dontsov (2016) solution, the toughness-dominated case
+agreeing with the uniform-pressure model of :mod:`toughcal.growth.toughness` event by event,
+leak-off, the pore convention, interrupts, persistence and the CLI. The acceptance runs of the
+issue (>= 25 elements across the final radius) are ``slow``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from toughcal.cases import build_case, builtin_case_parameters
+from toughcal.cli import main
+from toughcal.elasticity import make_operator
+from toughcal.growth.bordered_lu import BorderedLU
+from toughcal.growth.hydraulic import (
+    MASS_BALANCE_TOLERANCE,
+    HydraulicGrowthSettings,
+    HydraulicInitialState,
+    grow_hydraulic,
+)
+from toughcal.growth.hydraulic_runner import (
+    HydraulicRunSpec,
+    hydraulic_summary,
+    prepare_hydraulic_run,
+    reference_initial_state,
+    run_hydraulic,
+)
+from toughcal.growth.krylov import right_preconditioned_gmres
+from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness
+from toughcal.growth.toughness import initial_broken_disc
+from toughcal.hydraulic_results import HydraulicHistory
+from toughcal.materials import dimensionless_time
+from toughcal.mesh import square_grid
+from toughcal.mesh.factory import MeshSpec
+from toughcal.reference.radial import DontsovSolution, KVertex
+from toughcal.results import GrowthHistory
+from toughcal.validation import InputError
+
+BREAK_TOLERANCE = HydraulicGrowthSettings.__dataclass_fields__["break_tolerance"].default
+
+
+def _case(name: str, **changes):
+    parameters = builtin_case_parameters(name)
+    parameters.update(changes)
+    return build_case(parameters, name=name)
+
+
+def _run(case, cells_across: float, **spec):
+    """A run with d = (Dontsov radius at the final time) / cells_across."""
+    radius = float(DontsovSolution(case).radius(case.time))
+    mesh = MeshSpec(element_size=radius / cells_across, domain_size=3.0 * radius)
+    return run_hydraulic(case, HydraulicRunSpec(mesh=mesh, **spec))
+
+
+def _break_excess(history, intercept: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(normalised excess at break, event index) of every cell broken after the initial disc."""
+    cells = np.flatnonzero(history.break_event >= 1)
+    strength = history.tensile_strength[cells]
+    excess = (history.break_effective_stress[cells] - strength) / np.abs(strength - intercept)
+    return excess, history.break_event[cells]
+
+
+@pytest.fixture(scope="module")
+def viscous():
+    """The paper's viscosity case (tau = 0.12) on a coarse grid: R/d = 8 at t = 1000 s."""
+    return _run(_case("viscosity"), 8.0, snapshot_times=(300.0, 600.0))
+
+
+@pytest.fixture(scope="module")
+def toughness_pair():
+    """The paper's toughness case on one grid (R_K/d = 10): uniform-pressure and fluid models."""
+    case = _case("toughness")
+    radius = float(KVertex(case).radius(case.time))
+    mesh = MeshSpec(element_size=radius / 10.0, domain_size=2.5 * radius)
+    uniform = run_toughness(case, ToughnessRunSpec(mesh=mesh))
+    fluid = run_hydraulic(case, HydraulicRunSpec(mesh=mesh))
+    return case, uniform, fluid
+
+
+# ----------------------------------------------------------------------------- linear algebra
+@pytest.mark.parametrize(("dtype", "bound"), [(np.float64, 1e-10), (np.float32, 1e-2)])
+def test_bordered_lu_extends_to_the_factor_of_the_whole_matrix(dtype, bound):
+    """Factor a leading block, border it three times (1, 119 and 280 rows): the solve must
+    match the whole matrix. Bound: cond(M) ~ 3e4 times the unit round-off of the storage
+    (1.1e-16 / 6e-8) times a modest growth factor."""
+    rng = np.random.default_rng(1)
+    matrix = rng.standard_normal((700, 700)) + 3.0 * np.eye(700)
+    factor = BorderedLU(matrix[:300, :300], dtype=dtype)
+    for low, high in ((300, 301), (301, 420), (420, 700)):
+        factor.extend(matrix[:low, low:high], matrix[low:high, :low], matrix[low:high, low:high])
+    rhs = rng.standard_normal(700)
+    solution = factor.solve(rhs)
+    assert solution.dtype == np.float64
+    assert np.linalg.norm(matrix @ solution - rhs) <= bound * np.linalg.norm(rhs)
+
+
+def test_right_preconditioned_gmres_reaches_the_true_residual():
+    """Right preconditioning minimises the true residual: the returned solution must satisfy
+    ||b - A x|| <= rtol ||b|| (1.5 rtol allowed for round-off in the Arnoldi estimate), and an
+    exact preconditioner must converge in one iteration."""
+    rng = np.random.default_rng(2)
+    matrix = rng.standard_normal((300, 300)) / math.sqrt(300) + np.diag(np.linspace(1, 50, 300))
+    rhs = rng.standard_normal(300)
+    diagonal = np.diag(matrix)
+    solution, iterations, converged = right_preconditioned_gmres(
+        lambda v: matrix @ v, lambda v: v / diagonal, rhs, rtol=1e-10, max_iterations=200
+    )
+    assert converged and 1 < iterations < 200
+    assert np.linalg.norm(rhs - matrix @ solution) <= 1.5e-10 * np.linalg.norm(rhs)
+    _, iterations, converged = right_preconditioned_gmres(
+        lambda v: matrix @ v, lambda v: np.linalg.solve(matrix, v), rhs, rtol=1e-10,
+        max_iterations=5,
+    )
+    assert converged and iterations == 1
+
+
+# ----------------------------------------------------------------------------- invariants
+def test_mass_balance_holds_at_every_step(viscous):
+    """Injected = stored (+ leaked) at every step. The issue's bound is 1e-6; the scheme is
+    conservative face by face and each step's defect is removed exactly, so what remains is
+    the round-off of sums over a few hundred cells: 1e-12 is asserted."""
+    errors = np.abs(viscous.mass_balance_error())
+    assert errors.size == viscous.n_steps + 1 > 50
+    assert np.max(errors) <= 1e-12 <= MASS_BALANCE_TOLERANCE
+    np.testing.assert_allclose(viscous.step_injected_volume, 0.01 * viscous.step_time, rtol=1e-15)
+
+
+def test_openings_stay_nonnegative_and_the_viscous_tip_is_under_suction(viscous):
+    """Openings >= 0 (to round-off, 1e-9 of the largest) in every snapshot, while the net
+    pressure near a viscous tip is negative (the fluid is drawn into the newly broken cells)."""
+    assert viscous.snapshot_times.tolist()[:2] == [300.0, 600.0]
+    for openings, pressures in zip(
+        viscous.snapshot_openings, viscous.snapshot_net_pressures, strict=True
+    ):
+        broken = openings != 0.0
+        assert np.min(openings) >= -1e-9 * np.max(openings)
+        assert np.min(pressures[broken]) < 0.0 < np.max(pressures[broken])
+    assert np.all(viscous.step_source_opening > 0.0)
+
+
+def test_every_located_break_is_within_the_tolerance_of_its_strength(viscous, toughness_pair):
+    """Breaks are located to ``break_tolerance`` (1e-3 of the tension to induce): every cell
+    that broke after the initial state did so within it. The only exception allowed is the
+    initial state itself, where the reference solution's stresses may already exceed a = 1's
+    strength (those cells break at once, above it, never below)."""
+    _, _, tough = toughness_pair
+    for history in (viscous, tough):
+        excess, event = _break_excess(history)
+        later = history.event_time[event] > history.initial_time
+        assert np.all(excess >= -BREAK_TOLERANCE * (1 + 1e-6))
+        assert np.all(excess[later] <= BREAK_TOLERANCE * (1 + 1e-6))
+        assert np.count_nonzero(later) > 100
+
+
+def test_symmetric_ties_break_together(viscous):
+    """Injection at a cell centre of a square grid: the broken set after every event is
+    invariant under the square's eight symmetries (ties within 1e-6 break together)."""
+    centroids = viscous.centroids / viscous.element_size
+    index = {tuple(np.round(c).astype(int)): n for n, c in enumerate(centroids)}
+    for event in range(viscous.n_events + 1):
+        broken = np.flatnonzero(viscous.broken_mask(event))
+        points = np.round(centroids[broken]).astype(int)
+        for image in (points[:, ::-1], points * [-1, 1], points * [1, -1], -points[:, ::-1]):
+            mapped = [index[tuple(p)] for p in image]
+            assert np.all(viscous.broken_mask(event)[mapped])
+
+
+def test_runs_are_bit_identical():
+    """No timing enters the solver's choices: the same run twice gives the same bits."""
+    case = _case("viscosity")
+    first, second = _run(case, 6.0), _run(case, 6.0)
+    np.testing.assert_array_equal(first.break_event, second.break_event)
+    np.testing.assert_array_equal(first.step_time, second.step_time)
+    np.testing.assert_array_equal(first.snapshot_openings, second.snapshot_openings)
+
+
+# ----------------------------------------------------------------------------- initial state
+def test_initial_state_is_the_reference_at_three_elements():
+    """PHYSICS.md section 4: the 29 cells within 3 d, at the time the Dontsov radius is 3 d
+    (to 1e-12), holding the reference's stored volume Q0 t0 exactly; the cell averages of the
+    profile need a rescaling of a few % (the cells' staircase against the disc), and the source
+    cell's opening is then within 1 % of the reference's w(0) (its average over one cell of
+    the flat centre)."""
+    case = _case("viscosity")
+    reference = DontsovSolution(case)
+    mesh = square_grid(6.0, 90.0)
+    state = reference_initial_state(mesh, reference, 0.01, (0.0, 0.0), 18.0)
+    assert float(reference.radius(state.time)) == pytest.approx(18.0, rel=1e-12)
+    np.testing.assert_array_equal(state.cells, initial_broken_disc(mesh, (0.0, 0.0), 18.0))
+    assert state.cells.size == 29
+    assert float(mesh.areas[state.cells] @ state.openings) == pytest.approx(
+        0.01 * state.time, rel=1e-12
+    )
+    assert 0.95 < state.opening_scale < 1.05
+    assert np.all(state.openings >= 0.0)
+    source = state.cells[np.argmin(np.hypot(*mesh.centroids[state.cells].T))]
+    source_opening = state.openings[np.flatnonzero(state.cells == source)[0]]
+    assert source_opening == pytest.approx(float(reference.opening_at_injection(state.time)),
+                                           rel=0.01)
+
+
+# ----------------------------------------------------------------------------- physics
+def test_viscosity_dominated_growth_converges_to_dontsov():
+    """Viscosity case (tau = 0.12) at R/d = 8, 11 and 15 (a = 1). The time-averaged errors
+    over the second half of the run (smoother than the final staircase value) of R_eq and of
+    the opening at the injection point against Dontsov (2016) must fall monotonically; the fit
+    e = a + b (d/R)^p through the three radius errors must show a positive order p in [0.5, 3]
+    (the first-order piecewise-constant elements and the tip's two-point fluxes) and a limit
+    within 3 % (the issue's tolerance; Dontsov itself is good to ~1 %). The opening error must
+    stay within the issue's 5 % at every size (measured: -2.5, -2.2, -1.8 %)."""
+    from scipy.optimize import brentq
+
+    case = _case("viscosity")
+    reference = DontsovSolution(case)
+    sizes = np.array([8.0, 11.0, 15.0])
+    radius_errors, opening_errors = [], []
+    for cells in sizes:
+        history = _run(case, cells)
+        time = history.step_time
+        step = np.diff(time)
+        later = time[1:] >= 0.5 * case.time
+        middle = 0.5 * (time[1:] + time[:-1])
+        radius = history.step_equivalent_radius[:-1] / reference.radius(middle) - 1.0
+        opening = history.step_source_opening[1:] / reference.opening_at_injection(time[1:]) - 1
+        radius_errors.append(np.sum((radius * step)[later]) / np.sum(step[later]))
+        opening_errors.append(np.sum((opening * step)[later]) / np.sum(step[later]))
+    radius_errors, opening_errors = np.array(radius_errors), np.array(opening_errors)
+    assert np.all(np.diff(np.abs(radius_errors)) < 0)
+    assert np.all(np.diff(np.abs(opening_errors)) < 0)
+    assert np.all(np.abs(opening_errors) < 0.05)
+    h = 1.0 / sizes
+
+    def mismatch(order):
+        slope = (radius_errors[0] - radius_errors[1]) / (h[0] ** order - h[1] ** order)
+        return radius_errors[1] + slope * (h[2] ** order - h[1] ** order) - radius_errors[2]
+
+    order = brentq(mismatch, 0.3, 4.0)
+    slope = (radius_errors[0] - radius_errors[1]) / (h[0] ** order - h[1] ** order)
+    limit = radius_errors[2] - slope * h[2] ** order
+    assert 0.5 <= order <= 3.0
+    assert abs(limit) < 0.03
+
+
+def test_toughness_regime_agrees_with_the_uniform_pressure_model(toughness_pair):
+    """The paper's toughness case (tau = 1.8e6), same mesh and strength (a = 1): the fluid
+    model must break the same cells in the same order as the uniform-pressure model (every
+    event's broken count in common, same final R_eq) and at nearly the same times: the fluid
+    lags by the time a just-broken tip cell takes to fill through its w^3 faces (about 1 s
+    here, against event intervals of 5-50 s), so event times may be later by up to 2 %, and
+    earlier only within the break tolerance (1e-3; sigma_eff ~ t at fixed broken set). The
+    source pressure exceeds the uniform pressure by the viscous drop from the source (< 2 %)."""
+    _, uniform, fluid = toughness_pair
+    np.testing.assert_array_equal(fluid.event_broken_count[1:], uniform.event_broken_count[1:])
+    np.testing.assert_array_equal(fluid.break_event >= 0, uniform.break_event >= 0)
+    delay = fluid.event_time[1:] / uniform.event_time[1:] - 1.0
+    assert np.all(delay >= -BREAK_TOLERANCE) and np.all(delay <= 0.02)
+    assert fluid.final_equivalent_radius == uniform.final_equivalent_radius
+    assert 0.0 < fluid.final_net_pressure / uniform.final_net_pressure - 1.0 < 0.02
+
+
+def test_the_lag_behind_the_uniform_model_scales_with_the_viscosity(toughness_pair):
+    """With mu' 100 times smaller (tau = 1.8e11) the fill delay shrinks ~100-fold: event times
+    then agree with the uniform-pressure model to the break tolerance (1e-3) and the mean lag
+    is at least 30 times smaller; the source pressure is within 0.1 % of the uniform one."""
+    case, uniform, fluid = toughness_pair
+    thin = _case("toughness", scaled_viscosity=1e-4)
+    assert dimensionless_time(thin) > 1e11
+    radius = float(KVertex(case).radius(case.time))
+    mesh = MeshSpec(element_size=radius / 10.0, domain_size=2.5 * radius)
+    faster = run_hydraulic(thin, HydraulicRunSpec(mesh=mesh))
+    np.testing.assert_array_equal(faster.event_broken_count[1:], uniform.event_broken_count[1:])
+    lag = faster.event_time[1:] / uniform.event_time[1:] - 1.0
+    assert np.max(np.abs(lag)) <= BREAK_TOLERANCE
+    assert np.mean(lag) * 30 < np.mean(fluid.event_time[1:] / uniform.event_time[1:] - 1.0)
+    assert faster.final_net_pressure == pytest.approx(uniform.final_net_pressure, rel=1e-3)
+    assert np.max(np.abs(faster.mass_balance_error())) <= 1e-10
+
+
+def test_very_viscous_growth_runs_at_tau_one_thousandth():
+    """tau = 1e-3 (mu' raised 6.8 times): the run completes with exact mass balance, and on this
+    coarse grid (R/d = 6) the radius is within 15 % and the opening at the injection point
+    within 5 % of Dontsov (measured +10 % and -2.6 %: the coarse-grid overshoot of the viscous
+    case, see the convergence test)."""
+    case = _case("viscosity", scaled_viscosity=0.2 * (0.12157 / 1e-3) ** 0.4)
+    assert dimensionless_time(case) == pytest.approx(1e-3, rel=1e-3)
+    history = _run(case, 6.0)
+    summary = hydraulic_summary(history, case)
+    assert history.status == "final_time"
+    assert abs(summary["radius_error"]) < 0.15
+    assert abs(summary["opening_error"]) < 0.05
+    assert np.max(np.abs(history.mass_balance_error())) <= 1e-12
+
+
+def test_leak_off_keeps_the_ledger_and_dries_the_tip():
+    """Carter leak-off (C_L = 1e-4 m/s^1/2, phi ~ 5e3: leak-off dominated). Injected = stored +
+    leaked at every step (1e-12: exact up to round-off, dry cells leak exactly what reaches
+    them), openings >= 0, and the stored fraction matches Dontsov's efficiency within 25 % on
+    this coarse grid (R/d = 6; measured 8.2 % against 7.8 %)."""
+    case = _case("viscosity", leak_off=1e-4)
+    history = _run(case, 6.0)
+    assert history.status == "final_time"
+    assert np.max(np.abs(history.mass_balance_error())) <= 1e-12
+    assert history.step_leaked_volume[-1] > 0.8 * history.step_injected_volume[-1]
+    assert np.min(history.snapshot_openings) >= -1e-9 * np.max(history.snapshot_openings)
+    efficiency = history.step_stored_volume[-1] / history.step_injected_volume[-1]
+    assert efficiency == pytest.approx(float(DontsovSolution(case).efficiency(case.time)),
+                                       rel=0.25)
+
+
+def test_pore_convention_breaks_at_the_pore_criterion():
+    """Pore convention: the element ahead carries the pore pressure, so its criterion is
+    -(sigma0 - p_pore) - t_j >= sigma_t. With sigma_t = K_Ic/sqrt(d) - (sigma0 - p_pore) (the
+    negative strength that convention needs) the fracture grows, and every located break has
+    the recorded effective stress within the tolerance of that strength; the effective stress
+    does not include the fracture pressure (it is below the fracture convention's)."""
+    case = _case("toughness")
+    radius = float(KVertex(case).radius(case.time))
+    spec = HydraulicRunSpec(
+        mesh=MeshSpec(element_size=radius / 8.0, domain_size=3.0 * radius),
+        ahead_pressure="pore",
+    )
+    mesh, operator, strength, settings, initial, _ = prepare_hydraulic_run(case, spec)
+    difference = case.rock.confining_stress - case.rock.pore_pressure
+    history = grow_hydraulic(mesh, operator, strength - difference, settings, initial)
+    excess, event = _break_excess(history, intercept=-difference)
+    later = history.event_time[event] > history.initial_time
+    assert np.count_nonzero(later) > 30
+    assert np.all(np.abs(excess[later]) <= BREAK_TOLERANCE * (1 + 1e-6))
+    cells = np.flatnonzero(history.break_event >= 1)
+    assert np.all(history.break_effective_stress[cells] < 0.0)
+
+
+# ----------------------------------------------------------------------------- run control
+def test_interrupt_keeps_a_consistent_history(tmp_path):
+    """A KeyboardInterrupt (here from the progress callback after 40 steps) returns the history
+    up to the last accepted step: status interrupted, the records agree with each other, and it
+    round-trips through a file."""
+    case = _case("viscosity")
+    radius = float(DontsovSolution(case).radius(case.time))
+    spec = HydraulicRunSpec(mesh=MeshSpec(element_size=radius / 8.0, domain_size=3 * radius))
+    mesh, operator, strength, settings, initial, _ = prepare_hydraulic_run(case, spec)
+    calls = []
+
+    def progress(fraction, info):
+        calls.append(fraction)
+        if len(calls) == 40:
+            raise KeyboardInterrupt
+
+    history = grow_hydraulic(mesh, operator, strength, settings, initial, progress=progress)
+    assert history.status == "interrupted"
+    assert history.n_steps == 40
+    assert np.count_nonzero(history.break_event >= 0) == history.event_broken_count[-1]
+    assert history.step_broken_count[-1] == history.event_broken_count[-1]
+    assert np.max(np.abs(history.mass_balance_error())) <= 1e-12
+    loaded = HydraulicHistory.load(history.save(tmp_path / "history.npz"))
+    assert loaded.status == "interrupted"
+    np.testing.assert_array_equal(loaded.step_time, history.step_time)
+
+
+def test_checkpoint_receives_running_histories():
+    case = _case("viscosity")
+    radius = float(DontsovSolution(case).radius(case.time))
+    spec = HydraulicRunSpec(mesh=MeshSpec(element_size=radius / 6.0, domain_size=3 * radius))
+    mesh, operator, strength, settings, initial, _ = prepare_hydraulic_run(case, spec)
+    seen = []
+    final = grow_hydraulic(
+        mesh, operator, strength, settings, initial,
+        checkpoint=lambda history: seen.append(history), checkpoint_interval=0.0,
+    )
+    assert len(seen) >= final.n_steps - 1 > 10
+    assert all(item.status == "running" for item in seen)
+    assert seen[-1].step_time[-1] <= final.final_time
+
+
+def test_history_round_trip_and_reads_as_a_growth_history(viscous, tmp_path):
+    path = viscous.save(tmp_path / "history.npz")
+    loaded = HydraulicHistory.load(path)
+    for name in ("break_event", "break_effective_stress", "step_time", "step_source_opening",
+                 "snapshot_net_pressures", "event_time"):
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(viscous, name))
+    assert loaded.source_cell == viscous.source_cell
+    assert loaded.summary()["opening_at_injection"] == viscous.summary()["opening_at_injection"]
+    plain = GrowthHistory.load(path)
+    assert plain.summary()["equivalent_radius"] == viscous.summary()["equivalent_radius"]
+    with np.load(path, allow_pickle=False) as archive:
+        assert str(archive["history_kind"]) == "hydraulic"
+
+
+def test_bad_input_raises_input_errors():
+    with pytest.raises(InputError):
+        HydraulicGrowthSettings(injection_rate=-1.0, scaled_viscosity=0.1, final_time=10.0)
+    with pytest.raises(InputError):
+        HydraulicGrowthSettings(injection_rate=0.01, scaled_viscosity=0.1)
+    with pytest.raises(InputError):
+        HydraulicGrowthSettings(
+            injection_rate=0.01, scaled_viscosity=0.1, final_time=10.0, break_tolerance=0.5
+        )
+    with pytest.raises(InputError):
+        HydraulicInitialState(cells=[0, 1], openings=[1e-3, -1e-3], time=1.0,
+                              exposure_times=[0.0, 0.0])
+    mesh = square_grid(1.0, 21.0)
+    operator = make_operator(mesh, 1e10)
+    settings = HydraulicGrowthSettings(injection_rate=0.01, scaled_viscosity=0.1, final_time=0.5)
+    initial = HydraulicInitialState(
+        cells=initial_broken_disc(mesh, (0.0, 0.0), 3.0), openings=np.full(29, 1e-4), time=1.0,
+        exposure_times=np.zeros(29),
+    )
+    with pytest.raises(InputError):  # final time before the initial state
+        grow_hydraulic(mesh, operator, np.full(mesh.n_cells, 1e6), settings, initial)
+
+
+# ----------------------------------------------------------------------------- CLI
+def test_cli_grow_fluid_prints_json_and_writes_outputs(tmp_path, capsys):
+    output = tmp_path / "run"
+    code = main(["grow", "--fluid", "--case", "viscosity", "--element-size", "9",
+                 "--json", "--quiet", "--output", str(output)])
+    assert code == 0
+    document = json.loads(capsys.readouterr().out)
+    for key in ("time", "equivalent_radius", "reference_radius", "k_vertex_radius",
+                "radius_error", "circularity", "net_pressure", "broken_elements",
+                "element_size", "opening_at_injection", "net_pressure_at_injection",
+                "reference_opening_at_injection"):
+        assert key in document
+    case = _case("viscosity")
+    assert document["reference_radius"] == pytest.approx(float(DontsovSolution(case).radius(1e3)))
+    assert document["radius_error"] == pytest.approx(
+        document["equivalent_radius"] / document["reference_radius"] - 1.0
+    )
+    assert document["element_size"] == 9.0
+    for name in ("history.npz", "summary.json", "figure.png", "profiles.png"):
+        assert (output / name).stat().st_size > 0
+    assert HydraulicHistory.load(output / "history.npz").status == "final_time"
+
+
+def test_cli_grow_fluid_refuses_the_block_model_and_bad_numbers(capsys):
+    assert main(["grow", "--fluid", "--case", "viscosity", "--model", "blocks", "--quiet"]) == 2
+    assert main(["grow", "--fluid", "--case", "viscosity", "--element-size", "-1",
+                 "--quiet"]) == 2
+    assert "error" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- acceptance (slow)
+def _acceptance(name: str, cells: float, **spec):
+    case = _case(name)
+    history = _run(case, cells, **spec)
+    return hydraulic_summary(history, case), history
+
+
+@pytest.mark.slow
+def test_acceptance_viscosity_case_with_a_equal_one():
+    """Issue 7: viscosity case at t = 1000 s with a = 1 and 25 elements across the final
+    radius: radius within 3 % and opening at the injection point within 5 % of Dontsov.
+    Measured: +2.65 % and -1.3 %."""
+    summary, history = _acceptance("viscosity", 25.0)
+    assert abs(summary["radius_error"]) < 0.03
+    assert abs(summary["opening_error"]) < 0.05
+    assert summary["max_mass_balance_error"] <= 1e-10
+
+
+@pytest.mark.slow
+def test_acceptance_toughness_case_with_a_equal_one_is_off_as_the_uniform_model():
+    """Issue 7: toughness case with a = 1 is off as in the toughness-growth model: on the same
+    mesh (25 elements across the Dontsov radius) the fluid model's final R_eq equals the
+    uniform-pressure model's within one break level (1 %), and both are more than 3 % short of
+    the reference. Measured: -7.0 % for both."""
+    case = _case("toughness")
+    radius = float(DontsovSolution(case).radius(case.time))
+    mesh = MeshSpec(element_size=radius / 25.0, domain_size=3.0 * radius)
+    uniform = run_toughness(case, ToughnessRunSpec(mesh=mesh))
+    fluid = run_hydraulic(case, HydraulicRunSpec(mesh=mesh))
+    summary = hydraulic_summary(fluid, case)
+    assert fluid.final_equivalent_radius == pytest.approx(uniform.final_equivalent_radius,
+                                                          rel=0.01)
+    assert summary["radius_error"] < -0.03
+
+
+@pytest.mark.slow
+def test_acceptance_transition_case_is_reported():
+    """Issue 7: the transition case (tau = 217) is to be reported (docs/hydraulic.md). With
+    a = 1 at 25 elements across: measured -3.7 % in radius, +3.3 % in opening. Asserted: the
+    run completes with exact mass balance and the radius lies between the toughness case's
+    a = 1 deficit (-8 %) and the viscosity case's excess (+3 %)."""
+    summary, history = _acceptance("transition", 25.0)
+    assert history.status == "final_time"
+    assert -0.08 < summary["radius_error"] < 0.03
+    assert summary["max_mass_balance_error"] <= 1e-10
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("name", "radius_bound", "opening_bound"),
+    [("viscosity", 0.03, 0.05), ("toughness", 0.02, None)],
+)
+def test_acceptance_with_the_calibrated_strength(name, radius_bound, opening_bound):
+    """Issue 7 with the calibrated strength (the lead's relation): viscosity case within 3 %
+    (radius) and 5 % (opening) as with a = 1; toughness case within 2 % in radius."""
+    summary, _ = _acceptance(name, 25.0, strength=StrengthSpec(rule="calibrated"))
+    assert abs(summary["radius_error"]) < radius_bound
+    if opening_bound is not None:
+        assert abs(summary["opening_error"]) < opening_bound
