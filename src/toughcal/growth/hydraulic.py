@@ -586,6 +586,24 @@ class _NewtonSolver:
             residual[dry] = b.areas[dry] * openings[dry]
         return residual
 
+    def _pattern(self):
+        """The CSR pattern shared by L_k and S (entries (a, a), (c, c), (a, c), (c, a) of every
+        face, duplicates summed) and where each face entry goes, cached per broken set."""
+        b = self.broken
+        key = b.face_a.size
+        if getattr(self, "_pattern_key", None) != (key, b.size):
+            n = b.size
+            a, c = b.face_a, b.face_b
+            rows = np.concatenate((a, c, a, c))
+            cols = np.concatenate((a, c, c, a))
+            linear = rows * n + cols
+            unique, position = np.unique(linear, return_inverse=True)
+            indptr = np.zeros(n + 1, dtype=np.int64)
+            np.cumsum(np.bincount(unique // n, minlength=n), out=indptr[1:])
+            self._pattern_cache = (indptr, (unique % n).astype(np.int64), position, unique.size)
+            self._pattern_key = (key, b.size)
+        return self._pattern_cache
+
     def sparse_parts(self, openings, pressure):
         """(L_k, S) as CSR matrices: the weighted Laplacian and the conductivity derivative."""
         b = self.broken
@@ -595,19 +613,16 @@ class _NewtonSolver:
         conductivity = b.face_factor * face_opening**3 / self.viscosity
         derivative = 1.5 * b.face_factor * face_opening**2 / self.viscosity  # dk/dw_a = dk/dw_c
         self._conductivity = conductivity
-        rows = np.concatenate((a, c, a, c))
-        cols = np.concatenate((a, c, c, a))
+        indptr, indices, position, size = self._pattern()
+        values = np.concatenate((conductivity, conductivity, -conductivity, -conductivity))
         laplacian = scipy.sparse.csr_matrix(
-            (np.concatenate((conductivity, conductivity, -conductivity, -conductivity)),
-             (rows, cols)),
-            shape=(n, n),
+            (np.bincount(position, values, size), indices, indptr), shape=(n, n)
         )
         # outflow_a = k (p_a - p_c): d/dw_a = d/dw_c = dk (p_a - p_c); outflow_c = -outflow_a.
         difference = derivative * (pressure[a] - pressure[c])
+        values = np.concatenate((difference, -difference, difference, -difference))
         sensitivity = scipy.sparse.csr_matrix(
-            (np.concatenate((difference, difference, -difference, -difference)),
-             (np.concatenate((a, a, c, c)), np.concatenate((a, c, c, a)))),
-            shape=(n, n),
+            (np.bincount(position, values, size), indices, indptr), shape=(n, n)
         )
         return laplacian, sensitivity
 
@@ -762,7 +777,9 @@ class _NewtonSolver:
             # Rebuild in place near the factor's own step length; far from it, build the new
             # factor in the other slot so that both step lengths stay served.
             near = abs(math.log(dt / factor.dt)) <= math.log(self.rebuild_window)
-            factor.last_used = self._clock - 1 if not near else factor.last_used
+            if not near:  # its waste came from serving a far step length: the new one will
+                factor.stale_cost = 0.0
+                factor.last_used = self._clock - 1
             target = factor if near else None
             self._replace(target, laplacian, sensitivity, dt).last_used = self._clock
         return solution, iterations
