@@ -1,0 +1,696 @@
+"""The linear algebra and Newton solves of the fluid-driven growth model (internal).
+
+:mod:`toughcal.growth.hydraulic` drives the time stepping and the breaks; this module holds the
+state of the broken set (:class:`BrokenSet`: break order, internal faces, C[B, B], the FFT
+convolution of grids) and the backward-Euler step (:class:`NewtonSolver`): Newton's method on the
+openings with GMRES, stale bordered LU factors of the Jacobian and a fresh local block at the
+tip (see the class docstring), and the active set of dry cells under leak-off.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import scipy.fft
+import scipy.linalg
+import scipy.sparse
+
+from ..validation import SolverError
+from .bordered_lu import BorderedLU
+from .krylov import right_preconditioned_gmres
+
+if TYPE_CHECKING:  # pragma: no cover - typing only (the driver imports this module)
+    from .hydraulic import HydraulicGrowthSettings
+
+__all__ = [
+    "NEGATIVE_OPENING",
+    "BrokenSet",
+    "GridConvolution",
+    "NewtonSolver",
+    "StepFailure",
+    "StepResult",
+    "refresh_cost",
+]
+
+# Openings below -NEGATIVE_OPENING * max(w) reject a step; above it they are round-off.
+NEGATIVE_OPENING = 1e-9
+# Newton safeguards: line-search halvings, and the iteration after which a step that still
+# changes the openings by > 1 % is declared too long (the caller halves it).
+_LINE_SEARCH_HALVINGS = 6
+# Re-solves allowed for the set of dry cells to settle (leak-off).
+_ACTIVE_SET_PASSES = 8
+_FAIL_FAST_ITERATIONS = 8
+
+
+# ============================================================================ broken-set state
+
+
+class GridConvolution:
+    """C x on a uniform grid by FFT over a box that covers the fracture and its front.
+
+    The collocation matrix of a grid is block Toeplitz, ``C[(i, j), (i', j')] = T(i - i',
+    j - j')`` with ``T`` the operator's table (:class:`~toughcal.elasticity.GridOperator`). The
+    product over the cells inside a box of (bx, by) cells is a linear convolution, done by
+    zero-padded real FFTs of size ``next_fast_len(2 b - 1)``. The box grows with a margin of
+    ``margin`` cells so that it (and its cached kernel transform) changes rarely; the flat box
+    positions of the broken cells are cached in break order.
+    """
+
+    def __init__(self, operator, margin: int = 6):
+        self.table = operator.table
+        self.shape = operator.grid.shape
+        self.i, self.j = operator.grid.cell_ij(np.arange(operator.mesh.n_cells))
+        self.margin = int(margin)
+        self.origin = (0, 0)
+        self.box = (0, 0)
+        self.transform = None
+        self.fft_shape = (0, 0)
+        self.positions = np.zeros(0, dtype=np.int64)  # broken cells, in break order
+        self.cells = np.zeros(0, dtype=np.int64)
+
+    def _covers(self, cells) -> bool:
+        i0, j0 = self.origin
+        bx, by = self.box
+        i, j = self.i[cells], self.j[cells]
+        return bool(
+            cells.size == 0
+            or (i.min() >= i0 and i.max() < i0 + bx and j.min() >= j0 and j.max() < j0 + by)
+        )
+
+    def _rebox(self, cells) -> None:
+        nx, ny = self.shape
+        i, j = self.i[cells], self.j[cells]
+        i0 = max(int(i.min()) - self.margin, 0)
+        j0 = max(int(j.min()) - self.margin, 0)
+        i1 = min(int(i.max()) + self.margin + 1, nx)
+        j1 = min(int(j.max()) + self.margin + 1, ny)
+        self.origin, self.box = (i0, j0), (i1 - i0, j1 - j0)
+        bx, by = self.box
+        mx = scipy.fft.next_fast_len(2 * bx - 1, real=True)
+        my = scipy.fft.next_fast_len(2 * by - 1, real=True)
+        local = self.table[nx - bx : nx + bx - 1, ny - by : ny + by - 1]
+        circulant = np.zeros((mx, my))
+        circulant[:bx, :by] = local[bx - 1 :, by - 1 :]
+        circulant[:bx, my - by + 1 :] = local[bx - 1 :, : by - 1]
+        circulant[mx - bx + 1 :, :by] = local[: bx - 1, by - 1 :]
+        circulant[mx - bx + 1 :, my - by + 1 :] = local[: bx - 1, : by - 1]
+        self.transform = scipy.fft.rfft2(circulant)
+        self.fft_shape = (mx, my)
+        self.positions = self.position(self.cells)
+
+    def position(self, cells) -> np.ndarray:
+        i0, j0 = self.origin
+        return (self.i[cells] - i0) * self.box[1] + (self.j[cells] - j0)
+
+    def add(self, cells, front) -> None:
+        """Append broken cells (break order) and make the box cover them and the front."""
+        self.cells = np.concatenate((self.cells, cells))
+        both = np.concatenate((self.cells, front))
+        if self.transform is None or not self._covers(both):
+            self._rebox(both)
+        else:
+            self.positions = np.concatenate((self.positions, self.position(cells)))
+
+    def apply(self, openings: np.ndarray, front_positions: np.ndarray | None):
+        """(C[B, B] w, C[F, B] w) with the front given by its box positions (or None)."""
+        bx, by = self.box
+        values = np.zeros(bx * by)
+        values[self.positions] = openings
+        spectrum = scipy.fft.rfft2(values.reshape(bx, by), s=self.fft_shape)
+        product = scipy.fft.irfft2(spectrum * self.transform, s=self.fft_shape)[:bx, :by].ravel()
+        ahead = product[front_positions] if front_positions is not None else None
+        return product[self.positions], ahead
+
+
+class BrokenSet:
+    """The broken cells in break order, their internal faces and C[B, B] (grown by blocks)."""
+
+    def __init__(self, mesh, operator, transmissibility: np.ndarray):
+        self.mesh = mesh
+        self.operator = operator
+        self.n_cells = mesh.n_cells
+        self.local = np.full(mesh.n_cells, -1, dtype=np.int64)
+        self.order = np.zeros(0, dtype=np.int64)
+        self.areas = np.zeros(0)
+        self.face_a = np.zeros(0, dtype=np.int64)  # local indices
+        self.face_b = np.zeros(0, dtype=np.int64)
+        self.face_factor = np.zeros(0)  # L_f / l_f
+        self._transmissibility = transmissibility
+        faces = mesh.faces
+        ids = np.arange(faces.shape[0])
+        owners = np.concatenate((faces[:, 0], faces[:, 1]))
+        others = np.concatenate((faces[:, 1], faces[:, 0]))
+        face_ids = np.concatenate((ids, ids))
+        order = np.argsort(owners, kind="stable")
+        self._cell_face_offsets = np.zeros(mesh.n_cells + 1, dtype=np.int64)
+        np.cumsum(np.bincount(owners, minlength=mesh.n_cells), out=self._cell_face_offsets[1:])
+        self._cell_face_other = others[order]
+        self._cell_face_id = face_ids[order]
+        self._capacity = 0
+        self._matrix = np.zeros((0, 0))
+        self.convolution = (
+            GridConvolution(operator) if getattr(operator, "grid", None) is not None else None
+        )
+        self.front = np.zeros(0, dtype=np.int64)
+        self._front_positions = None
+
+    @property
+    def size(self) -> int:
+        return int(self.order.size)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """C[B, B] (n, n), a view of the grown storage."""
+        return self._matrix[: self.size, : self.size]
+
+    def incident(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(owner, other, face id) for every face of ``cells``."""
+        starts = self._cell_face_offsets[cells]
+        stops = self._cell_face_offsets[cells + 1]
+        counts = stops - starts
+        total = int(counts.sum())
+        position = np.repeat(starts - np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
+        position = position + np.arange(total)
+        owner = np.repeat(cells, counts)
+        return owner, self._cell_face_other[position], self._cell_face_id[position]
+
+    def add(self, cells: np.ndarray) -> None:
+        cells = np.asarray(cells, dtype=np.int64)
+        n, k = self.size, cells.size
+        if k == 0:
+            return
+        if n + k > self._capacity:
+            capacity = max(64, self._capacity)
+            while capacity < n + k:
+                capacity *= 2
+            grown = np.zeros((capacity, capacity))
+            grown[:n, :n] = self._matrix[:n, :n]
+            self._matrix = grown
+            self._capacity = capacity
+        new_order = np.concatenate((self.order, cells))
+        self._matrix[n : n + k, : n + k] = self.operator.block(cells, new_order)
+        if self.operator.symmetric:
+            self._matrix[:n, n : n + k] = self._matrix[n : n + k, :n].T
+        else:
+            self._matrix[:n, n : n + k] = self.operator.block(self.order, cells)
+        self.local[cells] = np.arange(n, n + k)
+        self.order = new_order
+        self.areas = np.concatenate((self.areas, self.mesh.areas[cells]))
+        owner, other, face = self.incident(cells)
+        # A face joins when both its cells are broken; count faces between two new cells once.
+        keep = (self.local[other] >= 0) & ((self.local[other] < n) | (other > owner))
+        self.face_a = np.concatenate((self.face_a, self.local[owner[keep]]))
+        self.face_b = np.concatenate((self.face_b, self.local[other[keep]]))
+        self.face_factor = np.concatenate((self.face_factor, self._transmissibility[face[keep]]))
+        if self.convolution is not None:
+            self.convolution.add(cells, self.front)
+
+    def set_front(self, front: np.ndarray) -> None:
+        """The intact cells whose traction ``tractions(..., front=True)`` returns."""
+        self.front = np.asarray(front, dtype=np.int64)
+        if self.convolution is not None:
+            if not self.convolution._covers(self.front):
+                self.convolution._rebox(np.concatenate((self.order, self.front)))
+            self._front_positions = self.convolution.position(self.front)
+
+    def tractions(self, openings: np.ndarray, front: bool = False):
+        """C[B, B] w, and C[F, B] w for the front cells F (``front=True``; else None)."""
+        if self.convolution is not None:
+            return self.convolution.apply(openings, self._front_positions if front else None)
+        broken = self.matrix @ openings
+        ahead = None
+        if front:
+            ahead = (
+                self.operator.block(self.front, self.order) @ openings
+                if self.front.size
+                else np.zeros(0)
+            )
+        return broken, ahead
+
+
+# ============================================================================ Newton solver
+
+
+class StepFailure(Exception):
+    """An implicit step did not converge (or broke positivity); the caller shortens it."""
+
+
+@dataclass
+class StepResult:
+    openings: np.ndarray
+    net_pressure: np.ndarray
+    front_traction: np.ndarray
+    newton_iterations: int
+    linear_iterations: int
+    leaked: float
+
+
+def refresh_cost(n: int) -> float:
+    """The cost of building a factor of size n, in GMRES iterations (a model, not a timing, so
+    that the solver's choices, and hence the results, do not depend on the machine's load).
+
+    Building: the LU's (2/3) n^3 flops at ~35 Gflop/s (single-thread BLAS-3 here) plus the
+    assembly of L_k C (about three passes over 8 n^2 bytes at ~9 GB/s) and ~1 ms of overhead.
+    One GMRES iteration: a triangular solve pass over the 8 n^2 bytes of the factor plus ~0.5
+    ms for the FFT matvec and the Python-level work. The ratio is ~6 at n = 500, ~16 at 1000
+    and ~40 at 2000.
+    """
+    factorisation = (2.0 / 3.0) * n**3 / 35e9 + 3.0 * 8.0 * n**2 / 9e9 + 1e-3
+    iteration = 8.0 * n**2 / 9e9 + 5e-4
+    return factorisation / iteration
+
+
+@dataclass(eq=False)
+class Factor:
+    """One stale preconditioner: the LU of J at step length ``dt``, with the face
+    conductivities and the broken-set size it was built with, and its cost accounting."""
+
+    lu: BorderedLU
+    dt: float
+    conductivity: np.ndarray
+    cells: int
+    refresh_cost: float  # in GMRES iterations, see refresh_cost
+    stale_cost: float = 0.0
+    uses: int = 0
+    last_used: int = 0
+
+
+class NewtonSolver:
+    """Backward-Euler steps of the coupled system for the current broken set.
+
+    Residual (m^3) of cell i: ``A_i (w_i - w_i^old) + dt [L_k(w) C w]_i - dt Q0 [i = src] +
+    V_leak,i``; Jacobian ``J = diag(A) + dt (L_k C + S)``.
+
+    Linear algebra. J is dense (C couples every pair of broken cells), so a fresh LU per Newton
+    iteration costs O(n^3) (0.15-0.3 s at n = 2000 here) and would dominate. Instead each Newton
+    system is solved by GMRES (right-preconditioned, :mod:`toughcal.growth.krylov`) with the
+    exact, matrix-free J (C x by the operator: FFT on grids; L_k and S sparse) and a *stale*
+    preconditioner, improved by a fresh local block:
+
+    1. the LU of J from an earlier iteration, step or even broken set (:class:`BorderedLU`),
+       bordered with the new rows and columns of the current J when cells break (O(n^2 k));
+    2. then a correction of the residual on the cells whose rows the factor gets most wrong,
+       with the current J restricted to them (dense, small): the cells broken since the
+       factor, and those with a face whose conductivity (~ w^3) changed by more than
+       ``stale_ratio`` relative to the median change (a uniform change, as when the whole
+       fracture opens, is harmless). This is a two-stage multiplicative preconditioner
+       ``x = P^-1 r; x_T += J_TT^-1 (r - J x)_T``; it removes most of the tip's staleness.
+
+    The step length enters globally: with J = diag(A) + dt M and the factor built at dt_f, the
+    preconditioned spectrum spreads over [dt/dt_f, 1] when diag(A) matters (viscous regime).
+    So up to ``factor_slots`` factors at different step lengths are kept, the one nearest in
+    log dt is used, and a new one is built (replacing the least recently used) when none is
+    within a factor ``dt_window``. A factor is also rebuilt when it stops paying: once the GMRES
+    iterations beyond the baseline accumulated since it was built
+    cost more than building it (a deterministic cost model, see ``_build``: the choices must not
+    depend on the machine's load, or the results would not be reproducible; the baseline is a
+    running mean of the iterations fresh factors need in their first three solves), or when
+    GMRES fails. The
+    rebuild is at the current step length: in place when that is within ``rebuild_window`` of
+    the factor's, else in the other slot (both step lengths in use stay served).
+
+    The GMRES tolerance follows Eisenstat and Walker (1996, choice 2): loose while Newton is far
+    from the solution, tighter as the residual falls, within [1e-8, 1e-2].
+    """
+
+    #: Relative conductivity change beyond which a cell's rows count as stale, and the most
+    #: cells corrected by the local block.
+    stale_ratio = 1.5
+    stale_limit = 300
+    #: Factors kept at different step lengths, and the step ratio each one serves.
+    factor_slots = 2
+    dt_window = math.inf
+    rebuild_window = 1.5
+    #: Dimension of the Krylov space (no restarts: a solve that needs more rebuilds the factor).
+    krylov_dimension = 40
+
+    def __init__(self, broken: BrokenSet, settings: HydraulicGrowthSettings, source: int):
+        self.broken = broken
+        self.settings = settings
+        self.source = source
+        self.viscosity = settings.scaled_viscosity
+        self.factors: list[Factor] = []
+        self.last_factor: Factor | None = None
+        self._clock = 0
+        self._conductivity = np.zeros(0)
+        self.baseline = 4.0  # GMRES iterations of fresh factors (running mean, see below)
+        self.counters = {
+            "attempts": 0,
+            "newton_iterations": 0,
+            "gmres_iterations": 0,
+            "factorisations": 0,
+            "borderings": 0,
+            "step_failures": 0,
+            "location_trials": 0,
+        }
+
+    def residual(self, openings, pressure, old, dt, source_volume, leak, dry=None) -> np.ndarray:
+        """Mass residual (m^3) per cell; for dry cells the constraint ``A_i w_i`` instead."""
+        b = self.broken
+        face_opening = 0.5 * (openings[b.face_a] + openings[b.face_b])
+        conductivity = b.face_factor * np.maximum(face_opening, 0.0) ** 3 / self.viscosity
+        flux = conductivity * (pressure[b.face_a] - pressure[b.face_b])  # a -> b
+        outflow = np.bincount(b.face_a, flux, b.size) - np.bincount(b.face_b, flux, b.size)
+        residual = b.areas * (openings - old) + dt * outflow + leak
+        residual[self.source] -= source_volume
+        if dry is not None and np.any(dry):
+            residual[dry] = b.areas[dry] * openings[dry]
+        return residual
+
+    def _pattern(self):
+        """The CSR pattern shared by L_k and S (entries (a, a), (c, c), (a, c), (c, a) of every
+        face, duplicates summed) and where each face entry goes, cached per broken set."""
+        b = self.broken
+        key = b.face_a.size
+        if getattr(self, "_pattern_key", None) != (key, b.size):
+            n = b.size
+            a, c = b.face_a, b.face_b
+            rows = np.concatenate((a, c, a, c))
+            cols = np.concatenate((a, c, c, a))
+            linear = rows * n + cols
+            unique, position = np.unique(linear, return_inverse=True)
+            indptr = np.zeros(n + 1, dtype=np.int64)
+            np.cumsum(np.bincount(unique // n, minlength=n), out=indptr[1:])
+            self._pattern_cache = (indptr, (unique % n).astype(np.int64), position, unique.size)
+            self._pattern_key = (key, b.size)
+        return self._pattern_cache
+
+    def sparse_parts(self, openings, pressure):
+        """(L_k, S) as CSR matrices: the weighted Laplacian and the conductivity derivative."""
+        b = self.broken
+        n = b.size
+        a, c = b.face_a, b.face_b
+        face_opening = np.maximum(0.5 * (openings[a] + openings[c]), 0.0)
+        conductivity = b.face_factor * face_opening**3 / self.viscosity
+        derivative = 1.5 * b.face_factor * face_opening**2 / self.viscosity  # dk/dw_a = dk/dw_c
+        self._conductivity = conductivity
+        indptr, indices, position, size = self._pattern()
+        values = np.concatenate((conductivity, conductivity, -conductivity, -conductivity))
+        laplacian = scipy.sparse.csr_matrix(
+            (np.bincount(position, values, size), indices, indptr), shape=(n, n)
+        )
+        # outflow_a = k (p_a - p_c): d/dw_a = d/dw_c = dk (p_a - p_c); outflow_c = -outflow_a.
+        difference = derivative * (pressure[a] - pressure[c])
+        values = np.concatenate((difference, -difference, difference, -difference))
+        sensitivity = scipy.sparse.csr_matrix(
+            (np.bincount(position, values, size), indices, indptr), shape=(n, n)
+        )
+        return laplacian, sensitivity
+
+    def _dense(self, laplacian, sensitivity, dt, rows: slice, cols: slice) -> np.ndarray:
+        """The block J[rows, cols] (contiguous ranges of the break order), dense."""
+        b = self.broken
+        n = b.size
+        block = laplacian[rows] @ np.ascontiguousarray(b.matrix[:, cols])
+        block += sensitivity[rows][:, cols].toarray()
+        block *= dt
+        row_index = np.arange(n)[rows]
+        col_index = np.arange(n)[cols]
+        common, in_rows, in_cols = np.intersect1d(row_index, col_index, return_indices=True)
+        block[in_rows, in_cols] += b.areas[common]
+        return block
+
+    def _stale_cells(self, factor: Factor) -> np.ndarray:
+        """Cells whose Jacobian rows ``factor`` gets most wrong (see the class docstring)."""
+        b = self.broken
+        count = factor.conductivity.size
+        with np.errstate(divide="ignore", invalid="ignore"):
+            change = np.log(self._conductivity[:count] / factor.conductivity)
+        finite = np.isfinite(change)
+        if np.any(finite):
+            change = np.abs(change - np.median(change[finite]))
+        change = np.where(finite, change, np.inf)
+        score = np.zeros(b.size)
+        np.maximum.at(score, b.face_a[:count], change)
+        np.maximum.at(score, b.face_b[:count], change)
+        score[factor.cells :] = np.inf
+        score[b.face_a[count:]] = np.inf
+        score[b.face_b[count:]] = np.inf
+        candidates = np.flatnonzero(score > math.log(self.stale_ratio))
+        if candidates.size > self.stale_limit:
+            worst = np.argsort(-score[candidates], kind="stable")[: self.stale_limit]
+            candidates = np.sort(candidates[worst])
+        return candidates
+
+    def _build(self, laplacian, sensitivity, dt) -> Factor:
+        n = self.broken.size
+        everything = slice(0, n)
+        lu = BorderedLU(
+            self._dense(laplacian, sensitivity, dt, everything, everything), dtype=np.float32
+        )
+        self.counters["factorisations"] += 1
+        return Factor(lu, dt, self._conductivity.copy(), n, refresh_cost(n))
+
+    def _replace(self, factor: Factor | None, laplacian, sensitivity, dt) -> Factor:
+        """Build a factor at dt in place of ``factor`` (or of the least recently used one when
+        all slots are taken, or in a free slot)."""
+        fresh = self._build(laplacian, sensitivity, dt)
+        if factor is None and len(self.factors) >= self.factor_slots:
+            factor = min(self.factors, key=lambda item: item.last_used)
+        if factor is not None:
+            self.factors[self.factors.index(factor)] = fresh
+        else:
+            self.factors.append(fresh)
+        return fresh
+
+    def _border(self, factor: Factor, laplacian, sensitivity, dt) -> None:
+        n_old, n = factor.lu.size, self.broken.size
+        old, new = slice(0, n_old), slice(n_old, n)
+        factor.lu.extend(
+            self._dense(laplacian, sensitivity, dt, old, new),
+            self._dense(laplacian, sensitivity, dt, new, old),
+            self._dense(laplacian, sensitivity, dt, new, new),
+        )
+        self.counters["borderings"] += 1
+
+    def _linear_solve(self, laplacian, sensitivity, dt, rhs, rtol, dry) -> tuple[np.ndarray, int]:
+        """Solve J x = rhs to relative residual ``rtol``; returns (x, GMRES iterations).
+
+        Rows of dry cells are ``A_i e_i`` (the constraint w_i = 0); the factors never hold them
+        (they are built from the wet Jacobian), the local block corrects them."""
+        b = self.broken
+        self._clock += 1
+        factor = None
+        if self.factors:
+            factor = min(self.factors, key=lambda item: abs(math.log(dt / item.dt)))
+        if factor is None or abs(math.log(dt / factor.dt)) > math.log(self.dt_window):
+            fresh = self._replace(None, laplacian, sensitivity, dt)
+            fresh.last_used = self._clock
+            self.last_factor = fresh
+            return fresh.lu.solve(rhs), 0
+        factor.last_used = self._clock
+        self.last_factor = factor
+        if factor.lu.size < b.size:
+            self._border(factor, laplacian, sensitivity, dt)
+        areas = b.areas
+
+        any_dry = bool(np.any(dry))
+
+        def product(vector):
+            traction, _ = b.tractions(vector)
+            result = areas * vector + dt * (laplacian @ traction + sensitivity @ vector)
+            if any_dry:
+                result[dry] = areas[dry] * vector[dry]
+            return result
+
+        apply = product
+        precondition = factor.lu.solve
+        stale = self._stale_cells(factor)
+        if any_dry:
+            stale = np.union1d(stale, np.flatnonzero(dry))
+        if stale.size:
+            columns = b.matrix[:, stale]  # C[:, T]
+            block = laplacian[stale] @ columns
+            block += sensitivity[stale][:, stale].toarray()
+            block *= dt
+            block[np.arange(stale.size), np.arange(stale.size)] += areas[stale]
+            if any_dry:
+                rows = dry[stale]
+                block[rows] = 0.0
+                block[np.flatnonzero(rows), np.flatnonzero(rows)] = areas[stale][rows]
+            local = scipy.linalg.lu_factor(block, check_finite=False)
+            sensitivity_columns = sensitivity[:, stale]
+            cache: dict[str, np.ndarray] = {}
+
+            def precondition(vector):
+                x = factor.lu.solve(vector)
+                jx = product(x)
+                y = scipy.linalg.lu_solve(local, (vector - jx)[stale], check_finite=False)
+                x[stale] += y
+                # GMRES applies J to the result next: J x_new = J x + J[:, T] y with
+                # J[:, T] = diag(A)[:, T] + dt (L_k C[:, T] + S[:, T]), no second FFT.
+                jx += dt * (laplacian @ (columns @ y) + sensitivity_columns @ y)
+                jx[stale] += areas[stale] * y
+                if any_dry:
+                    jx[dry] = areas[dry] * x[dry]
+                cache["input"], cache["output"] = x, jx
+                return x
+
+            def apply(vector):
+                if cache.get("input") is vector:
+                    return cache["output"]
+                return product(vector)
+
+        solution, iterations, converged = right_preconditioned_gmres(
+            apply, precondition, rhs, rtol=rtol, max_iterations=self.krylov_dimension
+        )
+        self.counters["gmres_iterations"] += iterations
+        factor.uses += 1
+        if factor.uses <= 3:  # what a fresh factor achieves: the running baseline
+            self.baseline += 0.1 * (iterations - self.baseline)
+        elif iterations > self.baseline:
+            factor.stale_cost += iterations - self.baseline
+        if not converged:
+            fresh = self._replace(factor, laplacian, sensitivity, dt)
+            fresh.last_used = self._clock
+            return fresh.lu.solve(rhs), iterations
+        if factor.stale_cost > factor.refresh_cost:
+            # Rebuild in place near the factor's own step length; far from it, build the new
+            # factor in the other slot so that both step lengths stay served.
+            near = abs(math.log(dt / factor.dt)) <= math.log(self.rebuild_window)
+            if not near:  # its waste came from serving a far step length: the new one will
+                factor.stale_cost = 0.0
+                factor.last_used = self._clock - 1
+            target = factor if near else None
+            self._replace(target, laplacian, sensitivity, dt).last_used = self._clock
+        return solution, iterations
+
+    def step(self, old, guess, time, dt, exposure) -> StepResult:
+        """Solve one step of length dt from openings ``old`` at ``time``.
+
+        With leak-off, cells that cannot hold fluid against it are *dry*: a cell whose opening
+        would go negative is held at w = 0 and everything that reaches it leaks off (its
+        leak-off is then the remainder, at most the Carter volume); a dry cell rejoins when what
+        reaches it exceeds the Carter volume. The set is found by re-solving until it is stable
+        (an active-set method for the constraint w >= 0 in the leak-off term).
+        """
+        settings = self.settings
+        b = self.broken
+        self.counters["attempts"] += 1
+        source_volume = settings.injection_rate * dt
+        if settings.scaled_leak_off > 0.0:
+            elapsed = np.maximum(time - exposure, 0.0)
+            carter = (
+                2.0
+                * settings.scaled_leak_off
+                * b.areas
+                * (np.sqrt(elapsed + dt) - np.sqrt(elapsed))
+            )
+        else:
+            carter = np.zeros(b.size)
+        dry = np.zeros(b.size, dtype=bool)
+        openings = np.maximum(np.asarray(guess, dtype=float).copy(), 0.0)
+        iterations = linear = 0
+        for _ in range(_ACTIVE_SET_PASSES):
+            openings, pressure, residual, newton, gmres = self._newton(
+                old, openings, dt, source_volume, carter, dry
+            )
+            iterations += newton
+            linear += gmres
+            if settings.scaled_leak_off == 0.0:
+                break
+            remainder = self._remainder(openings, pressure, old, dt, source_volume)
+            wake = dry & (remainder > carter)
+            scale = max(float(np.max(openings)), 1e-300)
+            parch = ~dry & (openings < -NEGATIVE_OPENING * scale)
+            if not (np.any(wake) or np.any(parch)):
+                break
+            dry = (dry & ~wake) | parch
+            openings = np.where(dry, 0.0, np.maximum(openings, 0.0))
+        else:
+            raise StepFailure("the set of dry (leaking) cells does not settle")
+        leak = carter.copy()
+        if np.any(dry):
+            leak[dry] = self._remainder(openings, pressure, old, dt, source_volume)[dry]
+            if np.any(leak[dry] < -1e-12 * max(source_volume, float(np.max(carter)))):
+                raise StepFailure("a dry cell would give fluid (negative opening)")
+        # Mass conservation made exact: the fluxes sum to zero identically, so the residuals
+        # of the wet cells sum to the step's mass defect m, which is linear in the openings.
+        # Each step starts from the previous step's openings, so defects would accumulate;
+        # remove m with delta = -m u/(A.u), u ~ J^-1 1 (the preconditioner's; zero on dry
+        # cells), which leaves every residual near -m/n (tiny, uniform) instead of
+        # correcting one place.
+        defect = float(np.sum(residual[~dry]))
+        if defect != 0.0 and self.last_factor is not None:
+            direction = self.last_factor.lu.solve(np.ones(b.size))
+            direction[dry] = 0.0
+            weight = float(b.areas @ direction)
+            if weight > 0.0:
+                openings = openings - (defect / weight) * direction
+        scale = float(np.max(openings))
+        if np.any(openings < -NEGATIVE_OPENING * scale):
+            raise StepFailure("negative opening")
+        pressure, ahead = b.tractions(openings, front=True)
+        return StepResult(openings, pressure, ahead, iterations, linear, float(np.sum(leak)))
+
+    def _remainder(self, openings, pressure, old, dt, source_volume) -> np.ndarray:
+        """Per cell, the fluid a step leaves for leak-off: A (w_old - w) - dt outflow + source."""
+        remainder = -self.residual(openings, pressure, old, dt, source_volume, 0.0)
+        return remainder
+
+    def _newton(self, old, guess, dt, source_volume, leak, dry):
+        """Newton's method for one step; returns (w, p, residual, iterations, GMRES)."""
+        settings = self.settings
+        b = self.broken
+        openings = guess.copy()
+        pressure, _ = b.tractions(openings)
+        residual = self.residual(openings, pressure, old, dt, source_volume, leak, dry)
+        residual_norm = float(np.linalg.norm(residual))
+        floor = 1e-14 * max(source_volume, float(b.areas @ old))
+        linear = 0
+        iteration = 0
+        previous_size = None
+        previous_norm = None
+        forcing = 1e-3
+        while iteration < settings.max_newton_iterations:
+            iteration += 1
+            if previous_norm is not None:  # Eisenstat-Walker choice 2 (gamma 0.9, alpha 2)
+                candidate = 0.9 * (residual_norm / previous_norm) ** 2
+                if 0.9 * forcing**2 > 0.1:
+                    candidate = max(candidate, 0.9 * forcing**2)
+                forcing = min(max(candidate, 1e-8), 1e-2)
+            laplacian, sensitivity = self.sparse_parts(openings, pressure)
+            try:
+                update, iterations = self._linear_solve(
+                    laplacian, sensitivity, dt, -residual, forcing, dry
+                )
+            except (SolverError, ValueError, np.linalg.LinAlgError) as error:
+                raise StepFailure(str(error)) from None
+            self.counters["newton_iterations"] += 1
+            linear += iterations
+            if not np.all(np.isfinite(update)):
+                raise StepFailure("non-finite Newton update")
+            # Backtracking line search on ||F||: halve the update until the residual decreases.
+            fraction = 1.0
+            for _ in range(_LINE_SEARCH_HALVINGS + 1):
+                trial = openings + fraction * update
+                trial_pressure, _ = b.tractions(trial)
+                trial_residual = self.residual(
+                    trial, trial_pressure, old, dt, source_volume, leak, dry
+                )
+                trial_norm = float(np.linalg.norm(trial_residual))
+                if trial_norm < residual_norm or trial_norm <= floor:
+                    break
+                fraction *= 0.5
+            else:
+                raise StepFailure("the Newton update does not reduce the residual")
+            openings, pressure = trial, trial_pressure
+            previous_norm = residual_norm
+            residual, residual_norm = trial_residual, trial_norm
+            scale = max(float(np.max(np.abs(openings))), 1e-300)
+            size = fraction * float(np.max(np.abs(update)))
+            # Remaining error estimate: the update itself, or, once the iteration contracts
+            # (rate r = |update|/|previous update| < 1/2, full steps), r/(1 - r) times it.
+            estimate = size
+            if fraction == 1.0 and previous_size is not None and size < 0.5 * previous_size:
+                contraction = size / previous_size
+                estimate = size * contraction / (1.0 - contraction)
+            previous_size = size
+            if estimate <= settings.newton_tolerance * scale:
+                return openings, pressure, residual, iteration, linear
+            if iteration >= _FAIL_FAST_ITERATIONS and size > 1e-2 * scale:
+                raise StepFailure("Newton is not converging (step too long)")
+        raise StepFailure(f"Newton did not converge in {settings.max_newton_iterations}")
