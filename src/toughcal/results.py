@@ -78,12 +78,20 @@ def circularity(radii: np.ndarray) -> float:
     return float(np.min(radii)) / largest if largest > 0 else 0.0
 
 
+def _default_file_mode() -> int:
+    """The mode ``open`` would give a new file: 0666 minus the process umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same directory and a rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
+        os.chmod(temporary, _default_file_mode())  # mkstemp makes 0600; a file gets 0666 - umask
         with os.fdopen(handle, "wb") as stream:
             stream.write(data)
             stream.flush()
@@ -184,6 +192,24 @@ class GrowthHistory:
 
     def circularity(self, event: int | None = None) -> float:
         return circularity(self.sector_radii(event))
+
+    def fracture_centre(self, event: int | None = None) -> np.ndarray:
+        """Area-weighted centroid of the broken cells (m)."""
+        broken = self.broken_mask(event)
+        weights = self.areas[broken]
+        return (self.centroids[broken] * weights[:, None]).sum(axis=0) / weights.sum()
+
+    def drift(self, event: int | None = None) -> float:
+        """Distance of the fracture's centre from the injection point, in element sizes."""
+        offset = self.fracture_centre(event) - self.injection_point
+        return float(np.hypot(*offset)) / self.element_size
+
+    def centroid_circularity(self, event: int | None = None) -> float:
+        """Circularity about the fracture's own centre instead of the injection point: the shape
+        alone, without the drift (a uniformly pressurised fracture has no preferred position)."""
+        return circularity(
+            sector_radii(self.centroids, self.fracture_centre(event), self.broken_mask(event))
+        )
 
     # ------------------------------------------------------------------ staircase levels
     def volume_levels(self) -> dict[str, np.ndarray]:

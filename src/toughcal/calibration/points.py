@@ -64,8 +64,10 @@ def point_case(parameters: dict[str, Any]) -> Case:
     return Case(draft.rock, draft.fluid, injection, time=time, name="calibration")
 
 
-def growth_point(parameters: dict[str, Any]) -> dict[str, Any]:
-    """Run one calibration point; return JSON-compatible numbers (see module docstring)."""
+def growth_point(parameters: dict[str, Any], progress=None) -> dict[str, Any]:
+    """Run one calibration point; return JSON-compatible numbers (see module docstring).
+
+    ``progress(fraction, info)`` is passed to the growth run (sweeps call without it)."""
     from ..growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness
 
     unknown = sorted(set(parameters) - set(POINT_DEFAULTS))
@@ -92,7 +94,7 @@ def growth_point(parameters: dict[str, Any]) -> dict[str, Any]:
         ahead_pressure=values["ahead_pressure"],
         final_radius=final_radius,
     )
-    history = run_toughness(case, spec)
+    history = run_toughness(case, spec, progress=progress)
     vertex = KVertex(case)
     levels = level_ratios(history, vertex.radius)
     raw = history.volume_levels()
@@ -117,6 +119,8 @@ def growth_point(parameters: dict[str, Any]) -> dict[str, Any]:
         "final_radius": history.final_equivalent_radius,
         "final_time": history.final_time,
         "circularity": history.circularity(),
+        "centroid_circularity": history.centroid_circularity(),
+        "drift": history.drift(),
         "toughness_spread": spread,
         "windows": history.radius_errors(vertex.radius),
         "levels": {
