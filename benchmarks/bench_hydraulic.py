@@ -1,10 +1,10 @@
 """Benchmark of the fluid-driven growth model (issue 7 targets).
 
 The paper's three cases (viscosity tau = 0.12, transition tau = 217, toughness tau = 1.8e6) on
-square grids with 25 elements across the final Dontsov radius, a = 1 (and the calibrated strength
-with ``--calibrated``): wall time (target < 2 minutes, aim 15 s; an open LEFM simulator needs
-~300 s for the viscosity case at 36 cells across here), CPU time, steps, Newton and GMRES
-iterations, factorisations, and the errors against Dontsov (2016) at t = 1000 s.
+square grids with 25 elements across the final Dontsov radius, a = 1 (``--calibrated`` adds the
+calibrated and the corrected strengths): wall time (target < 2 minutes, aim 15 s; an open LEFM
+simulator needs ~300 s for the viscosity case at 36 cells across here), CPU time, steps, Newton
+and GMRES iterations, factorisations, and the errors against Dontsov (2016) at t = 1000 s.
 
 Each run happens in a fresh subprocess (its own peak memory, one BLAS thread). Writes
 benchmarks/results/hydraulic.md. Run: .venv/bin/python benchmarks/bench_hydraulic.py
@@ -73,9 +73,12 @@ def _load_average() -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cells", type=float, default=25.0, help="elements across R (25)")
-    parser.add_argument("--calibrated", action="store_true", help="also the calibrated rule")
+    parser.add_argument(
+        "--calibrated", action="store_true",
+        help="also the calibrated and the corrected (calibrated + geometric correction) rules",
+    )
     args = parser.parse_args(argv)
-    rules = ("uniform", "calibrated") if args.calibrated else ("uniform",)
+    rules = ("uniform", "calibrated", "corrected") if args.calibrated else ("uniform",)
     rows = []
     load_before = _load_average()
     for rule in rules:
