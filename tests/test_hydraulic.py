@@ -517,3 +517,14 @@ def test_acceptance_viscosity_case_with_the_calibrated_strength():
     summary, _ = _acceptance("viscosity", 25.0, strength=StrengthSpec(rule="calibrated"))
     assert abs(summary["opening_error"]) < 0.05
     assert abs(summary["radius_error"]) < 0.03
+
+
+@pytest.mark.slow
+def test_the_corrected_strength_makes_the_fluid_driven_front_round():
+    """Calibrated strength with the per-element geometric correction (the lead's 'corrected'
+    family), toughness case, 25 elements across: the radius within 2 % of Dontsov and a round
+    front (circularity >= 0.98; the calibrated strength alone leaves the square grid's octagon,
+    0.93). Measured: +0.04 %, circularity 0.998."""
+    summary, _ = _acceptance("toughness", 25.0, strength=StrengthSpec(rule="corrected"))
+    assert abs(summary["radius_error"]) < 0.02
+    assert summary["circularity"] >= 0.98
