@@ -124,6 +124,15 @@ def add_grow_arguments(parser: argparse.ArgumentParser) -> None:
         default="auto",
         help="elastic back end: incremental direct factor or iterative (auto)",
     )
+    group.add_argument(
+        "--batch-tolerance",
+        type=float,
+        default=0.0,
+        metavar="EPS",
+        help="batched growth: break every front cell whose critical volume is within EPS "
+        "(relative) of the next one, per solve (default 0: exact event by event; 1e-3 keeps "
+        "R_eq within 0.1%% of exact growth)",
+    )
 
 
 def run_spec_from_args(args: argparse.Namespace) -> ToughnessRunSpec:
@@ -152,6 +161,7 @@ def run_spec_from_args(args: argparse.Namespace) -> ToughnessRunSpec:
         injection_point=parse_point("injection_point", args.injection_point),
         final_radius=args.final_radius,
         response=args.response,
+        batch_tolerance=args.batch_tolerance,
     )
 
 

@@ -40,12 +40,15 @@ def conjugate_gradient(
     inverse_diagonal: np.ndarray | None = None,
     tolerance: float = 1e-12,
     max_iterations: int | None = None,
+    preconditioner: Apply | None = None,
 ) -> tuple[np.ndarray, int]:
     """Preconditioned conjugate gradients for a symmetric positive definite operator.
 
-    Returns (solution, iterations). Raises SolverError (with the true relative residual) if the
-    tolerance is not reached in ``max_iterations`` (default 10 n + 100), or if the operator turns
-    out not to be positive definite.
+    ``preconditioner(r)`` applies a symmetric positive definite approximate inverse (for example
+    the single layer of :mod:`toughcal.elasticity.calderon`); without it, ``inverse_diagonal``
+    (Jacobi; identity if None). Returns (solution, iterations). Raises SolverError (with the
+    true relative residual) if the tolerance is not reached in ``max_iterations`` (default
+    10 n + 100), or if the operator turns out not to be positive definite.
     """
     rhs = np.asarray(rhs, dtype=np.float64)
     size = rhs.size
@@ -54,13 +57,16 @@ def conjugate_gradient(
     if norm_rhs == 0.0:
         return np.zeros_like(rhs), 0
     inverse_diagonal = np.ones(size) if inverse_diagonal is None else inverse_diagonal
+    if preconditioner is None:
+        def preconditioner(vector):
+            return inverse_diagonal * vector
     solution = np.zeros(size) if initial is None else np.array(initial, dtype=np.float64)
     residual = rhs - apply(solution) if initial is not None else rhs.copy()
     target = tolerance * norm_rhs
     iterations = 0
     restarts = 0
     while True:
-        z = inverse_diagonal * residual
+        z = preconditioner(residual)
         direction = z.copy()
         rz = float(residual @ z)
         while np.linalg.norm(residual) > target and iterations < max_iterations:
@@ -75,7 +81,7 @@ def conjugate_gradient(
             step = rz / curvature
             solution += step * direction
             residual -= step * product
-            z = inverse_diagonal * residual
+            z = preconditioner(residual)
             rz_new = float(residual @ z)
             direction = z + (rz_new / rz) * direction
             rz = rz_new

@@ -15,12 +15,13 @@ from typing import Any
 import numpy as np
 
 from ..cases import case_as_parameters
-from ..elasticity import make_operator
+from ..elasticity import GridOperator, make_operator
 from ..materials import Case, plane_strain_modulus, scaled_toughness
 from ..mesh.factory import MeshSpec, build_mesh
 from ..reference.radial import KVertex
 from ..results import GrowthHistory
 from ..validation import InputError, check_positive
+from .grid_response import GridResponse
 from .response import DirectResponse, IterativeResponse
 from .toughness import AHEAD_PRESSURE_CONVENTIONS, ToughnessGrowthSettings, grow_toughness_dominated
 
@@ -30,6 +31,8 @@ __all__ = [
     "STRENGTH_RULES",
     "RESPONSE_KINDS",
     "DIRECT_LIMIT",
+    "BATCHED_SOLVE_TOLERANCE",
+    "make_response",
     "resolve_run_spec",
     "prepare_toughness_run",
     "run_toughness",
@@ -38,6 +41,9 @@ __all__ = [
 
 #: Expected broken cells above which "auto" chooses the iterative back end (memory of the factor).
 DIRECT_LIMIT = 20_000
+#: Relative residual of the global solves of batched growth on grids (GridResponse): critical
+#: pressures to about 1e-7, far inside the batch window (benchmarks/results/scale.md).
+BATCHED_SOLVE_TOLERANCE = 1e-8
 RESPONSE_KINDS = ("auto", "direct", "iterative")
 
 
@@ -76,6 +82,7 @@ class ToughnessRunSpec:
     final_radius: float | None = None
     snapshot_times: tuple[float, ...] = ()
     response: str = "auto"
+    batch_tolerance: float = 0.0
 
     def __post_init__(self) -> None:
         if self.ahead_pressure not in AHEAD_PRESSURE_CONVENTIONS:
@@ -86,6 +93,8 @@ class ToughnessRunSpec:
             )
         if self.final_radius is not None:
             check_positive("final_radius", self.final_radius, "m")
+        if not 0.0 <= self.batch_tolerance <= 0.05:
+            raise InputError("batch_tolerance", self.batch_tolerance, "must be in [0, 0.05]")
 
 
 def _field_strength(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
@@ -156,13 +165,7 @@ def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
     reference = float(KVertex(case).radius(case.time))
     stop = min(reference, spec.final_radius) if spec.final_radius else reference
     expected = int(1.3 * math.pi * (stop / d) ** 2) + 64
-    kind = spec.response
-    if kind == "auto":
-        kind = "direct" if expected <= DIRECT_LIMIT else "iterative"
-    if kind == "direct":
-        response = DirectResponse(operator, capacity=min(expected, mesh.n_cells))
-    else:
-        response = IterativeResponse(operator)
+    response = make_response(operator, spec.response, expected, spec.batch_tolerance)
     settings = ToughnessGrowthSettings(
         injection_rate=case.injection.injection_rate,
         final_time=case.time,
@@ -172,8 +175,32 @@ def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
         pore_pressure=case.rock.pore_pressure,
         injection_point=spec.injection_point,
         snapshot_times=tuple(t for t in spec.snapshot_times if t < case.time),
+        batch_tolerance=spec.batch_tolerance,
     )
     return mesh, response, strength, settings, spec
+
+
+def make_response(operator, kind: str, expected_broken: int, batch_tolerance: float = 0.0):
+    """The elastic back end of a run.
+
+    ``direct``: :class:`DirectResponse` (incremental LU, exact; memory grows as the square of
+    the broken cells). ``iterative``: on uniform grids :class:`GridResponse` (single-layer
+    preconditioned CG on FFTs; with ``batch_tolerance > 0`` it decides cascades on local patch
+    updates and solves to 1e-8, otherwise it solves every event to 1e-12), on other meshes
+    :class:`IterativeResponse` (the operator's own solve). ``auto``: direct up to
+    :data:`DIRECT_LIMIT` expected broken cells, iterative above.
+    """
+    if kind not in RESPONSE_KINDS:
+        raise InputError("response", kind, f"must be one of {', '.join(RESPONSE_KINDS)}")
+    if kind == "auto":
+        kind = "direct" if expected_broken <= DIRECT_LIMIT else "iterative"
+    if kind == "direct":
+        return DirectResponse(operator, capacity=min(expected_broken, operator.mesh.n_cells))
+    if isinstance(operator, GridOperator):
+        batched = batch_tolerance > 0.0
+        return GridResponse(operator, tolerance=BATCHED_SOLVE_TOLERANCE if batched else 1e-12,
+                            local_updates=batched)
+    return IterativeResponse(operator)
 
 
 def run_toughness(
@@ -197,6 +224,7 @@ def run_toughness(
         "injection_point": list(spec.injection_point),
         "final_radius": spec.final_radius,
         "response": type(response).__name__,
+        "batch_tolerance": spec.batch_tolerance,
     }
     return grow_toughness_dominated(
         mesh, response, strength, settings, metadata=metadata, progress=progress

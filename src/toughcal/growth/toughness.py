@@ -67,6 +67,7 @@ class ToughnessGrowthSettings:
     snapshot_times: tuple[float, ...] = field(default_factory=tuple)
     tie_tolerance: float = 1e-9
     max_events: int = 10_000_000
+    batch_tolerance: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -95,6 +96,8 @@ class ToughnessGrowthSettings:
         )
         if not 0.0 <= self.tie_tolerance < 1e-3:
             raise InputError("tie_tolerance", self.tie_tolerance, "must be in [0, 1e-3)")
+        if not 0.0 <= self.batch_tolerance <= 0.05:
+            raise InputError("batch_tolerance", self.batch_tolerance, "must be in [0, 0.05]")
 
 
 def initial_broken_disc(mesh, injection_point, radius: float) -> np.ndarray:
@@ -222,6 +225,9 @@ def _grow(
     on_boundary = boundary_cells(mesh)
     rate = settings.injection_rate
     tolerance = settings.tie_tolerance
+    batch = settings.batch_tolerance
+    # Back ends that may answer from approximate (local) updates offer ``refine()``.
+    refine = getattr(response, "refine", None)
     if settings.ahead_pressure == "fracture":
         slope_offset, intercept = 1.0, 0.0
     else:
@@ -280,6 +286,10 @@ def _grow(
             )
             at_strength = effective >= strength[front] - tolerance * scale
             cascade = bool(np.any(at_strength))
+            if not cascade and refine is not None and refine():
+                continue  # local updates stood in for a solve: decide the next level on a solve
+            if cascade and batch > 0.0:
+                at_strength |= critical <= net_pressure * (1.0 + batch)
             if not cascade:
                 next_pressure = float(np.min(critical))
                 if not math.isfinite(next_pressure):
@@ -302,6 +312,8 @@ def _grow(
                 effective = net_pressure * slope + intercept
                 at_strength = effective >= strength[front] - tolerance * scale
                 at_strength |= critical <= next_pressure * (1.0 + tolerance)
+                if batch > 0.0:
+                    at_strength |= critical <= next_pressure * (1.0 + batch)
             breaking = front[at_strength]
             event_pressure = net_pressure
             broken[breaking] = True
@@ -358,6 +370,8 @@ def _grow(
                 status = "max_events"
                 break
         if status in ("boundary", "final_radius", "max_events"):
+            if refine is not None:
+                refine()
             openings = response.unit_openings()
             unit_volume = float(areas[response.broken_order] @ openings)
             net_pressure = volume / unit_volume

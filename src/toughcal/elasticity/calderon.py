@@ -1,0 +1,275 @@
+r"""Restricted solves on uniform grids, preconditioned by the single layer (Calderon-type).
+
+Why
+---
+The hypersingular operator C of a planar displacement discontinuity has the Fourier symbol
+E'|k|/2: an operator of order +1, so the restricted system C[S, S] w = t on a disc of radius R
+has a condition number growing like R/d, and Jacobi-preconditioned conjugate gradients need a
+number of iterations growing like (R/d)^(1/2) (measured: 20, 28, 41, 58, 80 iterations to 1e-10
+for R/d = 10, 20, 40, 80, 160).
+
+The single-layer operator (V f)(x) = Int f(x') / |x - x'| dA' has the symbol 2 pi / |k|: order
+-1, and (1/(pi E')) V has exactly the inverse symbol 2 / (E'|k|) of C. Restricted to the same
+cells and discretised the same way (uniform cell density, centroid collocation), M = (1/(pi E'))
+V[S, S] is a symmetric positive definite Toeplitz matrix applied by the same FFT machinery, and
+M C[S, S] is spectrally close to the identity away from the fracture's edge (Calderon-type
+operator preconditioning; on a screen the edge leaves a slow, about logarithmic, growth).
+Measured: 11, 12, 13, 14, 16 iterations for the same discs (``benchmarks/results/scale.md``).
+
+Kernel
+------
+For a square cell of side d centred at offset (a, b) from the target,
+
+    S(a, b) = Int_{a-d/2}^{a+d/2} Int_{b-d/2}^{b+d/2} dx dy / (x^2 + y^2)^(1/2)     (m),
+
+by the antiderivative F(x, y) = x ln(y + r) + y ln(x + r) (d^2F/dxdy = 1/r), at the four corners
+(which never lie on an axis: the offsets are whole multiples of d). The self term is
+S(0, 0) = 4 d ln(1 + sqrt 2). ln(y + r) is evaluated as ln(x^2 / (r - y)) for y < 0.
+
+Costs: one apply of M is one FFT pair of the padded bounding box, like one apply of C. The
+preconditioner is applied in single precision by default (half the FFT cost): its rounding
+(~1e-7 relative) perturbs only the preconditioner, not the operator whose true residual CG
+checks; conjugate gradients tolerate it down to residuals of about 1e-10 (measured), and
+``preconditioner_precision="double"`` is there for tighter solves.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.fft
+
+from ..validation import InputError, check_positive
+from . import solvers
+from .operators import GridOperator
+
+__all__ = [
+    "single_layer_square_factor",
+    "single_layer_table",
+    "RestrictedGridSolution",
+    "CalderonGridSolver",
+]
+
+
+def _log_y_plus_r(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """ln(y + (x^2 + y^2)^(1/2)) without cancellation for y < 0 (x != 0)."""
+    r = np.hypot(x, y)
+    positive = y > 0
+    safe_x = np.where(positive, 1.0, x)
+    return np.where(positive, np.log(np.where(positive, y + r, 1.0)),
+                    np.log(safe_x * safe_x / np.where(positive, 1.0, r - y)))
+
+
+def single_layer_square_factor(offsets: np.ndarray, side: float) -> np.ndarray:
+    """Int over a square of side ``side`` centred at ``offsets`` (..., 2) of dA / |x|  (m).
+
+    The target is the origin; the offsets must not put the origin on a corner's axis lines
+    x = +-side/2 or y = +-side/2 except through whole-cell lattice offsets (then no corner
+    coordinate is zero). Pure function, vectorised over the leading dimensions.
+    """
+    offsets = np.asarray(offsets, dtype=np.float64)
+    side = check_positive("side", side, "m")
+    half = 0.5 * side
+    total = np.zeros(offsets.shape[:-1])
+    for sign_x in (-1.0, 1.0):
+        for sign_y in (-1.0, 1.0):
+            x = offsets[..., 0] + sign_x * half
+            y = offsets[..., 1] + sign_y * half
+            corner = x * _log_y_plus_r(x, y) + y * _log_y_plus_r(y, x)
+            total += sign_x * sign_y * corner
+    return total
+
+
+def single_layer_table(shape: tuple[int, int], spacing: float) -> np.ndarray:
+    """Toeplitz table S(di d, dj d) for |di| <= nx - 1, |dj| <= ny - 1 (index di + nx - 1), m.
+
+    Symmetrised exactly (computed on the quadrant and mirrored), like the grid operator's table.
+    """
+    nx, ny = (int(value) for value in shape)
+    di = np.arange(nx, dtype=np.float64)[:, None] * spacing
+    dj = np.arange(ny, dtype=np.float64)[None, :] * spacing
+    quadrant = single_layer_square_factor(np.stack(np.broadcast_arrays(di, dj), axis=-1), spacing)
+    full_x = np.concatenate([quadrant[:0:-1], quadrant], axis=0)
+    return np.concatenate([full_x[:, :0:-1], full_x], axis=1)
+
+
+class _EvenConvolver:
+    """y = T * x on boxes of a lattice for an even table T (T(-di, dj) = T(di, dj) = T(di, -dj)).
+
+    Unlike :class:`~toughcal.elasticity.toeplitz.ToeplitzConvolver`, the kernel transforms are
+    cached per *padded* FFT shape, holding every offset that fits: a fracture whose bounding box
+    grows one cell at a time reuses them until the padded size steps up. The transform of an even
+    kernel is real, so only its real part is kept (in the working precision ``dtype``).
+    """
+
+    def __init__(self, table: np.ndarray, dtype=np.float64, workers: int | None = None):
+        self.table = np.asarray(table, dtype=np.float64)
+        self.shape = ((self.table.shape[0] + 1) // 2, (self.table.shape[1] + 1) // 2)
+        self.dtype = np.dtype(dtype)
+        self.workers = workers
+        self._transform = lru_cache(maxsize=4)(self._kernel_transform)
+
+    @staticmethod
+    def padded_shape(box: tuple[int, int]) -> tuple[int, int]:
+        return tuple(scipy.fft.next_fast_len(2 * b - 1, real=True) for b in box)
+
+    def _kernel_transform(self, padded: tuple[int, int]) -> np.ndarray:
+        nx, ny = self.shape
+        mx, my = padded
+        kx = min((mx - 1) // 2, nx - 1)  # largest offset that fits without wrapping onto another
+        ky = min((my - 1) // 2, ny - 1)
+        local = self.table[nx - 1 - kx : nx + kx, ny - 1 - ky : ny + ky]
+        circulant = np.zeros((mx, my))
+        circulant[: kx + 1, : ky + 1] = local[kx:, ky:]
+        circulant[: kx + 1, my - ky :] = local[kx:, :ky]
+        circulant[mx - kx :, : ky + 1] = local[:kx, ky:]
+        circulant[mx - kx :, my - ky :] = local[:kx, :ky]
+        transform = scipy.fft.rfft2(circulant, workers=self.workers)
+        return np.ascontiguousarray(transform.real, dtype=self.dtype)
+
+    def __call__(self, values: np.ndarray) -> np.ndarray:
+        bx, by = values.shape
+        padded = self.padded_shape((bx, by))
+        transform = self._transform(padded)
+        spectrum = scipy.fft.rfft2(values.astype(self.dtype, copy=False), s=padded,
+                                   workers=self.workers)
+        spectrum *= transform
+        return scipy.fft.irfft2(spectrum, s=padded, workers=self.workers)[:bx, :by]
+
+
+@dataclass(frozen=True)
+class RestrictedGridSolution:
+    """Result of a restricted solve on a grid.
+
+    openings : (n,) solution on the subset (m), in the subset's order.
+    iterations : conjugate-gradient iterations.
+    box_origin : (i0, j0) grid indices of the box's first cell; box_tractions : (bx, by) tractions
+        C w (Pa) at every cell of the box (the subset's bounding box grown by ``margin`` cells and
+        clipped to the grid), from the true-residual check of the solve: inside the subset they
+        match the right-hand side to the tolerance, outside they are the tractions induced at
+        intact cells (the tensile stress there is their negative).
+    """
+
+    openings: np.ndarray
+    iterations: int
+    box_origin: tuple[int, int]
+    box_tractions: np.ndarray
+
+    def tractions_at(self, grid, cells: np.ndarray) -> np.ndarray | None:
+        """C w at ``cells`` if all lie in the box, else None."""
+        i, j = grid.cell_ij(np.asarray(cells, dtype=np.int64))
+        i = i - self.box_origin[0]
+        j = j - self.box_origin[1]
+        bx, by = self.box_tractions.shape
+        if i.size and (i.min() < 0 or j.min() < 0 or i.max() >= bx or j.max() >= by):
+            return None
+        return self.box_tractions[i, j]
+
+
+class CalderonGridSolver:
+    """Restricted solves C[S, S] w = t on a uniform grid by single-layer-preconditioned CG.
+
+    Parameters
+    ----------
+    operator : a :class:`~toughcal.elasticity.operators.GridOperator` (its table is reused).
+    preconditioner : ``"calderon"`` (default; M = V[S, S] / (pi E'), module docstring) or
+        ``"jacobi"`` (the diagonal, for comparison).
+    preconditioner_precision : ``"single"`` (default) or ``"double"`` FFTs for M.
+    workers : scipy.fft workers (None: the operator's).
+    """
+
+    PRECONDITIONERS = ("calderon", "jacobi")
+
+    def __init__(self, operator: GridOperator, *, preconditioner: str = "calderon",
+                 preconditioner_precision: str = "single", workers: int | None = None):
+        if not isinstance(operator, GridOperator):
+            raise InputError("operator", type(operator).__name__,
+                             "must be a GridOperator (uniform square grid)")
+        if preconditioner not in self.PRECONDITIONERS:
+            raise InputError("preconditioner", preconditioner, "must be 'calderon' or 'jacobi'")
+        if preconditioner_precision not in ("single", "double"):
+            raise InputError("preconditioner_precision", preconditioner_precision,
+                             "must be 'single' or 'double'")
+        self.operator = operator
+        self.grid = operator.grid
+        self.preconditioner = preconditioner
+        self.preconditioner_precision = preconditioner_precision
+        self.workers = operator.workers if workers is None else workers
+        self._traction = _EvenConvolver(operator.table, np.float64, self.workers)
+        self._self = float(operator.diagonal()[0])
+        if preconditioner == "calderon":
+            scale = 1.0 / (math.pi * operator.plane_strain_modulus)
+            table = scale * single_layer_table(self.grid.shape, self.grid.spacing)
+            dtype = np.float32 if preconditioner_precision == "single" else np.float64
+            self._single_layer = _EvenConvolver(table, dtype, self.workers)
+
+    def sibling(self) -> CalderonGridSolver:
+        """A solver sharing this one's tables but with its own FFT caches (for other box sizes)."""
+        other = object.__new__(CalderonGridSolver)
+        other.__dict__.update(self.__dict__)
+        other._traction = _EvenConvolver(self._traction.table, np.float64, self.workers)
+        if self.preconditioner == "calderon":
+            other._single_layer = _EvenConvolver(
+                self._single_layer.table, self._single_layer.dtype, self.workers
+            )
+        return other
+
+    def solve(self, subset, tractions, initial=None, tolerance: float = 1e-12,
+              margin: int = 1, output_margin: int | None = None,
+              max_iterations: int | None = None) -> RestrictedGridSolution:
+        """Openings on ``subset`` (cell indices, no repeats) producing ``tractions`` there.
+
+        Conjugate gradients run on the subset's bounding box grown by ``margin`` cells (clipped
+        to the grid); the tractions are returned on the box grown by ``output_margin`` cells
+        (default ``margin``; a wider output box costs one more product at the end). Raises
+        SolverError with the true relative residual if ``tolerance`` is not reached.
+        """
+        subset = self.operator._check_subset(subset)
+        tractions = np.asarray(tractions, dtype=np.float64)
+        if tractions.shape != subset.shape:
+            raise InputError("tractions", tractions.shape, f"must have shape {subset.shape}")
+        if subset.size == 0:
+            raise InputError("subset", "empty", "must hold at least one cell")
+        output_margin = margin if output_margin is None else output_margin
+        if output_margin < margin or margin < 0:
+            raise InputError("output_margin", output_margin, f"must be >= margin = {margin} >= 0")
+        i, j = self.grid.cell_ij(subset)
+        origin, box_shape, flat = self._box(i, j, margin)
+        last = {}
+
+        def apply(vector):
+            box = np.zeros(box_shape)
+            box.flat[flat] = vector
+            product = self._traction(box)
+            last["box"] = product
+            return product.ravel()[flat]
+
+        if self.preconditioner == "calderon":
+            def precondition(vector):
+                box = np.zeros(box_shape, dtype=self._single_layer.dtype)
+                box.flat[flat] = vector
+                return self._single_layer(box).ravel()[flat].astype(np.float64)
+            options = {"preconditioner": precondition}
+        else:
+            options = {"inverse_diagonal": np.full(subset.size, 1.0 / self._self)}
+        solution, iterations = solvers.conjugate_gradient(
+            apply, tractions, initial=initial, tolerance=tolerance,
+            max_iterations=max_iterations, **options,
+        )
+        if output_margin > margin:
+            origin, box_shape, flat = self._box(i, j, output_margin)
+            apply(solution)
+        elif "box" not in last:  # zero right-hand side: no product was needed
+            apply(solution)
+        return RestrictedGridSolution(solution, iterations, origin, last["box"])
+
+    def _box(self, i, j, margin):
+        """Origin, shape and flat positions of cells (i, j) in their bounding box + margin."""
+        nx, ny = self.grid.shape
+        i0, j0 = max(int(i.min()) - margin, 0), max(int(j.min()) - margin, 0)
+        i1, j1 = min(int(i.max()) + margin, nx - 1), min(int(j.max()) + margin, ny - 1)
+        shape = (i1 - i0 + 1, j1 - j0 + 1)
+        return (i0, j0), shape, (i - i0) * shape[1] + (j - j0)

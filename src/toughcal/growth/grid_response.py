@@ -1,0 +1,273 @@
+"""Unit-pressure response on large uniform grids: preconditioned global solves, local updates.
+
+:class:`GridResponse` implements the :class:`~toughcal.growth.response.ElasticResponse` protocol
+for square (or rotated) grids of any size:
+
+- **Global solves** of C[B, B] w = 1 by conjugate gradients preconditioned with the restricted
+  single layer (:class:`~toughcal.elasticity.calderon.CalderonGridSolver`), warm-started, on the
+  bounding box of B grown by ``margin`` cells. The true-residual check of each solve gives the
+  tractions C w on that whole box, so the stress at every front cell comes without another FFT.
+- **Local updates** (``local_updates=True``, for batched growth): when cells K break, the
+  opening correction is solved exactly on a patch, the broken cells within ``patch_radius``
+  cells (Chebyshev) of each cluster of K, against the current tractions; its tractions are added
+  on a box ``stress_radius`` cells wider (a small FFT). What this neglects is the far field of the
+  correction: its 1/r^3 traction tail beyond the stress box and the slow global opening change it
+  drives (the fracture grows by |K| cells out of |B|). The driver asks for a global solve
+  (``refine``) before it raises the volume to the next critical value, so every volume level
+  starts from a converged solution and only the cells of a cascade (at fixed volume) are decided
+  on local updates. The error this leaves is measured in ``benchmarks/results/scale.md`` against
+  exact growth.
+
+Costs: a global solve is (iterations + 1) FFT pairs of the padded box in double precision plus
+``iterations`` pairs in single precision (about 6 to 15 iterations from a warm start, nearly
+independent of the fracture size); a local update is a dense solve of a few hundred unknowns and
+one small FFT per cluster. Memory: a few arrays of the grid's size and the FFT work arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse
+import scipy.sparse.csgraph
+import scipy.spatial
+
+from ..elasticity.calderon import CalderonGridSolver, _EvenConvolver
+from ..validation import InputError, SolverError, check_positive
+
+__all__ = ["GridResponse"]
+
+
+class GridResponse:
+    """Unit-pressure response on a uniform grid (module docstring).
+
+    Parameters
+    ----------
+    operator : the grid's :class:`~toughcal.elasticity.operators.GridOperator`.
+    tolerance : relative residual of every global solve (1e-12 reproduces exact growth's break
+        sequence; batched growth uses 1e-8).
+    preconditioner, preconditioner_precision : see :class:`CalderonGridSolver`.
+    local_updates : decide cascades on local patch updates (approximate; for batched growth).
+    patch_radius, stress_radius : the local update's patch and traction-box radii (cells).
+    margin : cells by which the global box exceeds the broken set's bounding box.
+    tip_fraction : warm start of a new cell's opening, times its broken neighbours' mean.
+    """
+
+    def __init__(self, operator, tolerance: float = 1e-12, *, preconditioner: str = "calderon",
+                 preconditioner_precision: str = "single", local_updates: bool = False,
+                 patch_radius: int = 8, stress_radius: int = 16, margin: int = 3,
+                 tip_fraction: float = 0.6):
+        self.solver = CalderonGridSolver(operator, preconditioner=preconditioner,
+                                         preconditioner_precision=preconditioner_precision)
+        self.operator = operator
+        self.mesh = operator.mesh
+        self.grid = operator.grid
+        self.n_cells = int(self.mesh.n_cells)
+        self.tolerance = check_positive("tolerance", tolerance)
+        self.local_updates = bool(local_updates)
+        for name, value in (("patch_radius", patch_radius), ("stress_radius", stress_radius),
+                            ("margin", margin)):
+            if int(value) != value or value < 1:
+                raise InputError(name, value, "must be an integer >= 1 (cells)")
+        self.patch_radius = int(patch_radius)
+        self.stress_radius = int(stress_radius)
+        self.margin = int(margin)
+        self.tip_fraction = float(tip_fraction)
+        self._order = np.zeros(0, dtype=np.int64)
+        self._position = np.full(self.n_cells, -1, dtype=np.int64)
+        self._broken = np.zeros(self.grid.shape, dtype=bool)
+        self._solution = None  # RestrictedGridSolution of the last global solve
+        self._solved_count = 0  # cells in that solve (the first of broken_order)
+        self._guess = np.zeros(0)  # warm start of cells added since, without local update
+        self._stale = False  # cells were added without any update: a global solve is due
+        self._pending = False  # local updates since the last global solve
+        self._local_openings = np.zeros(self.n_cells)
+        self._local_tractions = np.zeros(self.n_cells)
+        self._local_convolver = _EvenConvolver(operator.table, np.float64, operator.workers)
+        self._box_matrices: dict[tuple[int, int], np.ndarray] = {}
+        self._local_solver = self.solver.sibling()
+        #: iterations of every global solve, and the number of local updates (for benchmarks)
+        self.iterations: list[int] = []
+        self.local_update_count = 0
+
+    @property
+    def broken_order(self) -> np.ndarray:
+        return self._order
+
+    @property
+    def approximate(self) -> bool:
+        """True while local updates stand in for a global solve."""
+        return self._pending
+
+    # -- protocol ---------------------------------------------------------------------------------
+    def add_broken(self, cells: np.ndarray) -> None:
+        cells = np.asarray(cells, dtype=np.int64)
+        if cells.size == 0:
+            return
+        if np.any(self._position[cells] >= 0):
+            raise InputError("cells", "already broken", "each cell breaks once")
+        current = self.unit_openings() if self._order.size and not self._stale else None
+        start = self._order.size
+        self._position[cells] = np.arange(start, start + cells.size)
+        self._order = np.concatenate((self._order, cells))
+        i, j = self.grid.cell_ij(cells)
+        self._broken[i, j] = True
+        if (self.local_updates and self._solution is not None and not self._stale
+                and self._local_update(cells)):
+            self._pending = True
+            return
+        # No local update: a global solve is due; warm-start the new cells near their neighbours.
+        if current is None:
+            guess = np.zeros(cells.size)
+        else:
+            guess = self.tip_fraction * self._neighbour_mean(cells, current)
+        self._guess = np.concatenate((self._guess, guess))
+        self._stale = True
+
+    def unit_openings(self) -> np.ndarray:
+        if self._order.size == 0:
+            return np.zeros(0)
+        if self._stale or self._solution is None:
+            self._global_solve()
+        openings = self._local_openings[self._order] if self._pending else np.zeros(
+            self._order.size)
+        openings[: self._solved_count] += self._solution.openings
+        return openings
+
+    def unit_stress(self, cells: np.ndarray) -> np.ndarray:
+        cells = np.asarray(cells, dtype=np.int64)
+        if self._stale or self._solution is None:
+            self._global_solve()
+        tractions = self._solution.tractions_at(self.grid, cells)
+        if tractions is None and self._pending:
+            self._global_solve()
+            tractions = self._solution.tractions_at(self.grid, cells)
+        if tractions is None:  # cells outside the box: one full product
+            full = np.zeros(self.n_cells)
+            full[self._order] = self.unit_openings()
+            return -self.operator.matvec(full)[cells]
+        if self._pending:
+            tractions = tractions + self._local_tractions[cells]
+        return -tractions
+
+    def refine(self) -> bool:
+        """Replace local updates by a global solve; True if there were any (the answer changed)."""
+        if not self._pending:
+            return False
+        self._global_solve()
+        return True
+
+    # -- internals --------------------------------------------------------------------------------
+    def _neighbour_mean(self, cells, openings):
+        offsets, indices = self.mesh.neighbour_offsets, self.mesh.neighbour_indices
+        counts = np.diff(offsets)[cells]
+        owner = np.repeat(np.arange(cells.size), counts)
+        index = np.repeat(offsets[cells] - np.cumsum(np.concatenate(([0], counts[:-1]))), counts)
+        neighbours = indices[index + np.arange(counts.sum())]
+        position = self._position[neighbours]
+        known = (position >= 0) & (position < openings.size)
+        values = np.zeros(neighbours.size)
+        values[known] = openings[position[known]]
+        total = np.bincount(owner, weights=values, minlength=cells.size)
+        number = np.bincount(owner, weights=known.astype(float), minlength=cells.size)
+        return np.where(number > 0, total / np.maximum(number, 1.0), 0.0)
+
+    def _current_guess(self) -> np.ndarray | None:
+        if self._solution is None:
+            return self._guess if np.any(self._guess) else None
+        guess = self._local_openings[self._order]
+        guess[: self._solved_count] += self._solution.openings
+        unsolved = self._order.size - self._guess.size
+        guess[unsolved:] = self._guess
+        return guess
+
+    def _global_solve(self) -> None:
+        initial = self._current_guess()
+        self._solution = self.solver.solve(self._order, np.ones(self._order.size),
+                                           initial=initial, tolerance=self.tolerance,
+                                           margin=self.margin)
+        self.iterations.append(self._solution.iterations)
+        self._solved_count = self._order.size
+        self._guess = np.zeros(0)
+        if self._pending:
+            self._local_openings.fill(0.0)
+            self._local_tractions.fill(0.0)
+        self._stale = self._pending = False
+
+    def _box_matrix(self, shape: tuple[int, int]) -> np.ndarray:
+        """C between all cells of a box of ``shape`` cells (Toeplitz: same for every position)."""
+        matrix = self._box_matrices.get(shape)
+        if matrix is None:
+            if len(self._box_matrices) >= 16:
+                self._box_matrices.pop(next(iter(self._box_matrices)))
+            nx, ny = self.grid.shape
+            a, b = np.divmod(np.arange(shape[0] * shape[1]), shape[1])
+            matrix = self.operator.table[a[:, None] - a[None, :] + nx - 1,
+                                         b[:, None] - b[None, :] + ny - 1]
+            self._box_matrices[shape] = matrix
+        return matrix
+
+    def _clusters(self, i, j) -> list[np.ndarray]:
+        """Groups of new cells whose patches would overlap (Chebyshev distance <= 2 radius)."""
+        if i.size == 1:
+            return [np.zeros(1, dtype=np.int64)]
+        points = np.stack([i, j], axis=1).astype(np.float64)
+        pairs = scipy.spatial.cKDTree(points).query_pairs(
+            2 * self.patch_radius + 1, p=np.inf, output_type="ndarray")
+        graph = scipy.sparse.coo_matrix(
+            (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(i.size, i.size))
+        count, labels = scipy.sparse.csgraph.connected_components(graph, directed=False)
+        order = np.argsort(labels, kind="stable")
+        return np.split(order, np.flatnonzero(np.diff(labels[order])) + 1)
+
+    def _local_update(self, cells) -> bool:
+        """Patch solves for the new ``cells``; False (nothing changed) if a patch leaves the box."""
+        nx, ny = self.grid.shape
+        i, j = self.grid.cell_ij(cells)
+        (bi, bj), (bx, by) = self._solution.box_origin, self._solution.box_tractions.shape
+        radius, reach = self.patch_radius, self.stress_radius
+        patches = []
+        for group in self._clusters(i, j):
+            lo_i, hi_i = max(int(i[group].min()) - radius, 0), min(int(i[group].max()) + radius,
+                                                                   nx - 1)
+            lo_j, hi_j = max(int(j[group].min()) - radius, 0), min(int(j[group].max()) + radius,
+                                                                   ny - 1)
+            pi, pj = np.nonzero(self._broken[lo_i : hi_i + 1, lo_j : hi_j + 1])
+            pi, pj = pi + lo_i, pj + lo_j
+            if pi.min() < bi or pj.min() < bj or pi.max() >= bi + bx or pj.max() >= bj + by:
+                return False
+            patches.append(((lo_i, lo_j), (hi_i - lo_i + 1, hi_j - lo_j + 1), pi, pj))
+        for (lo_i, lo_j), shape, pi, pj in patches:
+            patch = self.grid.cell_index(pi, pj)
+            tractions = (self._solution.box_tractions[pi - bi, pj - bj]
+                         + self._local_tractions[patch])
+            standard = shape == (2 * radius + 1, 2 * radius + 1)
+            if standard:
+                # One new cell away from the grid's edge: a principal block of the fixed patch
+                # box's matrix (cached), solved by Cholesky.
+                flat = (pi - lo_i) * shape[1] + (pj - lo_j)
+                matrix = self._box_matrix(shape)[np.ix_(flat, flat)]
+                try:
+                    factor = scipy.linalg.cho_factor(matrix, lower=True, check_finite=False)
+                except np.linalg.LinAlgError as error:
+                    raise SolverError(
+                        f"local update: patch matrix not positive definite ({error})"
+                    ) from None
+                correction = scipy.linalg.cho_solve(factor, 1.0 - tractions, check_finite=False)
+            else:
+                # Clusters of several cells: preconditioned CG on the patch's box.
+                correction = self._local_solver.solve(
+                    patch, 1.0 - tractions, tolerance=1e-10, margin=0
+                ).openings
+            self._local_openings[patch] += correction
+            # Its tractions on a box `reach` cells wider than the patch (one small FFT).
+            oi, oj = max(lo_i - reach, 0), max(lo_j - reach, 0)
+            ei = min(lo_i + shape[0] - 1 + reach, nx - 1)
+            ej = min(lo_j + shape[1] - 1 + reach, ny - 1)
+            box = np.zeros((ei - oi + 1, ej - oj + 1))
+            box[pi - oi, pj - oj] = correction
+            product = self._local_convolver(box)
+            rows = (np.arange(oi, ei + 1) * ny)[:, None] + np.arange(oj, ej + 1)[None, :]
+            self._local_tractions[rows.ravel()] += product.ravel()
+        self.local_update_count += 1
+        return True
