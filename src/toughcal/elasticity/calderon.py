@@ -3,14 +3,15 @@ r"""Restricted solves on uniform grids, preconditioned by the single layer (Cald
 Why
 ---
 The hypersingular operator C of a planar displacement discontinuity has the Fourier symbol
-E'|k|/2: an operator of order +1, so the restricted system C[S, S] w = t on a disc of radius R
+E'|k|/4 (C = E'/(8 pi) times minus the finite part of 1/r^3, whose transform in the plane is
+-2 pi |k|): an operator of order +1, so the restricted system C[S, S] w = t on a disc of radius R
 has a condition number growing like R/d, and Jacobi-preconditioned conjugate gradients need a
 number of iterations growing like (R/d)^(1/2) (measured: 20, 28, 41, 58, 80 iterations to 1e-10
 for R/d = 10, 20, 40, 80, 160).
 
 The single-layer operator (V f)(x) = Int f(x') / |x - x'| dA' has the symbol 2 pi / |k|: order
--1, and (1/(pi E')) V has exactly the inverse symbol 2 / (E'|k|) of C. Restricted to the same
-cells and discretised the same way (uniform cell density, centroid collocation), M = (1/(pi E'))
+-1, and (2/(pi E')) V has exactly the inverse symbol 4 / (E'|k|) of C. Restricted to the same
+cells and discretised the same way (uniform cell density, centroid collocation), M = (2/(pi E'))
 V[S, S] is a symmetric positive definite Toeplitz matrix applied by the same FFT machinery, and
 M C[S, S] is spectrally close to the identity away from the fracture's edge (Calderon-type
 operator preconditioning; on a screen the edge leaves a slow, about logarithmic, growth).
@@ -22,9 +23,9 @@ For a square cell of side d centred at offset (a, b) from the target,
 
     S(a, b) = Int_{a-d/2}^{a+d/2} Int_{b-d/2}^{b+d/2} dx dy / (x^2 + y^2)^(1/2)     (m),
 
-by the antiderivative F(x, y) = x ln(y + r) + y ln(x + r) (d^2F/dxdy = 1/r), at the four corners
-(which never lie on an axis: the offsets are whole multiples of d). The self term is
-S(0, 0) = 4 d ln(1 + sqrt 2). ln(y + r) is evaluated as ln(x^2 / (r - y)) for y < 0.
+by the antiderivative F(x, y) = x ln(y + r) + y ln(x + r) (d^2F/dxdy = 1/r) at the four corners
+(x ln(y + r) -> 0 as x -> 0). The self term is S(0, 0) = 4 d ln(1 + sqrt 2). ln(y + r) is
+evaluated as ln(x^2 / (r - y)) for y < 0.
 
 Costs: one apply of M is one FFT pair of the padded bounding box, like one apply of C. The
 preconditioner is applied in single precision by default (half the FFT cost): its rounding
@@ -54,21 +55,21 @@ __all__ = [
 ]
 
 
-def _log_y_plus_r(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """ln(y + (x^2 + y^2)^(1/2)) without cancellation for y < 0 (x != 0)."""
+def _corner_term(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """x ln(y + r), r = (x^2 + y^2)^(1/2), with ln(y + r) = ln(x^2 / (r - y)) for y < 0 (no
+    cancellation) and the limit 0 at x = 0."""
     r = np.hypot(x, y)
     positive = y > 0
-    safe_x = np.where(positive, 1.0, x)
-    return np.where(positive, np.log(np.where(positive, y + r, 1.0)),
-                    np.log(safe_x * safe_x / np.where(positive, 1.0, r - y)))
+    zero = x == 0
+    argument = np.where(positive, y + r, x * x / np.where(positive | zero, 1.0, r - y))
+    return np.where(zero, 0.0, x * np.log(np.where(zero, 1.0, argument)))
 
 
 def single_layer_square_factor(offsets: np.ndarray, side: float) -> np.ndarray:
     """Int over a square of side ``side`` centred at ``offsets`` (..., 2) of dA / |x|  (m).
 
-    The target is the origin; the offsets must not put the origin on a corner's axis lines
-    x = +-side/2 or y = +-side/2 except through whole-cell lattice offsets (then no corner
-    coordinate is zero). Pure function, vectorised over the leading dimensions.
+    The target is the origin (anywhere, also inside the square: the 1/r singularity is
+    integrable). Pure function, vectorised over the leading dimensions.
     """
     offsets = np.asarray(offsets, dtype=np.float64)
     side = check_positive("side", side, "m")
@@ -78,8 +79,7 @@ def single_layer_square_factor(offsets: np.ndarray, side: float) -> np.ndarray:
         for sign_y in (-1.0, 1.0):
             x = offsets[..., 0] + sign_x * half
             y = offsets[..., 1] + sign_y * half
-            corner = x * _log_y_plus_r(x, y) + y * _log_y_plus_r(y, x)
-            total += sign_x * sign_y * corner
+            total += sign_x * sign_y * (_corner_term(x, y) + _corner_term(y, x))
     return total
 
 
@@ -175,7 +175,7 @@ class CalderonGridSolver:
     Parameters
     ----------
     operator : a :class:`~toughcal.elasticity.operators.GridOperator` (its table is reused).
-    preconditioner : ``"calderon"`` (default; M = V[S, S] / (pi E'), module docstring) or
+    preconditioner : ``"calderon"`` (default; M = 2 V[S, S] / (pi E'), module docstring) or
         ``"jacobi"`` (the diagonal, for comparison).
     preconditioner_precision : ``"single"`` (default) or ``"double"`` FFTs for M.
     workers : scipy.fft workers (None: the operator's).
@@ -201,7 +201,7 @@ class CalderonGridSolver:
         self._traction = _EvenConvolver(operator.table, np.float64, self.workers)
         self._self = float(operator.diagonal()[0])
         if preconditioner == "calderon":
-            scale = 1.0 / (math.pi * operator.plane_strain_modulus)
+            scale = 2.0 / (math.pi * operator.plane_strain_modulus)
             table = scale * single_layer_table(self.grid.shape, self.grid.spacing)
             dtype = np.float32 if preconditioner_precision == "single" else np.float64
             self._single_layer = _EvenConvolver(table, dtype, self.workers)
