@@ -17,7 +17,7 @@ from toughcal.elasticity.calderon import (
 )
 from toughcal.growth.grid_response import GridResponse
 from toughcal.growth.response import DirectResponse
-from toughcal.growth.runner import make_response
+from toughcal.growth.runner import BATCHED_SOLVE_TOLERANCE, make_response
 from toughcal.growth.toughness import (
     ToughnessGrowthSettings,
     _neighbours,
@@ -191,21 +191,31 @@ def _window_differences(history, exact, windows=((10, 15), (15, 20), (20, 24))):
     return np.array(rows)
 
 
-def test_batched_growth_stays_within_two_per_mille_of_exact(exact_run):
-    """Batched growth as the runner assembles it (batch window 1e-3, GridResponse with local
-    cascade updates, solves to 1e-8) against exact growth on the same grid: the time-averaged
-    R_eq in every window of R/d within 0.2 % (the acceptance bound; measured 0.003 % here and
-    <= 0.06 % up to R = 80 d), with fewer global solves than events (measured 80 for 212)."""
-    history, response = _grow(
-        24, lambda operator: make_response(operator, "iterative", 2000, 1e-3), batch=1e-3)
+@pytest.mark.parametrize("local_everywhere", [False, True], ids=["runner", "local-updates"])
+def test_batched_growth_stays_within_two_per_mille_of_exact(exact_run, local_everywhere):
+    """Batched growth (batch window 1e-3, solves to 1e-6) against exact growth on the same grid:
+    as the runner assembles it (global solves: local updates start at 8 000 broken cells) and
+    with local cascade updates from the first event. The time-averaged R_eq in every window of
+    R/d within 0.2 % (the acceptance bound; measured < 0.005 % here and <= 0.06 % up to
+    R = 80 d), with fewer global solves than events for the local updates."""
+    if local_everywhere:
+        def factory(operator):
+            return GridResponse(operator, tolerance=BATCHED_SOLVE_TOLERANCE, local_updates=True,
+                                local_threshold=0)
+    else:
+        def factory(operator):
+            return make_response(operator, "iterative", 2000, 1e-3)
+    history, response = _grow(24, factory, batch=1e-3)
     assert isinstance(response, GridResponse) and response.local_updates
     differences = _window_differences(history, exact_run)
     assert np.all(np.abs(differences) < 2e-3), differences
-    assert len(response.iterations) < 0.6 * history.n_events
+    if local_everywhere:
+        assert response.local_update_count > 0.9 * history.n_events
+        assert len(response.iterations) < 0.6 * history.n_events
     assert history.status == "final_radius"
     # The final openings come from a global solve (refined): they carry the volume.
     assert float(history.areas @ history.snapshot_openings[-1]) == pytest.approx(
-        history.final_volume, rel=1e-8)
+        history.final_volume, rel=1e-5)
 
 
 def test_batched_direct_growth_also_stays_close(exact_run):
@@ -225,7 +235,7 @@ def test_local_update_approximates_a_global_solve():
     decided on a global solve); refine() then gives the global solution (as a fresh response).
     """
     operator, disc = _disc(20.0)
-    response = GridResponse(operator, local_updates=True)
+    response = GridResponse(operator, local_updates=True, local_threshold=0)
     response.add_broken(disc)
     response.unit_openings()
     front = np.setdiff1d(_neighbours(operator.mesh, disc), disc)

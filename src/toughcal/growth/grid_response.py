@@ -45,9 +45,11 @@ class GridResponse:
     ----------
     operator : the grid's :class:`~toughcal.elasticity.operators.GridOperator`.
     tolerance : relative residual of every global solve (1e-12 reproduces exact growth's break
-        sequence; batched growth uses 1e-8).
+        sequence; batched growth uses 1e-6: critical pressures to ~3e-7).
     preconditioner, preconditioner_precision : see :class:`CalderonGridSolver`.
-    local_updates : decide cascades on local patch updates (approximate; for batched growth).
+    local_updates : decide cascades on local patch updates (approximate; for batched growth),
+        once the fracture has ``local_threshold`` broken cells (below, a global solve costs less
+        than the patch solves: measured crossover between 5 000 and 20 000 cells).
     patch_radius, stress_radius : the local update's patch and traction-box radii (cells).
     margin : cells by which the global box exceeds the broken set's bounding box.
     tip_fraction : warm start of a new cell's opening, times its broken neighbours' mean.
@@ -56,7 +58,7 @@ class GridResponse:
     def __init__(self, operator, tolerance: float = 1e-12, *, preconditioner: str = "calderon",
                  preconditioner_precision: str = "single", local_updates: bool = False,
                  patch_radius: int = 8, stress_radius: int = 16, margin: int = 3,
-                 tip_fraction: float = 0.6):
+                 tip_fraction: float = 0.6, local_threshold: int = 8000):
         self.solver = CalderonGridSolver(operator, preconditioner=preconditioner,
                                          preconditioner_precision=preconditioner_precision)
         self.operator = operator
@@ -65,6 +67,7 @@ class GridResponse:
         self.n_cells = int(self.mesh.n_cells)
         self.tolerance = check_positive("tolerance", tolerance)
         self.local_updates = bool(local_updates)
+        self.local_threshold = int(local_threshold)
         for name, value in (("patch_radius", patch_radius), ("stress_radius", stress_radius),
                             ("margin", margin)):
             if int(value) != value or value < 1:
@@ -113,7 +116,7 @@ class GridResponse:
         i, j = self.grid.cell_ij(cells)
         self._broken[i, j] = True
         if (self.local_updates and self._solution is not None and not self._stale
-                and self._local_update(cells)):
+                and self._order.size >= self.local_threshold and self._local_update(cells)):
             self._pending = True
             return
         # No local update: a global solve is due; warm-start the new cells near their neighbours.
@@ -257,7 +260,7 @@ class GridResponse:
             else:
                 # Clusters of several cells: preconditioned CG on the patch's box.
                 correction = self._local_solver.solve(
-                    patch, 1.0 - tractions, tolerance=1e-10, margin=0
+                    patch, 1.0 - tractions, tolerance=1e-6, margin=0
                 ).openings
             self._local_openings[patch] += correction
             # Its tractions on a box `reach` cells wider than the patch (one small FFT).

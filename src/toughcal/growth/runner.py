@@ -42,8 +42,8 @@ __all__ = [
 #: Expected broken cells above which "auto" chooses the iterative back end (memory of the factor).
 DIRECT_LIMIT = 20_000
 #: Relative residual of the global solves of batched growth on grids (GridResponse): critical
-#: pressures to about 1e-7, far inside the batch window (benchmarks/results/scale.md).
-BATCHED_SOLVE_TOLERANCE = 1e-8
+#: pressures to about 3e-7 (measured), far inside the batch window (benchmarks/results/scale.md).
+BATCHED_SOLVE_TOLERANCE = 1e-6
 RESPONSE_KINDS = ("auto", "direct", "iterative")
 
 
@@ -191,7 +191,7 @@ def make_response(operator, kind: str, expected_broken: int, batch_tolerance: fl
     ``direct``: :class:`DirectResponse` (incremental LU, exact; memory grows as the square of
     the broken cells). ``iterative``: on uniform grids :class:`GridResponse` (single-layer
     preconditioned CG on FFTs; with ``batch_tolerance > 0`` it decides cascades on local patch
-    updates and solves to 1e-8, otherwise it solves every event to 1e-12), on other meshes
+    updates and solves to 1e-6, otherwise it solves every event to 1e-12), on other meshes
     :class:`IterativeResponse` (the operator's own solve). ``auto``: direct up to
     :data:`DIRECT_LIMIT` expected broken cells, iterative above.
     """
