@@ -1,0 +1,51 @@
+"""`toughcal calibrate --scheduler`: the same calibration on a loopback dask cluster."""
+
+from __future__ import annotations
+
+import json
+
+
+from toughcal.calibration.store import SweepStore
+from toughcal.cli import main
+
+TINY = ["--quick", "--final-radius-cells", "12", "--quiet"]
+
+
+def _results(store_path):
+    """Point results by parameters; the verification points name the relation file of their
+    own output directory, which is left out of the comparison."""
+    with SweepStore(store_path, readonly=True) as store:
+        return {json.dumps({k: v for k, v in row["parameters"].items() if k != "relation"},
+                           sort_keys=True): (row["results"], row["status"])
+                for row in store.records()}
+
+
+def test_calibrate_on_a_dask_cluster_matches_the_local_run(tmp_path, dask_scheduler_address):
+    """The quick calibration (R = 12 d) in-process and through `--scheduler` on a real dask
+    scheduler with two single-threaded workers (conftest): every point's results, the fitted
+    relation and the verification table are identical, bit for bit (the sweep pins BLAS to one
+    thread on every worker and the grids are deterministic). A second cluster run resumes:
+    nothing is recomputed."""
+    local, cluster = tmp_path / "local", tmp_path / "cluster"
+    for directory, extra in ((local, ["--workers", "0"]),
+                             (cluster, ["--scheduler", dask_scheduler_address])):
+        directory.mkdir()
+        arguments = ["calibrate", *TINY, "--store", str(directory / "store.sqlite"),
+                     "--output", str(directory), *extra]
+        assert main(arguments) == 0
+    local_results = _results(local / "store.sqlite")
+    cluster_results = _results(cluster / "store.sqlite")
+    assert local_results and local_results == cluster_results
+    assert len(local_results) == 8  # two fit points (square, triangles), six verification runs
+    assert all(status == "finished" for _, status in cluster_results.values())
+    relation = json.loads((local / "relation.json").read_text())["families"]
+    assert json.loads((cluster / "relation.json").read_text())["families"] == relation
+    assert (local / "verification.json").read_text() == (cluster / "verification.json").read_text()
+    # Resume on the cluster: every point is already finished, none runs again.
+    with SweepStore(cluster / "store.sqlite", readonly=True) as store:
+        before = {row["key"]: (row["finished"], row["attempts"]) for row in store.records()}
+    assert main(["calibrate", *TINY, "--store", str(cluster / "store.sqlite"), "--output",
+                 str(cluster), "--scheduler", dask_scheduler_address]) == 0
+    with SweepStore(cluster / "store.sqlite", readonly=True) as store:
+        after = {row["key"]: (row["finished"], row["attempts"]) for row in store.records()}
+    assert after == before
