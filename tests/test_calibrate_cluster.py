@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 
-
 from toughcal.calibration.store import SweepStore
 from toughcal.cli import main
 
