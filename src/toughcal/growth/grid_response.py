@@ -37,6 +37,10 @@ from ..validation import InputError, SolverError, check_positive
 
 __all__ = ["GridResponse"]
 
+#: Patches up to this many cells, spanning at most _DENSE_REACH cells, are solved by Cholesky.
+_DENSE_LIMIT = 1200
+_DENSE_REACH = 48
+
 
 class GridResponse:
     """Unit-pressure response on a uniform grid (module docstring).
@@ -76,18 +80,18 @@ class GridResponse:
         self.stress_radius = int(stress_radius)
         self.margin = int(margin)
         self.tip_fraction = float(tip_fraction)
-        self._order = np.zeros(0, dtype=np.int64)
+        capacity = 1024
+        self._cells = np.zeros(capacity, dtype=np.int64)  # broken cells in order (a buffer)
+        self._openings = np.zeros(capacity)  # their current openings: solved + local + guesses
+        self._size = 0
         self._position = np.full(self.n_cells, -1, dtype=np.int64)
         self._broken = np.zeros(self.grid.shape, dtype=bool)
         self._solution = None  # RestrictedGridSolution of the last global solve
-        self._solved_count = 0  # cells in that solve (the first of broken_order)
-        self._guess = np.zeros(0)  # warm start of cells added since, without local update
         self._stale = False  # cells were added without any update: a global solve is due
         self._pending = False  # local updates since the last global solve
-        self._local_openings = np.zeros(self.n_cells)
         self._local_tractions = np.zeros(self.n_cells)
         self._local_convolver = _EvenConvolver(operator.table, np.float64, operator.workers)
-        self._box_matrices: dict[tuple[int, int], np.ndarray] = {}
+        self._small_table: np.ndarray | None = None
         self._local_solver = self.solver.sibling()
         #: iterations of every global solve, and the number of local updates (for benchmarks)
         self.iterations: list[int] = []
@@ -95,7 +99,8 @@ class GridResponse:
 
     @property
     def broken_order(self) -> np.ndarray:
-        return self._order
+        """Broken cells in the order they were added (a view: valid until the next change)."""
+        return self._cells[: self._size]
 
     @property
     def approximate(self) -> bool:
@@ -109,33 +114,35 @@ class GridResponse:
             return
         if np.any(self._position[cells] >= 0):
             raise InputError("cells", "already broken", "each cell breaks once")
-        current = self.unit_openings() if self._order.size and not self._stale else None
-        start = self._order.size
-        self._position[cells] = np.arange(start, start + cells.size)
-        self._order = np.concatenate((self._order, cells))
+        start, stop = self._size, self._size + cells.size
+        if stop > self._cells.size:
+            capacity = max(2 * self._cells.size, stop)
+            self._cells = np.concatenate((self._cells, np.zeros(capacity - self._cells.size,
+                                                                dtype=np.int64)))
+            self._openings = np.concatenate((self._openings,
+                                             np.zeros(capacity - self._openings.size)))
+        self._cells[start:stop] = cells
+        self._openings[start:stop] = 0.0
+        self._position[cells] = np.arange(start, stop)
+        self._size = stop
         i, j = self.grid.cell_ij(cells)
         self._broken[i, j] = True
         if (self.local_updates and self._solution is not None and not self._stale
-                and self._order.size >= self.local_threshold and self._local_update(cells)):
+                and stop >= self.local_threshold and self._local_update(cells)):
             self._pending = True
             return
         # No local update: a global solve is due; warm-start the new cells near their neighbours.
-        if current is None:
-            guess = np.zeros(cells.size)
-        else:
-            guess = self.tip_fraction * self._neighbour_mean(cells, current)
-        self._guess = np.concatenate((self._guess, guess))
+        if start:
+            self._openings[start:stop] = self.tip_fraction * self._neighbour_mean(cells, start)
         self._stale = True
 
     def unit_openings(self) -> np.ndarray:
-        if self._order.size == 0:
+        """Openings of the broken cells (a view: valid until the next change)."""
+        if self._size == 0:
             return np.zeros(0)
         if self._stale or self._solution is None:
             self._global_solve()
-        openings = self._local_openings[self._order] if self._pending else np.zeros(
-            self._order.size)
-        openings[: self._solved_count] += self._solution.openings
-        return openings
+        return self._openings[: self._size]
 
     def unit_stress(self, cells: np.ndarray) -> np.ndarray:
         cells = np.asarray(cells, dtype=np.int64)
@@ -147,7 +154,7 @@ class GridResponse:
             tractions = self._solution.tractions_at(self.grid, cells)
         if tractions is None:  # cells outside the box: one full product
             full = np.zeros(self.n_cells)
-            full[self._order] = self.unit_openings()
+            full[self.broken_order] = self.unit_openings()
             return -self.operator.matvec(full)[cells]
         if self._pending:
             tractions = tractions + self._local_tractions[cells]
@@ -161,54 +168,50 @@ class GridResponse:
         return True
 
     # -- internals --------------------------------------------------------------------------------
-    def _neighbour_mean(self, cells, openings):
+    def _neighbour_mean(self, cells, known_count):
+        """Mean opening of each cell's broken edge neighbours among the first ``known_count``."""
         offsets, indices = self.mesh.neighbour_offsets, self.mesh.neighbour_indices
         counts = np.diff(offsets)[cells]
         owner = np.repeat(np.arange(cells.size), counts)
         index = np.repeat(offsets[cells] - np.cumsum(np.concatenate(([0], counts[:-1]))), counts)
         neighbours = indices[index + np.arange(counts.sum())]
         position = self._position[neighbours]
-        known = (position >= 0) & (position < openings.size)
+        known = (position >= 0) & (position < known_count)
         values = np.zeros(neighbours.size)
-        values[known] = openings[position[known]]
+        values[known] = self._openings[position[known]]
         total = np.bincount(owner, weights=values, minlength=cells.size)
         number = np.bincount(owner, weights=known.astype(float), minlength=cells.size)
         return np.where(number > 0, total / np.maximum(number, 1.0), 0.0)
 
-    def _current_guess(self) -> np.ndarray | None:
-        if self._solution is None:
-            return self._guess if np.any(self._guess) else None
-        guess = self._local_openings[self._order]
-        guess[: self._solved_count] += self._solution.openings
-        unsolved = self._order.size - self._guess.size
-        guess[unsolved:] = self._guess
-        return guess
-
     def _global_solve(self) -> None:
-        initial = self._current_guess()
-        self._solution = self.solver.solve(self._order, np.ones(self._order.size),
+        current = self._openings[: self._size]
+        initial = current.copy() if np.any(current) else None
+        self._solution = self.solver.solve(self.broken_order, np.ones(self._size),
                                            initial=initial, tolerance=self.tolerance,
                                            margin=self.margin)
         self.iterations.append(self._solution.iterations)
-        self._solved_count = self._order.size
-        self._guess = np.zeros(0)
+        self._openings[: self._size] = self._solution.openings
         if self._pending:
-            self._local_openings.fill(0.0)
             self._local_tractions.fill(0.0)
         self._stale = self._pending = False
 
-    def _box_matrix(self, shape: tuple[int, int]) -> np.ndarray:
-        """C between all cells of a box of ``shape`` cells (Toeplitz: same for every position)."""
-        matrix = self._box_matrices.get(shape)
-        if matrix is None:
-            if len(self._box_matrices) >= 16:
-                self._box_matrices.pop(next(iter(self._box_matrices)))
+    def _patch_matrix(self, pi: np.ndarray, pj: np.ndarray) -> np.ndarray | None:
+        """C[P, P] for patch cells (pi, pj) from the table of small offsets (one flat gather),
+        or None if the patch spans more than ``_DENSE_REACH`` cells (then CG is used)."""
+        reach = _DENSE_REACH
+        if pi.max() - pi.min() > reach or pj.max() - pj.min() > reach:
+            return None
+        if self._small_table is None:
             nx, ny = self.grid.shape
-            a, b = np.divmod(np.arange(shape[0] * shape[1]), shape[1])
-            matrix = self.operator.table[a[:, None] - a[None, :] + nx - 1,
-                                         b[:, None] - b[None, :] + ny - 1]
-            self._box_matrices[shape] = matrix
-        return matrix
+            kx, ky = min(reach, nx - 1), min(reach, ny - 1)
+            self._small_table = np.ascontiguousarray(
+                self.operator.table[nx - 1 - kx : nx + kx, ny - 1 - ky : ny + ky]
+            ).ravel()
+            self._small_shape = (kx, ky)
+        kx, ky = self._small_shape
+        width = 2 * ky + 1
+        code = pi * width + pj
+        return self._small_table.take(code[:, None] - code[None, :] + (kx * width + ky))
 
     def _clusters(self, i, j) -> list[np.ndarray]:
         """Groups of new cells whose patches would overlap (Chebyshev distance <= 2 radius)."""
@@ -244,12 +247,8 @@ class GridResponse:
             patch = self.grid.cell_index(pi, pj)
             tractions = (self._solution.box_tractions[pi - bi, pj - bj]
                          + self._local_tractions[patch])
-            standard = shape == (2 * radius + 1, 2 * radius + 1)
-            if standard:
-                # One new cell away from the grid's edge: a principal block of the fixed patch
-                # box's matrix (cached), solved by Cholesky.
-                flat = (pi - lo_i) * shape[1] + (pj - lo_j)
-                matrix = self._box_matrix(shape)[np.ix_(flat, flat)]
+            matrix = self._patch_matrix(pi, pj) if patch.size <= _DENSE_LIMIT else None
+            if matrix is not None:
                 try:
                     factor = scipy.linalg.cho_factor(matrix, lower=True, check_finite=False)
                 except np.linalg.LinAlgError as error:
@@ -257,12 +256,11 @@ class GridResponse:
                         f"local update: patch matrix not positive definite ({error})"
                     ) from None
                 correction = scipy.linalg.cho_solve(factor, 1.0 - tractions, check_finite=False)
-            else:
-                # Clusters of several cells: preconditioned CG on the patch's box.
+            else:  # large clusters: preconditioned CG on the patch's box
                 correction = self._local_solver.solve(
-                    patch, 1.0 - tractions, tolerance=1e-6, margin=0
+                    patch, 1.0 - tractions, tolerance=1e-8, margin=0
                 ).openings
-            self._local_openings[patch] += correction
+            self._openings[self._position[patch]] += correction
             # Its tractions on a box `reach` cells wider than the patch (one small FFT).
             oi, oj = max(lo_i - reach, 0), max(lo_j - reach, 0)
             ei = min(lo_i + shape[0] - 1 + reach, nx - 1)
