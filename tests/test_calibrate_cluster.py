@@ -11,12 +11,10 @@ TINY = ["--quick", "--final-radius-cells", "12", "--quiet"]
 
 
 def _results(store_path):
-    """Point results by parameters; the verification points name the relation file of their
-    own output directory, which is left out of the comparison."""
+    """Point results by key (the verification points carry the relation itself, so their keys
+    do not depend on the output directory or the machine)."""
     with SweepStore(store_path, readonly=True) as store:
-        return {json.dumps({k: v for k, v in row["parameters"].items() if k != "relation"},
-                           sort_keys=True): (row["results"], row["status"])
-                for row in store.records()}
+        return {row["key"]: (row["results"], row["status"]) for row in store.records()}
 
 
 def test_calibrate_on_a_dask_cluster_matches_the_local_run(tmp_path, dask_scheduler_address):
@@ -48,3 +46,19 @@ def test_calibrate_on_a_dask_cluster_matches_the_local_run(tmp_path, dask_schedu
     with SweepStore(cluster / "store.sqlite", readonly=True) as store:
         after = {row["key"]: (row["finished"], row["attempts"]) for row in store.records()}
     assert after == before
+
+
+def test_sweep_points_carry_the_relation_itself():
+    """Verification points pass the fitted relation as JSON text (no file on a shared file
+    system): it loads to the same strengths as the file, and the text has no provenance (date,
+    commit), so the same fit gives the same point keys on every run."""
+    from toughcal.calibration.relation import inline_relation, load_relation
+
+    shipped = load_relation()
+    text = inline_relation(shipped)
+    assert "provenance" not in json.loads(text)
+    inline = load_relation(text)
+    assert inline.families.keys() == shipped.families.keys()
+    for name in shipped.families:
+        assert (inline.strength_factor(name, 1.0, 30.0)
+                == shipped.strength_factor(name, 1.0, 30.0))

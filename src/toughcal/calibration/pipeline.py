@@ -26,7 +26,7 @@ import numpy as np
 
 from ..results import RADIUS_WINDOWS
 from .fit import K_VERTEX_EXPONENT, fit_relation
-from .relation import FamilyRelation, LinearFactor, StrengthRelation
+from .relation import FamilyRelation, LinearFactor, StrengthRelation, inline_relation
 
 __all__ = [
     "CalibrationPlan",
@@ -91,13 +91,14 @@ def fit_points(plan: CalibrationPlan) -> list[dict[str, Any]]:
     ]
 
 
-def verification_points(plan: CalibrationPlan, relation_path: str) -> list[dict[str, Any]]:
-    """Runs with the calibrated relation (see the module docstring)."""
+def verification_points(plan: CalibrationPlan, relation: str) -> list[dict[str, Any]]:
+    """Runs with the calibrated relation (see the module docstring); ``relation`` is a path or
+    the relation as JSON text (:func:`~toughcal.calibration.relation.inline_relation`)."""
     points: list[dict[str, Any]] = []
     common = {
         "strength": "calibrated",
         "final_radius_cells": plan.final_radius_cells,
-        "relation": relation_path,
+        "relation": relation,
     }
     for combination in plan.combinations:
         points.append({**common, **combination, "mesh": "square"})
@@ -363,9 +364,9 @@ def run_calibration(
         atomic_write_bytes(
             relation_path, json.dumps(to_jsonable(relation.as_dict()), indent=2).encode()
         )
-        verify_grid = ParameterGrid(
-            _as_grid(verification_points(plan, str(relation_path.resolve())))
-        )
+        # The points carry the relation itself, not the path of relation.json: workers on a
+        # cluster need no shared file system, and the keys do not depend on --output.
+        verify_grid = ParameterGrid(_as_grid(verification_points(plan, inline_relation(relation))))
         run_sweep(
             verify_grid, function, store, workers=workers, scheduler=scheduler, progress=progress
         )

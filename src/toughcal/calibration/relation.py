@@ -190,9 +190,31 @@ def _load(path: str) -> StrengthRelation:
     return StrengthRelation.from_dict(document)
 
 
+@lru_cache(maxsize=4)
+def _load_inline(text: str) -> StrengthRelation:
+    try:
+        document = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise InputError("relation", text[:40], "must be a JSON relation document", str(error)
+                         ) from None
+    return StrengthRelation.from_dict(document)
+
+
 def load_relation(path: str | Path | None = None) -> StrengthRelation:
-    """The relation shipped with the package (or one written by ``toughcal calibrate``)."""
+    """The relation shipped with the package, one written by ``toughcal calibrate`` (a path), or
+    the relation document itself as JSON text (a string starting with ``{``: what calibration
+    sweeps pass to their points, so that cluster workers need no shared file system)."""
+    if isinstance(path, str) and path.lstrip().startswith("{"):
+        return _load_inline(path)
     return _load(str(path) if path is not None else str(relation_data_path()))
+
+
+def inline_relation(relation: StrengthRelation) -> str:
+    """The relation's families as compact JSON text (no provenance: the same fit gives the same
+    text, hence the same sweep-point keys on every run and machine); see :func:`load_relation`."""
+    document = relation.as_dict()
+    document.pop("provenance", None)
+    return json.dumps(document, sort_keys=True, separators=(",", ":"))
 
 
 def mesh_family(mesh) -> str:
