@@ -164,9 +164,86 @@ def radius_differences(history, exact) -> list[dict]:
     return rows
 
 
+def task_warm_start(radius: float) -> dict:
+    """Exact growth (GridResponse, every event solved) with different warm starts of the new
+    cells: CG iterations per event at solve tolerances 1e-12 and 1e-6."""
+    from toughcal.elasticity import make_operator
+    from toughcal.growth.grid_response import GridResponse
+    from toughcal.growth.toughness import ToughnessGrowthSettings, grow_toughness_dominated
+    from toughcal.mesh import square_grid
+
+    class ColdResponse(GridResponse):
+        def _global_solve(self):
+            self._openings[: self._size] = 0.0
+            super()._global_solve()
+
+    mesh = square_grid(1.0, 2.5 * radius)
+    operator = make_operator(mesh, MODULUS)
+    strength = np.full(mesh.n_cells, TOUGHNESS)
+    settings = ToughnessGrowthSettings(injection_rate=RATE, final_radius=radius)
+    rows = []
+    for tolerance in (1e-12, 1e-6):
+        for label, build in (
+            ("cold start (zero everywhere)", lambda t: ColdResponse(operator, t)),
+            ("previous openings, zero on new cells", lambda t: GridResponse(operator, t,
+                                                                             tip_fraction=0.0)),
+            ("previous openings, 0.6 x neighbours on new cells",
+             lambda t: GridResponse(operator, t)),
+            ("previous openings, 1.0 x neighbours on new cells",
+             lambda t: GridResponse(operator, t, tip_fraction=1.0)),
+        ):
+            response = build(tolerance)
+            start = time.perf_counter()
+            history = grow_toughness_dominated(mesh, response, strength, settings)
+            rows.append({"tolerance": tolerance, "warm_start": label, "events": history.n_events,
+                         "mean_iterations": float(np.mean(response.iterations[1:])),
+                         "growth_s": time.perf_counter() - start})
+    return {"radius_cells": radius, "rows": rows, "peak_mib": _peak_mib()}
+
+
+def task_tolerance(radius: float) -> dict:
+    """Critical-pressure and volume errors of a warm-started solve against the solve tolerance
+    (disc-like broken set of an exact run, 10 events after the warm start's)."""
+    from toughcal.elasticity import make_operator
+    from toughcal.elasticity.calderon import CalderonGridSolver
+    from toughcal.growth.response import DirectResponse
+    from toughcal.growth.toughness import (
+        ToughnessGrowthSettings,
+        _neighbours,
+        grow_toughness_dominated,
+    )
+    from toughcal.mesh import square_grid
+
+    mesh = square_grid(1.0, 2.5 * radius)
+    operator = make_operator(mesh, MODULUS)
+    history = grow_toughness_dominated(
+        mesh, DirectResponse(operator), np.full(mesh.n_cells, TOUGHNESS),
+        ToughnessGrowthSettings(injection_rate=RATE, final_radius=radius))
+    broken = np.flatnonzero(history.broken_mask(history.n_events - 10))
+    earlier = np.flatnonzero(history.broken_mask(history.n_events - 20))
+    front = np.setdiff1d(_neighbours(mesh, broken), broken)
+    solver = CalderonGridSolver(operator)
+    reference = solver.solve(broken, np.ones(broken.size), tolerance=1e-13)
+    exact_pressure = 1.0 / (1.0 - reference.tractions_at(operator.grid, front))
+    warm = np.zeros(broken.size)
+    warm[np.searchsorted(broken, earlier)] = solver.solve(earlier, np.ones(earlier.size),
+                                                          tolerance=1e-13).openings
+    rows = []
+    for tolerance in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10, 1e-12):
+        solution = solver.solve(broken, np.ones(broken.size), tolerance=tolerance, initial=warm)
+        pressure = 1.0 / (1.0 - solution.tractions_at(operator.grid, front))
+        rows.append({"tolerance": tolerance, "iterations": solution.iterations,
+                     "pressure_error": float(np.max(np.abs(pressure / exact_pressure - 1))),
+                     "volume_error": float(abs(solution.openings.sum()
+                                               / reference.openings.sum() - 1))})
+    return {"radius_cells": radius, "broken": int(broken.size), "rows": rows}
+
+
 TASKS = {
     "fft": lambda argument: task_fft(int(argument)),
     "pfft": lambda argument: task_pfft(int(argument)),
+    "warm_start": lambda argument: task_warm_start(float(argument)),
+    "tolerance": lambda argument: task_tolerance(float(argument)),
 }
 
 
@@ -204,6 +281,8 @@ def plan(workdir: Path) -> list[tuple[str, str, list[str]]]:
     for radius in (20, 40, 80):
         steps.append((f"batched_direct-{radius}", "growth",
                       ["batched_direct", str(radius), "-", "square", "-", exact_file(radius)]))
+    steps.append(("warm_start-30", "warm_start", ["30"]))
+    steps.append(("tolerance-60", "tolerance", ["60"]))
     steps.append(("million", "growth", ["batched", "300", "1025", "square", "-", "-"]))
     triangles = str(math.sqrt(100_000))
     steps.append(("triangles-exact", "growth",
@@ -375,6 +454,33 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
                      + " | ".join(values) + f" | {100 * largest:.3f} |")
     lines.append("")
 
+    warm = get("warm_start-30")
+    if warm:
+        lines += [
+            "### Warm starts (exact growth to R = 30 d, every event solved)",
+            "",
+            "| solve tolerance | warm start | events | mean CG iterations per event | "
+            "growth (s) |",
+            "|---|---|---|---|---|",
+        ]
+        for row in warm["rows"]:
+            lines.append(f"| {row['tolerance']:g} | {row['warm_start']} | {row['events']} | "
+                         f"{row['mean_iterations']:.2f} | {row['growth_s']:.1f} |")
+        lines.append("")
+    accuracy = get("tolerance-60")
+    if accuracy:
+        lines += [
+            f"### Solve tolerance against accuracy (broken set of {accuracy['broken']} cells, "
+            f"R = {accuracy['radius_cells']:g} d, warm start from 10 events earlier)",
+            "",
+            "| relative residual | CG iterations | max error of the front's critical pressures "
+            "| volume error |",
+            "|---|---|---|---|",
+        ]
+        for row in accuracy["rows"]:
+            lines.append(f"| {row['tolerance']:g} | {row['iterations']} | "
+                         f"{row['pressure_error']:.1e} | {row['volume_error']:.1e} |")
+        lines.append("")
     million = get("million")
     if million:
         lines += [

@@ -191,25 +191,27 @@ def _window_differences(history, exact, windows=((10, 15), (15, 20), (20, 24))):
     return np.array(rows)
 
 
-@pytest.mark.parametrize("local_everywhere", [False, True], ids=["runner", "local-updates"])
-def test_batched_growth_stays_within_two_per_mille_of_exact(exact_run, local_everywhere):
+@pytest.mark.parametrize("budget", [None, 0.0, 1e-2], ids=["runner", "local", "local-levels"])
+def test_batched_growth_stays_within_two_per_mille_of_exact(exact_run, budget):
     """Batched growth (batch window 1e-3, solves to 1e-6) against exact growth on the same grid:
-    as the runner assembles it (global solves: local updates start at 8 000 broken cells) and
-    with local cascade updates from the first event. The time-averaged R_eq in every window of
-    R/d within 0.2 % (the acceptance bound; measured < 0.005 % here and <= 0.06 % up to
-    R = 80 d), with fewer global solves than events for the local updates."""
-    if local_everywhere:
-        def factory(operator):
-            return GridResponse(operator, tolerance=BATCHED_SOLVE_TOLERANCE, local_updates=True,
-                                local_threshold=0)
-    else:
+    as the runner assembles it (here global solves only: local updates start at 4 000 broken
+    cells), with local cascade updates from the first event (a global solve before every
+    level), and with levels decided on local updates too (budget 1e-2). The time-averaged R_eq
+    in every window of R/d within 0.2 % (the acceptance bound; measured 0.004 %, 0.003 % and
+    0.10 % here, the last with local updates from the first event, which the runner does not
+    do; <= 0.05 % up to R = 80 d), with fewer global solves than events for local updates."""
+    if budget is None:
         def factory(operator):
             return make_response(operator, "iterative", 2000, 1e-3)
+    else:
+        def factory(operator):
+            return GridResponse(operator, tolerance=BATCHED_SOLVE_TOLERANCE, local_updates=True,
+                                local_threshold=0, level_budget=budget)
     history, response = _grow(24, factory, batch=1e-3)
     assert isinstance(response, GridResponse) and response.local_updates
     differences = _window_differences(history, exact_run)
     assert np.all(np.abs(differences) < 2e-3), differences
-    if local_everywhere:
+    if budget is not None:
         assert response.local_update_count > 0.9 * history.n_events
         assert len(response.iterations) < 0.6 * history.n_events
     assert history.status == "final_radius"

@@ -30,8 +30,9 @@ evaluated as ln(x^2 / (r - y)) for y < 0.
 Costs: one apply of M is one FFT pair of the padded bounding box, like one apply of C. The
 preconditioner is applied in single precision by default (half the FFT cost): its rounding
 (~1e-7 relative) perturbs only the preconditioner, not the operator whose true residual CG
-checks; conjugate gradients tolerate it down to residuals of about 1e-10 (measured), and
-``preconditioner_precision="double"`` is there for tighter solves.
+checks; it costs one or two more iterations at tolerances 1e-10 to 1e-12 (measured on discs of
+R = 10 to 160 d: 12-22 iterations instead of 11-19 at 1e-12), and
+``preconditioner_precision="double"`` is there when that matters.
 """
 
 from __future__ import annotations

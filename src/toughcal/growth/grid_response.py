@@ -12,11 +12,13 @@ for square (or rotated) grids of any size:
   cells (Chebyshev) of each cluster of K, against the current tractions; its tractions are added
   on a box ``stress_radius`` cells wider (a small FFT). What this neglects is the far field of the
   correction: its 1/r^3 traction tail beyond the stress box and the slow global opening change it
-  drives (the fracture grows by |K| cells out of |B|). The driver asks for a global solve
-  (``refine``) before it raises the volume to the next critical value, so every volume level
-  starts from a converged solution and only the cells of a cascade (at fixed volume) are decided
-  on local updates. The error this leaves is measured in ``benchmarks/results/scale.md`` against
-  exact growth.
+  drives (the fracture grows by |K| cells out of |B|): a single update leaves errors of 1e-4 to
+  3e-3 in the critical pressures near K and misses about half of the volume increase. The driver
+  asks for a global solve (``refine``) before it raises the volume to the next critical value;
+  the response performs it once the cells added by local updates exceed ``level_budget`` times
+  the broken cells (0: before every level), so cascades (at fixed volume) and nearby levels are
+  decided on local updates. The error this leaves is measured against exact growth in
+  ``benchmarks/results/scale.md``.
 
 Costs: a global solve is (iterations + 1) FFT pairs of the padded box in double precision plus
 ``iterations`` pairs in single precision (about 6 to 15 iterations from a warm start, nearly
@@ -53,7 +55,14 @@ class GridResponse:
     preconditioner, preconditioner_precision : see :class:`CalderonGridSolver`.
     local_updates : decide cascades on local patch updates (approximate; for batched growth),
         once the fracture has ``local_threshold`` broken cells (below, a global solve costs less
-        than the patch solves: measured crossover between 5 000 and 20 000 cells).
+        than the patch solves: measured CPU time at R = 40 d 2.4 s with global solves only,
+        3.4 s with local updates from 2 000 cells; at R = 80 d 19 s and 15 s).
+    level_budget : with local updates, volume levels are decided on them too until the cells
+        they added since the last global solve exceed this fraction of the broken cells (0:
+        a global solve before every level). The neglected far field makes the volume too small
+        by about 0.8/n per such cell, so this bounds the error of the levels' critical volumes
+        at about 0.8 level_budget (batched growth uses 1e-2; measured radius differences from
+        exact growth <= 0.05 % at R = 80 d, 0.10 % with 3e-2).
     patch_radius, stress_radius : the local update's patch and traction-box radii (cells).
     margin : cells by which the global box exceeds the broken set's bounding box.
     tip_fraction : warm start of a new cell's opening, times its broken neighbours' mean.
@@ -62,7 +71,8 @@ class GridResponse:
     def __init__(self, operator, tolerance: float = 1e-12, *, preconditioner: str = "calderon",
                  preconditioner_precision: str = "single", local_updates: bool = False,
                  patch_radius: int = 8, stress_radius: int = 16, margin: int = 3,
-                 tip_fraction: float = 0.6, local_threshold: int = 8000):
+                 tip_fraction: float = 0.6, local_threshold: int = 4000,
+                 level_budget: float = 0.0):
         self.solver = CalderonGridSolver(operator, preconditioner=preconditioner,
                                          preconditioner_precision=preconditioner_precision)
         self.operator = operator
@@ -72,6 +82,7 @@ class GridResponse:
         self.tolerance = check_positive("tolerance", tolerance)
         self.local_updates = bool(local_updates)
         self.local_threshold = int(local_threshold)
+        self.level_budget = float(level_budget)
         for name, value in (("patch_radius", patch_radius), ("stress_radius", stress_radius),
                             ("margin", margin)):
             if int(value) != value or value < 1:
@@ -89,6 +100,7 @@ class GridResponse:
         self._solution = None  # RestrictedGridSolution of the last global solve
         self._stale = False  # cells were added without any update: a global solve is due
         self._pending = False  # local updates since the last global solve
+        self._local_cells = 0  # cells added by them
         self._local_tractions = np.zeros(self.n_cells)
         self._local_convolver = _EvenConvolver(operator.table, np.float64, operator.workers)
         self._small_table: np.ndarray | None = None
@@ -130,6 +142,7 @@ class GridResponse:
         if (self.local_updates and self._solution is not None and not self._stale
                 and stop >= self.local_threshold and self._local_update(cells)):
             self._pending = True
+            self._local_cells += cells.size
             return
         # No local update: a global solve is due; warm-start the new cells near their neighbours.
         if start:
@@ -160,9 +173,16 @@ class GridResponse:
             tractions = tractions + self._local_tractions[cells]
         return -tractions
 
-    def refine(self) -> bool:
-        """Replace local updates by a global solve; True if there were any (the answer changed)."""
+    def refine(self, force: bool = False) -> bool:
+        """Replace local updates by a global solve; True if it did (the answer changed).
+
+        The driver calls this before each volume level (and with ``force`` at the end). Unless
+        forced, the solve is skipped while the cells added by local updates since the last one
+        are fewer than ``level_budget`` times the broken cells (default 0: always solve).
+        """
         if not self._pending:
+            return False
+        if not force and self._local_cells < self.level_budget * self._size:
             return False
         self._global_solve()
         return True
@@ -194,6 +214,7 @@ class GridResponse:
         if self._pending:
             self._local_tractions.fill(0.0)
         self._stale = self._pending = False
+        self._local_cells = 0
 
     def _patch_matrix(self, pi: np.ndarray, pj: np.ndarray) -> np.ndarray | None:
         """C[P, P] for patch cells (pi, pj) from the table of small offsets (one flat gather),

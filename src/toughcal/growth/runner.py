@@ -32,6 +32,7 @@ __all__ = [
     "RESPONSE_KINDS",
     "DIRECT_LIMIT",
     "BATCHED_SOLVE_TOLERANCE",
+    "BATCHED_LEVEL_BUDGET",
     "make_response",
     "resolve_run_spec",
     "prepare_toughness_run",
@@ -44,6 +45,9 @@ DIRECT_LIMIT = 20_000
 #: Relative residual of the global solves of batched growth on grids (GridResponse): critical
 #: pressures to about 3e-7 (measured), far inside the batch window (benchmarks/results/scale.md).
 BATCHED_SOLVE_TOLERANCE = 1e-6
+#: Batched growth on grids: cells added by local updates (fraction of the broken cells) before a
+#: volume level needs a global solve (GridResponse.level_budget).
+BATCHED_LEVEL_BUDGET = 1e-2
 RESPONSE_KINDS = ("auto", "direct", "iterative")
 
 
@@ -190,8 +194,9 @@ def make_response(operator, kind: str, expected_broken: int, batch_tolerance: fl
 
     ``direct``: :class:`DirectResponse` (incremental LU, exact; memory grows as the square of
     the broken cells). ``iterative``: on uniform grids :class:`GridResponse` (single-layer
-    preconditioned CG on FFTs; with ``batch_tolerance > 0`` it decides cascades on local patch
-    updates and solves to 1e-6, otherwise it solves every event to 1e-12), on other meshes
+    preconditioned CG on FFTs; with ``batch_tolerance > 0`` it decides cascades, and volume
+    levels within :data:`BATCHED_LEVEL_BUDGET`, on local patch updates and solves to 1e-6;
+    otherwise it solves every event to 1e-12), on other meshes
     :class:`IterativeResponse` (the operator's own solve). ``auto``: direct up to
     :data:`DIRECT_LIMIT` expected broken cells, iterative above.
     """
@@ -203,8 +208,10 @@ def make_response(operator, kind: str, expected_broken: int, batch_tolerance: fl
         return DirectResponse(operator, capacity=min(expected_broken, operator.mesh.n_cells))
     if isinstance(operator, GridOperator):
         batched = batch_tolerance > 0.0
-        return GridResponse(operator, tolerance=BATCHED_SOLVE_TOLERANCE if batched else 1e-12,
-                            local_updates=batched)
+        if not batched:
+            return GridResponse(operator, tolerance=1e-12)
+        return GridResponse(operator, tolerance=BATCHED_SOLVE_TOLERANCE, local_updates=True,
+                            level_budget=BATCHED_LEVEL_BUDGET)
     return IterativeResponse(operator)
 
 

@@ -371,7 +371,7 @@ def _grow(
                 break
         if status in ("boundary", "final_radius", "max_events"):
             if refine is not None:
-                refine()
+                refine(force=True)
             openings = response.unit_openings()
             unit_volume = float(areas[response.broken_order] @ openings)
             net_pressure = volume / unit_volume
