@@ -33,7 +33,7 @@ MODULUS = 5e9  # the paper's toughness case: E' = 5 GPa, K' = 3 MPa m^1/2, Q0 = 
 TOUGHNESS = 3e6 / math.sqrt(32 / math.pi)
 RATE = 0.01
 BATCH = 1e-3
-WINDOWS = ((10, 15), (15, 20), (20, 30), (30, 40), (40, 60), (60, 80))
+WINDOWS = ((10, 15), (15, 20), (20, 30), (30, 40), (40, 60), (60, 80), (80, 120), (120, 160))
 
 
 # -- tasks (run in a subprocess) ------------------------------------------------------------------
@@ -271,11 +271,11 @@ def plan(workdir: Path) -> list[tuple[str, str, list[str]]]:
     for radius in (10, 20, 30, 40, 50):
         steps.append((f"exact_direct-{radius}", "growth",
                       ["exact_direct", str(radius), "-", "square", "-", "-"]))
-    for radius in (20, 40, 60, 80):
+    for radius in (20, 40, 60, 80, 160):
         steps.append((f"exact_iterative-{radius}", "growth",
                       ["exact_iterative", str(radius), "-", "square", exact_file(radius), "-"]))
     for radius in (20, 40, 80, 160):
-        compare = exact_file(radius) if radius <= 80 else "-"
+        compare = exact_file(radius)
         steps.append((f"batched-{radius}", "growth",
                       ["batched", str(radius), "-", "square", "-", compare]))
     for radius in (20, 40, 80):
@@ -396,7 +396,7 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
         "exact, incremental direct factor (`--response direct`)":
             [get(f"exact_direct-{r}") for r in (10, 20, 30, 40, 50)],
         "exact, single-layer CG every event (`--response iterative`)":
-            [get(f"exact_iterative-{r}") for r in (20, 40, 60, 80)],
+            [get(f"exact_iterative-{r}") for r in (20, 40, 60, 80, 160)],
         "batched, eps = 1e-3, local cascade updates (`--response iterative "
         "--batch-tolerance 1e-3`)":
             [get(f"batched-{r}") for r in (20, 40, 80, 160)] + [get("million")],
@@ -437,7 +437,7 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
         "| mode | R/d | " + " | ".join(f"{lo}-{hi}" for lo, hi in WINDOWS) + " | max |",
         "|---|---|" + "---|" * (len(WINDOWS) + 1),
     ]
-    for key in ("batched-20", "batched-40", "batched-80", "batched_direct-20",
+    for key in ("batched-20", "batched-40", "batched-80", "batched-160", "batched_direct-20",
                 "batched_direct-40", "batched_direct-80", "triangles-batched"):
         row = get(key)
         if not row or "difference" not in row:
