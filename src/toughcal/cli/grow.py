@@ -9,6 +9,7 @@ import time as clock
 from pathlib import Path
 
 from ..growth.runner import (
+    MODELS,
     RESPONSE_KINDS,
     StrengthSpec,
     ToughnessRunSpec,
@@ -133,6 +134,27 @@ def add_grow_arguments(parser: argparse.ArgumentParser) -> None:
         "(relative) of the next one, per solve (default 0: exact event by event; 1e-3 keeps "
         "R_eq within 0.1%% of exact growth)",
     )
+    group.add_argument(
+        "--model",
+        choices=MODELS,
+        default="ddm",
+        help="elasticity: ddm (displacement discontinuities, default) or blocks "
+        "(two elastic blocks of tetrahedra joined by contacts)",
+    )
+    group.add_argument(
+        "--block-size",
+        type=float,
+        default=None,
+        metavar="L",
+        help="--model blocks: full width of the block (m; default 16 x the K-vertex radius)",
+    )
+    group.add_argument(
+        "--joint-stiffness",
+        type=float,
+        default=None,
+        metavar="KN",
+        help="--model blocks: contact normal stiffness k_n (Pa/m; default 100 E'/d)",
+    )
 
 
 def run_spec_from_args(args: argparse.Namespace) -> ToughnessRunSpec:
@@ -162,6 +184,9 @@ def run_spec_from_args(args: argparse.Namespace) -> ToughnessRunSpec:
         final_radius=args.final_radius,
         response=args.response,
         batch_tolerance=args.batch_tolerance,
+        model=args.model,
+        block_size=args.block_size,
+        joint_stiffness=args.joint_stiffness,
     )
 
 
