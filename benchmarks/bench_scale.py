@@ -393,14 +393,15 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
 
     # Growth.
     series = {
-        "exact, incremental direct factor (`--response direct`)":
+        ("exact, direct", "exact, incremental direct factor (`--response direct`)"):
             [get(f"exact_direct-{r}") for r in (10, 20, 30, 40, 50)],
-        "exact, single-layer CG every event (`--response iterative`)":
+        ("exact, iterative", "exact, single-layer CG every event (`--response iterative`)"):
             [get(f"exact_iterative-{r}") for r in (20, 40, 60, 80, 160)],
-        "batched, eps = 1e-3, local cascade updates (`--response iterative "
-        "--batch-tolerance 1e-3`)":
+        ("batched, iterative", "batched, eps = 1e-3, local updates (`--response iterative "
+         "--batch-tolerance 1e-3`)"):
             [get(f"batched-{r}") for r in (20, 40, 80, 160)] + [get("million")],
-        "batched, eps = 1e-3, direct factor (`--response direct --batch-tolerance 1e-3`)":
+        ("batched, direct", "batched, eps = 1e-3, direct factor (`--response direct "
+         "--batch-tolerance 1e-3`)"):
             [get(f"batched_direct-{r}") for r in (20, 40, 80)],
     }
     lines += [
@@ -411,13 +412,13 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
         "|---|---|---|---|---|---|---|---|---|",
     ]
     fits = []
-    for label, rows in series.items():
+    for (short, label), rows in series.items():
         rows = [row for row in rows if row]
         for row in rows:
             side = int(round(math.sqrt(row["cells"])))
             solves = (f"{row['global_solves']} ({row['mean_iterations']:.1f})"
                       if "global_solves" in row else "-")
-            lines.append(f"| {label.split(',')[0]} | {row['radius_cells']:g} | {side}^2 | "
+            lines.append(f"| {short} | {row['radius_cells']:g} | {side}^2 | "
                          f"{row['broken']} | {row['events']} | {solves} | "
                          f"{row['growth_s']:.1f} | {row['setup_s']:.1f} | "
                          f"{row['peak_mib']:.0f} |")
@@ -426,6 +427,16 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
             fits.append(f"- {label}: growth time ~ N^{exponent:.2f} ({len(rows)} sizes, "
                         f"N = {rows[0]['broken']} ... {rows[-1]['broken']})")
     lines += ["", "Fitted exponents (least squares of log time against log N):", "", *fits, ""]
+    exact, batched = get("exact_iterative-160"), get("batched-160")
+    if exact and batched:
+        lines += [f"At R = 160 d ({batched['broken']} broken cells) batched growth takes "
+                  f"{batched['growth_s']:.0f} s against {exact['growth_s']:.0f} s for exact "
+                  f"growth ({exact['growth_s'] / batched['growth_s']:.0f} times faster): "
+                  f"{batched['global_solves']} global solves instead of {exact['events']}, "
+                  "the cascades decided on local patch updates. The direct factor's memory "
+                  "grows as N^2 (the batched direct run at R = 80 d peaks at "
+                  f"{(get('batched_direct-80') or {}).get('peak_mib', float('nan')) / 1024:.1f} "
+                  "GiB).", ""]
 
     lines += [
         "### Batched against exact growth",
@@ -450,7 +461,8 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
                           f"{100 * entry['window_mean']:+.3f}")
         largest = max(max(abs(d["time_averaged"]), abs(d["window_mean"]))
                       for d in row["difference"])
-        lines.append(f"| {key.split('-')[0]} ({row['mesh']}) | {row['radius_cells']:g} | "
+        lines.append(f"| {row['kind'].replace('_', ', ')} ({row['mesh']}) | "
+                     f"{row['radius_cells']:g} | "
                      + " | ".join(values) + f" | {100 * largest:.3f} |")
     lines.append("")
 
@@ -466,7 +478,12 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
         for row in warm["rows"]:
             lines.append(f"| {row['tolerance']:g} | {row['warm_start']} | {row['events']} | "
                          f"{row['mean_iterations']:.2f} | {row['growth_s']:.1f} |")
-        lines.append("")
+        lines += ["", "Warm starts save little at 1e-12: the count is set by the ~0.25 "
+                  "convergence factor per iteration of the preconditioned system. At 1e-6 "
+                  "without a batch window the solve error (~2e-7 in critical pressures) exceeds "
+                  "the tie tolerance 1e-9, and the square's symmetric ties can split into "
+                  "separate events (more events than 320); batched growth's window (1e-3) "
+                  "absorbs that.", ""]
     accuracy = get("tolerance-60")
     if accuracy:
         lines += [
