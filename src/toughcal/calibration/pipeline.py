@@ -38,7 +38,7 @@ from ..results import RADIUS_WINDOWS
 from ..validation import InputError
 from .fit import K_VERTEX_EXPONENT, fit_relation
 from .points import POINT_DEFAULTS
-from .relation import FamilyRelation, LinearFactor, StrengthRelation
+from .relation import FamilyRelation, LinearFactor, StrengthRelation, inline_relation
 
 __all__ = [
     "CALIBRATION_MODELS",
@@ -217,7 +217,8 @@ def fit_family(parameters: dict[str, Any]) -> str:
 
 
 def verification_points(plan: CalibrationPlan, relation_path: str) -> list[dict[str, Any]]:
-    """Runs with the calibrated relation (see the module docstring)."""
+    """Runs with the calibrated relation (see the module docstring); ``relation_path`` is a path or
+    the relation as JSON text (:func:`~toughcal.calibration.relation.inline_relation`)."""
     points: list[dict[str, Any]] = []
     if "ddm" in plan.models:
         points += _ddm_verification_points(plan, relation_path)
@@ -231,7 +232,7 @@ def _ddm_verification_points(plan: CalibrationPlan, relation_path: str) -> list[
     common = {
         "strength": "calibrated",
         "final_radius_cells": plan.final_radius_cells,
-        "relation": relation_path,
+        "relation": relation,
     }
     for combination in plan.combinations:
         points.append({**common, **combination, "mesh": "square"})
@@ -598,9 +599,10 @@ def run_calibration(
         atomic_write_bytes(
             relation_path, json.dumps(to_jsonable(relation.as_dict()), indent=2).encode()
         )
-        verification_records = sweep(
-            verification_points(plan, str(relation_path.resolve())), store
-        )
+        # The points carry the relation itself, not the path of relation.json: workers on a
+        # cluster need no shared file system, and the keys do not depend on --output (and change
+        # when the relation does, so a refit re-runs its verification).
+        verification_records = sweep(verification_points(plan, inline_relation(relation)), store)
     table = verification_table(fit_records, verification_records, plan.windows)
     relation = StrengthRelation(
         families=relation.families,

@@ -15,12 +15,13 @@ from typing import Any
 import numpy as np
 
 from ..cases import case_as_parameters
-from ..elasticity import make_operator
+from ..elasticity import GridOperator, make_operator
 from ..materials import Case, plane_strain_modulus, scaled_toughness
 from ..mesh.factory import MeshSpec, build_mesh
 from ..reference.radial import KVertex
 from ..results import GrowthHistory
 from ..validation import InputError, check_positive
+from .grid_response import GridResponse
 from .response import DirectResponse, IterativeResponse
 from .toughness import AHEAD_PRESSURE_CONVENTIONS, ToughnessGrowthSettings, grow_toughness_dominated
 
@@ -30,6 +31,9 @@ __all__ = [
     "STRENGTH_RULES",
     "RESPONSE_KINDS",
     "DIRECT_LIMIT",
+    "BATCHED_SOLVE_TOLERANCE",
+    "BATCHED_LEVEL_BUDGET",
+    "make_response",
     "resolve_run_spec",
     "prepare_toughness_run",
     "mirror_symmetric_strength",
@@ -39,6 +43,12 @@ __all__ = [
 
 #: Expected broken cells above which "auto" chooses the iterative back end (memory of the factor).
 DIRECT_LIMIT = 20_000
+#: Relative residual of the global solves of batched growth on grids (GridResponse): critical
+#: pressures to about 3e-7 (measured), far inside the batch window (benchmarks/results/scale.md).
+BATCHED_SOLVE_TOLERANCE = 1e-6
+#: Batched growth on grids: cells added by local updates (fraction of the broken cells) before a
+#: volume level needs a global solve (GridResponse.level_budget).
+BATCHED_LEVEL_BUDGET = 1e-2
 RESPONSE_KINDS = ("auto", "direct", "iterative")
 MODELS = ("ddm", "blocks")
 
@@ -87,6 +97,7 @@ class ToughnessRunSpec:
     final_radius: float | None = None
     snapshot_times: tuple[float, ...] = ()
     response: str = "auto"
+    batch_tolerance: float = 0.0
     #: Elasticity model: "ddm" (displacement discontinuities) or "blocks" (block-and-joint FEM).
     model: str = "ddm"
     block_size: float | None = None
@@ -107,6 +118,8 @@ class ToughnessRunSpec:
             )
         if self.final_radius is not None:
             check_positive("final_radius", self.final_radius, "m")
+        if not 0.0 <= self.batch_tolerance <= 0.05:
+            raise InputError("batch_tolerance", self.batch_tolerance, "must be in [0, 0.05]")
 
 
 def _field_strength(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
@@ -197,8 +210,35 @@ def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
         pore_pressure=case.rock.pore_pressure,
         injection_point=spec.injection_point,
         snapshot_times=tuple(t for t in spec.snapshot_times if t < case.time),
+        batch_tolerance=spec.batch_tolerance,
     )
     return mesh, response, strength, settings, spec
+
+
+def make_response(operator, kind: str, expected_broken: int, batch_tolerance: float = 0.0):
+    """The elastic back end of a run.
+
+    ``direct``: :class:`DirectResponse` (incremental LU, exact; memory grows as the square of
+    the broken cells). ``iterative``: on uniform grids :class:`GridResponse` (single-layer
+    preconditioned CG on FFTs; with ``batch_tolerance > 0`` it decides cascades, and volume
+    levels within :data:`BATCHED_LEVEL_BUDGET`, on local patch updates and solves to 1e-6;
+    otherwise it solves every event to 1e-12), on other meshes
+    :class:`IterativeResponse` (the operator's own solve). ``auto``: direct up to
+    :data:`DIRECT_LIMIT` expected broken cells, iterative above.
+    """
+    if kind not in RESPONSE_KINDS:
+        raise InputError("response", kind, f"must be one of {', '.join(RESPONSE_KINDS)}")
+    if kind == "auto":
+        kind = "direct" if expected_broken <= DIRECT_LIMIT else "iterative"
+    if kind == "direct":
+        return DirectResponse(operator, capacity=min(expected_broken, operator.mesh.n_cells))
+    if isinstance(operator, GridOperator):
+        batched = batch_tolerance > 0.0
+        if not batched:
+            return GridResponse(operator, tolerance=1e-12)
+        return GridResponse(operator, tolerance=BATCHED_SOLVE_TOLERANCE, local_updates=True,
+                            level_budget=BATCHED_LEVEL_BUDGET)
+    return IterativeResponse(operator)
 
 
 def _expected_broken(mesh, case: Case, spec: ToughnessRunSpec) -> int:
@@ -209,13 +249,8 @@ def _expected_broken(mesh, case: Case, spec: ToughnessRunSpec) -> int:
 
 def _ddm_response(mesh, case: Case, spec: ToughnessRunSpec):
     operator = make_operator(mesh, plane_strain_modulus(case.rock))
-    expected = _expected_broken(mesh, case, spec)
-    kind = spec.response
-    if kind == "auto":
-        kind = "direct" if expected <= DIRECT_LIMIT else "iterative"
-    if kind == "direct":
-        return DirectResponse(operator, capacity=min(expected, mesh.n_cells))
-    return IterativeResponse(operator)
+    return make_response(operator, spec.response, _expected_broken(mesh, case, spec),
+                         spec.batch_tolerance)
 
 
 def mirror_symmetric_strength(mesh, strength: np.ndarray, injection_point) -> np.ndarray | None:
@@ -289,6 +324,7 @@ def run_toughness(
         "injection_point": list(spec.injection_point),
         "final_radius": spec.final_radius,
         "response": type(response).__name__,
+        "batch_tolerance": spec.batch_tolerance,
         "elasticity_model": spec.model,
     }
     return grow_toughness_dominated(
