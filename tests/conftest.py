@@ -1,4 +1,4 @@
-"""Shared fixtures."""
+"""Shared fixtures, the hypothesis profiles and the count of generated inputs."""
 
 from __future__ import annotations
 
@@ -10,6 +10,38 @@ import sys
 import time
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+# Hypothesis profiles. "ci" (the default) is reproducible and bounded: no deadline (timings are
+# noisy on a shared 2-core machine), derandomized (the same examples on every run), no example
+# database, and each property's example count as written in the test. "slow" explores: random
+# seeds and ten times the examples (TOUGHCAL_HYPOTHESIS_PROFILE=slow; see README, Reliability).
+_QUIET_CHECKS = [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much]
+settings.register_profile(
+    "ci", deadline=None, derandomize=True, database=None, print_blob=True,
+    suppress_health_check=_QUIET_CHECKS,
+)
+settings.register_profile(
+    "slow", deadline=None, derandomize=False, database=None, print_blob=True,
+    suppress_health_check=_QUIET_CHECKS,
+)
+HYPOTHESIS_PROFILE = os.environ.get("TOUGHCAL_HYPOTHESIS_PROFILE", "ci")
+if HYPOTHESIS_PROFILE not in ("ci", "slow"):
+    raise pytest.UsageError(
+        f"TOUGHCAL_HYPOTHESIS_PROFILE = {HYPOTHESIS_PROFILE!r}: must be 'ci' or 'slow'"
+    )
+settings.load_profile(HYPOTHESIS_PROFILE)
+
+
+def pytest_terminal_summary(terminalreporter):
+    from property_helpers import GENERATED_INPUTS
+
+    if GENERATED_INPUTS:
+        parts = ", ".join(f"{name} {count}" for name, count in sorted(GENERATED_INPUTS.items()))
+        total = sum(GENERATED_INPUTS.values())
+        terminalreporter.write_line(
+            f"toughcal generated inputs ({HYPOTHESIS_PROFILE} profile): {parts}; total {total}"
+        )
 
 #: Upper bounds (seconds) on starting the loopback dask cluster; far above the ~5 s it takes
 #: on a loaded 2-core machine, so that only a real failure trips them.

@@ -117,7 +117,13 @@ def read_strength_field(path: str | Path, mesh, *, position_tolerance: float = 1
         raise InputError(
             "strength_field", str(path), "must be a readable CSV file", str(error)
         ) from None
-    rows = list(csv.reader(io.StringIO(text)))
+    try:
+        rows = list(csv.reader(io.StringIO(text)))
+    except csv.Error as error:  # e.g. an unclosed quote running past the field size limit
+        raise InputError(
+            "strength_field", str(path), "must be a CSV file (plain comma-separated numbers)",
+            str(error),
+        ) from None
     if not rows:
         raise InputError(
             "strength_field", str(path), "is empty: needs a header " + ",".join(STRENGTH_COLUMNS)

@@ -33,7 +33,31 @@ class _Parser(argparse.ArgumentParser):
         self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
     def error(self, message: str):  # noqa: D401 - argparse API
-        self.exit(2, f"toughcal: error: {message}\n")
+        self.exit(2, f"toughcal: error: {_parameter_message(message)}\n")
+
+
+_ARGPARSE_MESSAGES = (
+    (re.compile(r"^argument (--[\w-]+)[^:]*: invalid (float|int) value: (.*)$"),
+     lambda flag, kind, value: f"{_dest(flag)} = {value}: must be "
+     + ("a number" if kind == "float" else "an integer")),
+    (re.compile(r"^argument (--[\w-]+)[^:]*: invalid choice: (.*) \(choose from (.*)\)$"),
+     lambda flag, value, choices: f"{_dest(flag)} = {value}: must be one of {choices}"),
+    (re.compile(r"^argument (--[\w-]+)[^:]*: expected one argument$"),
+     lambda flag: f"{_dest(flag)} = None: needs a value ({flag} VALUE)"),
+)
+
+
+def _dest(flag: str) -> str:
+    return flag.lstrip("-").replace("-", "_")
+
+
+def _parameter_message(message: str) -> str:
+    """argparse's messages in the form of every other bad input: parameter = value: accepted."""
+    for pattern, rewrite in _ARGPARSE_MESSAGES:
+        match = pattern.match(message)
+        if match:
+            return rewrite(*match.groups())
+    return message
 
 
 def build_parser() -> argparse.ArgumentParser:

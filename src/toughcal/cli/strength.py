@@ -243,6 +243,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_mesh(args: argparse.Namespace) -> int:
     """Per-element strengths for a user's mesh file (CSV, VTU and a distinct element script)."""
+    if not Path(args.mesh).is_file():
+        raise InputError("mesh", args.mesh, "must be a mesh family or an existing mesh file")
     try:
         from ..export import mesh_strengths
     except ImportError:

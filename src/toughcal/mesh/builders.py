@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from ..validation import InputError, check_finite, check_in_range, check_positive
-from .core import GridInfo, Mesh
+from ..validation import InputError, check_finite, check_in_range
+from .core import GridInfo, Mesh, check_length
 
 __all__ = ["square_grid", "rotated_grid", "perturbed_grid", "grid_cell_count"]
 
@@ -26,14 +26,14 @@ def grid_cell_count(element_size: float, domain_size: float) -> int:
 
 def _domain_sizes(domain_size) -> tuple[float, float]:
     if np.ndim(domain_size) == 0:
-        size = check_positive("domain_size", domain_size, "m")
+        size = check_length("domain_size", domain_size)
         return size, size
     sizes = np.asarray(domain_size, dtype=float).ravel()
     if sizes.shape != (2,):
         raise InputError("domain_size", domain_size, "must be a length or a pair (m)")
     return (
-        check_positive("domain_size[0]", sizes[0], "m"),
-        check_positive("domain_size[1]", sizes[1], "m"),
+        check_length("domain_size[0]", sizes[0]),
+        check_length("domain_size[1]", sizes[1]),
     )
 
 
@@ -45,7 +45,7 @@ def _center(center) -> tuple[float, float]:
 
 
 def _grid_mesh(element_size, domain_size, center, rotation, kind) -> Mesh:
-    d = check_positive("element_size", element_size, "m")
+    d = check_length("element_size", element_size)
     size_x, size_y = _domain_sizes(domain_size)
     rotation = check_finite("rotation", rotation)
     nx, ny = grid_cell_count(d, size_x), grid_cell_count(d, size_y)

@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..validation import InputError
+from ..validation import InputError, check_positive
 
-__all__ = ["Mesh", "GridInfo", "PlaneTransform", "MESH_KINDS"]
+__all__ = ["Mesh", "GridInfo", "PlaneTransform", "MESH_KINDS", "LENGTH_RANGE", "check_length"]
 
 #: The builders that can have made a mesh (``Mesh.kind``).
 MESH_KINDS = ("square", "rotated", "perturbed", "triangles", "polygons", "imported")
@@ -35,6 +35,23 @@ _AREA_TOLERANCE = 1e-10
 _TURN_TOLERANCE = 1e-10
 # Two used vertices closer than this fraction of the mesh extent are duplicates.
 _DUPLICATE_TOLERANCE = 1e-9
+#: Lengths a mesh may have (m): vertex coordinates up to 1e50 in magnitude and an element size of
+#: at least 1e-50. Within it every kernel term (up to the fifth power of a length) and every area
+#: stays a normal double; the growth model is checked over the whole range (its dimensionless
+#: result does not change) by tests/test_properties.py. Meshing and the kernels fail beyond
+#: about 1e75.
+LENGTH_RANGE = (1e-50, 1e50)
+
+
+def check_length(parameter: str, value, unit: str = "m") -> float:
+    """A length in :data:`LENGTH_RANGE` (finite, > 0)."""
+    number = check_positive(parameter, value, unit)
+    low, high = LENGTH_RANGE
+    if not low <= number <= high:
+        raise InputError(
+            parameter, value, f"must be in [{low:g}, {high:g}] {unit} (the range meshes support)"
+        )
+    return number
 
 
 @dataclass(frozen=True)
@@ -181,6 +198,14 @@ class Mesh:
         corner_counts = _check_padding(cells, len(vertices))
         _check_duplicate_vertices(vertices, cells, corner_counts)
         areas, centroids = _check_geometry(vertices, cells, corner_counts)
+        size = math.sqrt(float(areas.mean()))
+        if size < LENGTH_RANGE[0]:
+            raise InputError(
+                "mesh element size",
+                size,
+                f"must be >= {LENGTH_RANGE[0]:g} m (the range meshes support)",
+                "d = sqrt(mean cell area)",
+            )
         faces, face_vertices = _faces(cells, corner_counts)
         face_lengths = np.linalg.norm(
             vertices[face_vertices[:, 1]] - vertices[face_vertices[:, 0]], axis=1
@@ -278,6 +303,14 @@ def _check_arrays(vertices, cells) -> tuple[np.ndarray, np.ndarray]:
     bad = np.flatnonzero(~np.all(np.isfinite(vertices), axis=1))
     if bad.size:
         raise InputError("mesh.vertices", f"vertex {bad[0]}", "coordinates must be finite")
+    largest = float(np.abs(vertices).max())
+    if largest > LENGTH_RANGE[1]:
+        bad = int(np.flatnonzero(np.abs(vertices).max(axis=1) > LENGTH_RANGE[1])[0])
+        raise InputError(
+            "mesh.vertices",
+            f"vertex {bad} at {vertices[bad].tolist()}",
+            f"coordinates must be within +-{LENGTH_RANGE[1]:g} m (the range meshes support)",
+        )
     cells_in = np.asarray(cells)
     if cells_in.ndim != 2 or cells_in.shape[1] < 3:
         raise InputError(

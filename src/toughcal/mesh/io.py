@@ -18,12 +18,14 @@ are refused.
 
 from __future__ import annotations
 
+import contextlib
+import io
 from pathlib import Path
 
 import numpy as np
 
 from ..validation import InputError, check_positive
-from .core import Mesh, PlaneTransform
+from .core import LENGTH_RANGE, Mesh, PlaneTransform
 
 __all__ = ["read_mesh", "fit_plane", "mesh_from_points_and_cells"]
 
@@ -102,10 +104,17 @@ def mesh_from_points_and_cells(
             f"vertex indices must be in [0, {len(points) - 1}]",
         )
     used = np.unique(padded[used_mask])
+    with np.errstate(invalid="ignore"):
+        bad_points = ~(np.abs(points[used]) <= LENGTH_RANGE[1]).all(axis=1)  # NaN is bad too
+    if np.any(bad_points):
+        vertex = int(used[np.flatnonzero(bad_points)[0]])
+        raise InputError(
+            f"mesh points[{vertex}]", points[vertex].tolist(),
+            f"coordinates must be finite and within +-{LENGTH_RANGE[1]:g} m "
+            "(the range meshes support)",
+        )
     transform = None
     if points.shape[1] == 3:
-        if not np.all(np.isfinite(points[used])):
-            raise InputError("mesh points", "non-finite", "coordinates must be finite")
         transform, distance = fit_plane(points[used])
         extent = float(np.ptp(points[used], axis=0).max())
         off = np.zeros(len(points))
@@ -121,7 +130,8 @@ def mesh_from_points_and_cells(
                 f"mesh extent ({limit:.3g} m) of one plane",
                 f"largest out-of-plane distance {off.max():.6g} m",
             )
-        local = transform.to_local(points)
+        local = np.zeros((len(points), 2))
+        local[used] = transform.to_local(points[used])  # unused vertices may be anything
     else:
         local = points.copy()
     # Drop unused vertices and re-index.
@@ -153,12 +163,18 @@ def read_mesh(path, *, planarity_tolerance: float = 1e-6, file_format: str | Non
     path = Path(path)
     if not path.is_file():
         raise InputError("mesh file", str(path), "must be an existing file")
+    # meshio prints its read errors and warnings (to stdout and stderr) and, for some unreadable
+    # files, calls sys.exit: keep its chatter out of the CLI's one-line messages, and turn every
+    # failure into an InputError.
+    chatter = io.StringIO()
     try:
-        mesh_in = meshio.read(path, file_format=file_format)
-    except Exception as error:  # meshio raises many types for unreadable files
+        with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
+            mesh_in = meshio.read(path, file_format=file_format)
+    except (Exception, SystemExit) as error:  # meshio raises many types for unreadable files
+        said = " ".join(chatter.getvalue().split())
+        detail = f"{type(error).__name__}: {error}" if str(error) not in ("", "1") else said
         raise InputError(
-            "mesh file", str(path), "must be a mesh meshio can read", f"{type(error).__name__}: "
-            f"{error}"
+            "mesh file", str(path), "must be a mesh meshio can read", detail[:300]
         ) from None
     cells = _surface_cells(mesh_in, path)
     return mesh_from_points_and_cells(

@@ -33,9 +33,9 @@ import scipy.sparse
 import scipy.sparse.csgraph
 import scipy.spatial
 
-from ..validation import InputError, check_in_range, check_positive
+from ..validation import InputError, check_in_range
 from .builders import _center, _domain_sizes
-from .core import Mesh
+from .core import Mesh, check_length
 
 __all__ = ["triangle_mesh", "voronoi_mesh", "TRIANGLE_BACKENDS"]
 
@@ -49,7 +49,7 @@ def _check_seed(seed) -> int:
 
 
 def _domain(element_size, domain_size, center):
-    d = check_positive("element_size", element_size, "m")
+    d = check_length("element_size", element_size)
     size_x, size_y = _domain_sizes(domain_size)
     if size_x * size_y / d**2 > 5e6:
         raise InputError(

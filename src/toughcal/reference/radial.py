@@ -47,6 +47,8 @@ __all__ = [
     "M_VERTEX_RADIUS_COEFFICIENT",
     "LEAK_OFF_VERTEX_RADIUS_COEFFICIENT",
     "LEAK_OFF_TOUGHNESS_VERTEX_OPENING_COEFFICIENT",
+    "SUPPORTED_MAGNITUDES",
+    "check_supported_case",
     "RadialState",
     "RadialSolution",
     "DontsovParameters",
@@ -112,6 +114,37 @@ class RadialState:
     alpha: np.ndarray
 
 
+#: Magnitudes of E', mu', K', C' (when not 0), Q0 and t (SI) the reference solutions support:
+#: far wider than any physical case, and narrow enough that every output (R, w, p, V, and the
+#: logarithms of t_mk and phi) stays a normal double. Checked by tests/test_properties.py over
+#: the whole range.
+SUPPORTED_MAGNITUDES = (1e-100, 1e100)
+_SUPPORTED_TEXT = "(the range the reference solutions support)"
+
+
+def check_supported_case(case: Case) -> Case:
+    """Refuse a case whose scaled groups leave :data:`SUPPORTED_MAGNITUDES` (InputError)."""
+    if not isinstance(case, Case):
+        raise InputError("case", case, "must be a toughcal.materials.Case")
+    low, high = SUPPORTED_MAGNITUDES
+    groups = (
+        ("plane_strain_modulus", plane_strain_modulus(case.rock), "Pa"),
+        ("scaled_viscosity", scaled_viscosity(case.fluid), "Pa s"),
+        ("scaled_toughness", scaled_toughness(case.rock), "Pa m^1/2"),
+        ("injection_rate", case.injection.injection_rate, "m^3/s"),
+        ("time", case.time, "s"),
+    )
+    leak_off = scaled_leak_off(case.fluid)
+    if leak_off != 0.0:
+        groups += (("scaled_leak_off", leak_off, "m/s^1/2"),)
+    for parameter, value, unit in groups:
+        if not low <= value <= high:
+            raise InputError(
+                parameter, value, f"must be in [{low:g}, {high:g}] {unit} {_SUPPORTED_TEXT}"
+            )
+    return case
+
+
 def _time_array(time) -> tuple[np.ndarray, bool]:
     """Times as a 1-D float array (and whether a scalar was given); refuses bad values."""
     try:
@@ -122,6 +155,9 @@ def _time_array(time) -> tuple[np.ndarray, bool]:
         raise InputError("time", time, "must be a scalar or a 1-D array of times (s)")
     if not np.all(np.isfinite(array)) or np.any(array <= 0.0):
         raise InputError("time", time, "must be finite and > 0 s")
+    low, high = SUPPORTED_MAGNITUDES
+    if np.any(array < low) or np.any(array > high):
+        raise InputError("time", time, f"must be in [{low:g}, {high:g}] s {_SUPPORTED_TEXT}")
     return np.atleast_1d(array), array.ndim == 0
 
 
@@ -171,8 +207,7 @@ class RadialSolution:
     source = ""
 
     def __init__(self, case: Case):
-        if not isinstance(case, Case):
-            raise InputError("case", case, "must be a toughcal.materials.Case")
+        check_supported_case(case)
         self.case = case
         self.plane_strain_modulus = plane_strain_modulus(case.rock)
         self.scaled_viscosity = scaled_viscosity(case.fluid)
@@ -277,17 +312,18 @@ class KVertex(RadialSolution):
 
     def _radius(self, t):
         e, k, q = self.plane_strain_modulus, self.scaled_toughness, self.injection_rate
-        return K_VERTEX_RADIUS_COEFFICIENT * np.exp(0.4 * (math.log(e * q / k) + np.log(t)))
+        log_scale = math.log(e) + math.log(q) - math.log(k) + np.log(t)
+        return K_VERTEX_RADIUS_COEFFICIENT * np.exp(0.4 * log_scale)
 
     def _opening(self, t, rho):
         e, k, q = self.plane_strain_modulus, self.scaled_toughness, self.injection_rate
-        log_scale = 0.2 * (4.0 * math.log(k / e) + math.log(q) + np.log(t))
+        log_scale = 0.2 * (4.0 * (math.log(k) - math.log(e)) + math.log(q) + np.log(t))
         centre = K_VERTEX_OPENING_COEFFICIENT * np.exp(log_scale)
         return centre[:, None] * np.sqrt((1.0 - rho) * (1.0 + rho))[None, :]
 
     def _net_pressure(self, t, rho):
         e, k, q = self.plane_strain_modulus, self.scaled_toughness, self.injection_rate
-        log_scale = 0.2 * (6.0 * math.log(k) - math.log(e * q) - np.log(t))
+        log_scale = 0.2 * (6.0 * math.log(k) - math.log(e) - math.log(q) - np.log(t))
         uniform = K_VERTEX_PRESSURE_COEFFICIENT * np.exp(log_scale)
         return np.repeat(uniform[:, None], rho.size, axis=1)
 
@@ -354,10 +390,12 @@ class MVertex(RadialSolution):
 
     def _log_length(self, t):
         e, mu, q = self.plane_strain_modulus, self.scaled_viscosity, self.injection_rate
-        return (math.log(e / mu) + 3.0 * math.log(q) + 4.0 * np.log(t)) / 9.0
+        return (math.log(e) - math.log(mu) + 3.0 * math.log(q) + 4.0 * np.log(t)) / 9.0
 
     def _log_strain(self, t):
-        return (math.log(self.scaled_viscosity / self.plane_strain_modulus) - np.log(t)) / 3.0
+        return (
+            math.log(self.scaled_viscosity) - math.log(self.plane_strain_modulus) - np.log(t)
+        ) / 3.0
 
     def _radius(self, t):
         return M_VERTEX_RADIUS_COEFFICIENT * np.exp(self._log_length(t))
@@ -375,6 +413,7 @@ class MVertex(RadialSolution):
 
 
 def _leak_off_coefficient(case: Case) -> float:
+    check_supported_case(case)
     c_prime = scaled_leak_off(case.fluid)
     if c_prime <= 0.0:
         raise InputError("leak_off", case.fluid.leak_off, "must be > 0 for the leak-off vertices")
@@ -389,7 +428,8 @@ def leak_off_vertex_radius(case: Case, time) -> np.ndarray | float:
     c_prime = _leak_off_coefficient(case)
     t, scalar = _time_array(time)
     q = case.injection.injection_rate
-    value = LEAK_OFF_VERTEX_RADIUS_COEFFICIENT * np.sqrt(q / c_prime) * t**0.25
+    log_value = 0.5 * (math.log(q) - math.log(c_prime)) + 0.25 * np.log(t)
+    value = LEAK_OFF_VERTEX_RADIUS_COEFFICIENT * np.exp(log_value)
     return _shape_series(value, scalar)
 
 
@@ -398,9 +438,9 @@ def leak_off_toughness_vertex_opening(case: Case, time, rho):
     c_prime = _leak_off_coefficient(case)
     t, time_scalar = _time_array(time)
     r, rho_scalar = _rho_array(rho)
-    ratio = scaled_toughness(case.rock) / plane_strain_modulus(case.rock)
+    log_ratio = math.log(scaled_toughness(case.rock)) - math.log(plane_strain_modulus(case.rock))
     log_scale = (
-        8.0 * math.log(ratio) + 2.0 * math.log(case.injection.injection_rate / c_prime)
+        8.0 * log_ratio + 2.0 * (math.log(case.injection.injection_rate) - math.log(c_prime))
     ) / 8.0 + np.log(t) / 8.0
     centre = LEAK_OFF_TOUGHNESS_VERTEX_OPENING_COEFFICIENT * np.exp(log_scale)
     values = centre[:, None] * np.sqrt((1.0 - r) * (1.0 + r))[None, :]
@@ -865,10 +905,10 @@ class DontsovSolution(RadialSolution):
         log_time_evaluated = evaluated_at + self.log_transition_time
         e, k, q = self.plane_strain_modulus, self.scaled_toughness, self.injection_rate
         log_radius = 0.4 * (
-            math.log(q * e / k) + log_time_evaluated + log_k - np.log(take["volume_integral"])
-            - _LOG_2PI
+            math.log(q) + math.log(e) - math.log(k) + log_time_evaluated + log_k
+            - np.log(take["volume_integral"]) - _LOG_2PI
         )
-        log_opening_tip = math.log(k / e) + 0.5 * log_radius - log_k  # w_a(R)
+        log_opening_tip = math.log(k) - math.log(e) + 0.5 * log_radius - log_k  # w_a(R)
         log_opening = log_opening_tip - take["shape_exponent"] * _LOG_2
         efficiency = take["efficiency"].copy()
         # Vertex continuation beyond the table.

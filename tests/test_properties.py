@@ -1,0 +1,584 @@
+"""Property-based tests: physics over the parameter space, and generated bad inputs.
+
+Two kinds of property (hypothesis; profiles in conftest.py, example counts scaled by
+``property_helpers.examples``):
+
+* Physics: the reference solutions (K and M vertices, Dontsov with and without leak-off) and the
+  tensile-strength growth model, over eight decades of each parameter around the paper's cases
+  and over the whole supported range, return finite, physically ordered results, or an
+  InputError naming the range they support.
+* Fuzzing: generated case files (TOML), strength fields (CSV), mesh files and command lines,
+  mostly malformed, go through ``toughcal.cli.main`` in-process. Every one must end with exit code
+  0 (valid: strict JSON, finite numbers) or 2 (one line naming the parameter), never a traceback.
+  The count of generated inputs is asserted per test and printed at the end of the session.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import string
+from pathlib import Path
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from property_helpers import examples, record
+from toughcal.cli import main
+
+# --------------------------------------------------------------------------------------------
+# Running the CLI in-process
+
+
+def run_cli(argv: list[str]) -> tuple[int, str, str]:
+    """``toughcal.cli.main(argv)`` with stdout and stderr captured: (code, out, err).
+
+    Any exception escaping ``main`` (a traceback for a user) propagates and fails the test.
+    """
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+def _finite_numbers(document, path: str = "") -> None:
+    """Every number in a JSON document is finite (strict JSON already refuses NaN/inf)."""
+    if isinstance(document, dict):
+        for key, value in document.items():
+            _finite_numbers(value, f"{path}.{key}")
+    elif isinstance(document, list):
+        for index, value in enumerate(document):
+            _finite_numbers(value, f"{path}[{index}]")
+    elif isinstance(document, float):
+        assert math.isfinite(document), path
+
+
+def assert_clean_outcome(code: int, out: str, err: str, *, json_output: bool) -> str:
+    """Exit 0 with valid output, or exit 2 with one line naming a parameter; never anything else.
+
+    Returns "accepted" or "rejected".
+    """
+    if code == 2:
+        lines = [line for line in err.splitlines() if line.strip()]
+        assert len(lines) == 1, err
+        # `toughcal strength` refuses a negative pore-convention strength with its own note.
+        assert lines[0].startswith(("toughcal: error: ", "toughcal: the honest tensile")), err
+        assert "Traceback" not in err
+        return "rejected"
+    assert code == 0, (code, err)
+    for line in err.splitlines():  # warnings only (e.g. the fracture reached the boundary)
+        assert line.startswith("toughcal: warning: "), err
+    if json_output:
+        document = json.loads(out)
+        _finite_numbers(document)
+    return "accepted"
+
+
+# --------------------------------------------------------------------------------------------
+# Generated text: TOML values and documents
+
+_BARE_KEY = set(string.ascii_letters + string.digits + "_-")
+
+
+def _toml_key(key: str) -> str:
+    return key if key and set(key) <= _BARE_KEY else json.dumps(key)
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(item) for item in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()) + "}"
+    return value.isoformat()  # dates and times
+
+
+def toml_text(document: dict) -> str:
+    """A TOML document: top-level scalars first, then one [table] per dictionary."""
+    lines = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in document.items()
+             if not isinstance(v, dict)]
+    for name, table in document.items():
+        if isinstance(table, dict):
+            lines.append(f"[{_toml_key(name)}]")
+            lines.extend(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in table.items())
+    return "\n".join(lines) + "\n"
+
+
+#: The paper's toughness case as a case file (PHYSICS.md section 1).
+VALID_CASE = {
+    "name": "fuzz",
+    "rock": {"plane_strain_modulus": 5e9, "poisson_ratio": 0.3, "scaled_toughness": 3e6,
+             "confining_stress": 20e6, "pore_pressure": 10e6},
+    "fluid": {"scaled_viscosity": 0.01, "leak_off": 0.0},
+    "injection": {"injection_rate": 0.01, "time": 1000.0},
+}
+CASE_KEYS = {
+    "rock": ["youngs_modulus", "plane_strain_modulus", "poisson_ratio", "toughness",
+             "scaled_toughness", "confining_stress", "pore_pressure"],
+    "fluid": ["viscosity", "scaled_viscosity", "leak_off"],
+    "injection": ["injection_rate", "time"],
+}
+ALL_KEYS = [key for keys in CASE_KEYS.values() for key in keys]
+SECTION_NAMES = ["rock", "fluid", "injection", "mesh", "strength", "name", "Rock", "extra", ""]
+
+# Leak-off values are drawn from a short list: every new positive value builds a Dontsov table
+# (about 0.4 s), and the list keeps the cache warm. Everything else is drawn freely.
+_LEAK_OFF_VALUES = [0.0, 1e-5, -1e-5, 1e-12, 1e3, float("nan"), "1e-5", True]
+
+_odd_scalars = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(min_value=-1e12, max_value=1e12),
+    st.integers(min_value=-(2**63), max_value=2**63 - 1),
+    st.booleans(),
+    st.text(max_size=12),
+    st.sampled_from(["1e400", "-1", "0", "nan", "5e9", "", " 3e6 ", "0x10", "1_000"]),
+    st.datetimes(allow_imaginary=False),
+    st.dates(),
+    st.times(),
+)
+_physical = st.floats(min_value=-12, max_value=12).map(lambda e: 10.0**e)
+toml_values = st.one_of(
+    _physical,
+    _odd_scalars,
+    st.lists(_odd_scalars, max_size=3),
+    st.dictionaries(st.sampled_from(["a", "time", "x y"]), _odd_scalars, max_size=2),
+)
+
+
+@st.composite
+def case_documents(draw) -> dict:
+    """A case document edited from the valid one: values replaced, keys dropped, moved, added,
+    sections renamed or replaced by scalars."""
+    document = json.loads(json.dumps(VALID_CASE))
+    for _ in range(draw(st.integers(0, 4))):
+        operation = draw(st.sampled_from(
+            ["replace", "replace", "replace", "drop", "move", "add", "section", "scalar",
+             "pair", "leak_off"]))
+        section = draw(st.sampled_from(["rock", "fluid", "injection"]))
+        table = document.get(section)
+        if not isinstance(table, dict):
+            continue
+        if operation == "replace" and table:
+            key = draw(st.sampled_from(sorted(table)))
+            table[key] = draw(toml_values)
+        elif operation == "drop" and table:
+            table.pop(draw(st.sampled_from(sorted(table))))
+        elif operation == "move" and table:
+            key = draw(st.sampled_from(sorted(table)))
+            other = draw(st.sampled_from(["rock", "fluid", "injection", "mesh", "strength"]))
+            target = document.setdefault(other, {})
+            if isinstance(target, dict):
+                target[key] = table.pop(key)
+        elif operation == "add":
+            key = draw(st.one_of(st.sampled_from(ALL_KEYS), st.text(min_size=1, max_size=8)))
+            table[key] = draw(toml_values)
+        elif operation == "section":
+            name = draw(st.sampled_from(SECTION_NAMES))
+            document[name] = {draw(st.sampled_from(ALL_KEYS)): draw(toml_values)}
+        elif operation == "scalar":
+            document[draw(st.sampled_from(SECTION_NAMES))] = draw(_odd_scalars)
+        elif operation == "pair":  # direct and scaled forms together, maybe inconsistent
+            direct, scaled = draw(st.sampled_from([
+                ("youngs_modulus", "plane_strain_modulus"), ("toughness", "scaled_toughness"),
+                ("viscosity", "scaled_viscosity")]))
+            home = "fluid" if direct == "viscosity" else "rock"
+            document.setdefault(home, {})
+            if isinstance(document[home], dict):
+                document[home][direct] = draw(_physical)
+                document[home][scaled] = draw(_physical)
+        elif operation == "leak_off":
+            document.setdefault("fluid", {})
+            if isinstance(document["fluid"], dict):
+                document["fluid"]["leak_off"] = draw(st.sampled_from(_LEAK_OFF_VALUES))
+    return document
+
+
+_TEXT_NOISE = st.text(alphabet=st.sampled_from(list("[]{}=\"'#.,\n\t :-+eE0123456789_xn\\")),
+                      min_size=1, max_size=6)
+
+
+@st.composite
+def mutated_text(draw, text: str) -> str:
+    """``text`` with a few random insertions, deletions, truncations and duplicated lines."""
+    for _ in range(draw(st.integers(1, 4))):
+        operation = draw(st.sampled_from(["insert", "delete", "truncate", "duplicate"]))
+        if not text:
+            text = draw(_TEXT_NOISE)
+            continue
+        position = draw(st.integers(0, len(text) - 1))
+        if operation == "insert":
+            text = text[:position] + draw(_TEXT_NOISE) + text[position:]
+        elif operation == "delete":
+            text = text[:position] + text[position + draw(st.integers(1, 8)):]
+        elif operation == "truncate":
+            text = text[:position]
+        else:
+            lines = text.splitlines()
+            index = draw(st.integers(0, max(len(lines) - 1, 0)))
+            text = "\n".join(lines[: index + 1] + lines[index:]) + "\n"
+    return text
+
+
+garbage_bytes = st.one_of(
+    st.binary(max_size=200),
+    st.text(max_size=200).map(lambda text: text.encode("utf-8", "surrogatepass")),
+    st.sampled_from([b"", b"\x00\x00", b"\xff\xfe[rock]", b"[rock]\nyoungs_modulus = \x00",
+                     "[rock]\nyoungs_modulus = 5e9 # \u00e9\u6f22".encode(),
+                     b"element_id,x,y,area,tensile_strength\n\"" + b"9" * 200_000]),
+)
+
+
+def _write(directory: Path, name: str, content: bytes | str) -> Path:
+    path = directory / name
+    path.write_bytes(content.encode("utf-8", "surrogatepass") if isinstance(content, str)
+                     else content)
+    return path
+
+
+# --------------------------------------------------------------------------------------------
+# Fuzz: TOML case files through `toughcal radial --case FILE --json`
+
+TOML_QUOTA = 800
+
+
+def test_generated_case_files_never_give_a_traceback(tmp_path):
+    """Case documents edited from a valid one, mutated TOML text and raw bytes: `toughcal radial
+    --case FILE --json` exits 0 with finite JSON or 2 with one line naming the parameter."""
+    outcomes = {"accepted": 0, "rejected": 0}
+    valid_text = toml_text(VALID_CASE)
+    contents = st.one_of(
+        case_documents().map(toml_text),
+        case_documents().map(toml_text),
+        mutated_text(valid_text),
+        garbage_bytes,
+    )
+
+    @settings(max_examples=examples(TOML_QUOTA))
+    @given(content=contents)
+    def check(content):
+        path = _write(tmp_path, "case.toml", content)
+        outcome = assert_clean_outcome(*run_cli(["radial", "--case", str(path), "--json"]),
+                                       json_output=True)
+        outcomes[outcome] += 1
+
+    check()
+    total = sum(outcomes.values())
+    record("TOML case files", total)
+    assert total >= examples(TOML_QUOTA)
+    # The generator reaches both sides: valid documents are solved, broken ones refused.
+    assert outcomes["accepted"] >= 0.05 * total and outcomes["rejected"] >= 0.3 * total, outcomes
+
+
+# --------------------------------------------------------------------------------------------
+# Fuzz: strength CSV files through `toughcal grow --strength-field FILE`
+
+#: A small grow run (11 x 11 cells of 4 m; ~30 ms): what the strength field must fit.
+SMALL_GROW = ["grow", "--case", "toughness", "--element-size", "4", "--domain-size", "40",
+              "--time", "30", "--json", "--quiet"]
+CSV_QUOTA = 700
+
+
+def _small_grow_mesh():
+    from toughcal.cases import build_case, builtin_case_parameters
+    from toughcal.growth.runner import ToughnessRunSpec, resolve_run_spec
+    from toughcal.mesh.factory import MeshSpec, build_mesh
+
+    case = build_case({**builtin_case_parameters("toughness"), "time": 30.0})
+    spec = resolve_run_spec(case, ToughnessRunSpec(
+        mesh=MeshSpec(kind="square", element_size=4.0, domain_size=40.0)))
+    return case, build_mesh(spec.mesh)
+
+
+_csv_tokens = st.one_of(
+    st.sampled_from(["", "nan", "inf", "-inf", "1e400", "-1", "0", "abc", "1,2", '"', "0x1f",
+                     "1e-400", "12.5", " 7 ", "1_0", "\x00", "\u00e9"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(-(10**20), 10**20).map(str),
+    st.text(max_size=6),
+)
+
+
+@st.composite
+def strength_csv_texts(draw, valid_text: str) -> str:
+    """A strength CSV edited from a valid one, row by row (cells replaced, rows dropped,
+    duplicated or shuffled, columns dropped, swapped or added, the header edited)."""
+    rows = [line.split(",") for line in valid_text.splitlines()]
+    for _ in range(draw(st.integers(1, 4))):
+        operation = draw(st.sampled_from(
+            ["cell", "cell", "cell", "drop_row", "duplicate_row", "swap_rows", "drop_column",
+             "swap_columns", "add_column", "header", "blank", "shift"]))
+        row = draw(st.integers(0, len(rows) - 1)) if rows else 0
+        if not rows:
+            rows = [[draw(_csv_tokens)]]
+        elif operation == "cell" and rows[row]:
+            column = draw(st.integers(0, len(rows[row]) - 1))
+            rows[row][column] = draw(_csv_tokens)
+        elif operation == "drop_row":
+            rows.pop(row)
+        elif operation == "duplicate_row":
+            rows.insert(row, list(rows[row]))
+        elif operation == "swap_rows":
+            other = draw(st.integers(0, len(rows) - 1))
+            rows[row], rows[other] = rows[other], rows[row]
+        elif operation == "drop_column" and rows[0]:
+            column = draw(st.integers(0, len(rows[0]) - 1))
+            rows = [[cell for index, cell in enumerate(r) if index != column] for r in rows]
+        elif operation == "swap_columns" and len(rows[0]) > 1:
+            a, b = draw(st.integers(0, len(rows[0]) - 1)), draw(st.integers(0, len(rows[0]) - 1))
+            rows = [r[:] for r in rows]
+            for r in rows:
+                if max(a, b) < len(r):
+                    r[a], r[b] = r[b], r[a]
+        elif operation == "add_column":
+            rows = [r + [draw(_csv_tokens)] for r in rows]
+        elif operation == "header":
+            rows[0] = draw(st.lists(st.sampled_from(
+                ["element_id", "x", "y", "area", "tensile_strength", "id", "", " x "]),
+                max_size=7))
+        elif operation == "blank":
+            rows.insert(row, [])
+        elif operation == "shift":  # a small change of a position or an area
+            if row > 0 and len(rows[row]) >= 4:
+                column = draw(st.integers(1, 3))
+                try:
+                    value = float(rows[row][column])
+                except ValueError:
+                    continue
+                rows[row][column] = repr(value * (1 + draw(st.floats(-1e-2, 1e-2))) + 1e-9)
+    return "\n".join(",".join(r) for r in rows) + "\n"
+
+
+def test_generated_strength_fields_never_give_a_traceback(tmp_path):
+    """Strength CSVs edited from a valid one, mutated text and raw bytes: `toughcal grow
+    --strength-field FILE` runs (valid field) or exits 2 naming the file, line and column."""
+    from toughcal.strength import strength_csv_text, uniform_strength
+
+    case, mesh = _small_grow_mesh()
+    strength = uniform_strength(mesh, case.rock.toughness, 1.0)
+    valid_text = strength_csv_text(mesh, strength)
+    outcomes = {"accepted": 0, "rejected": 0}
+    contents = st.one_of(
+        strength_csv_texts(valid_text),
+        strength_csv_texts(valid_text),
+        strength_csv_texts(valid_text),
+        mutated_text(valid_text),
+        garbage_bytes,
+    )
+    code, out, err = run_cli([*SMALL_GROW])
+    reference = json.loads(out)
+
+    @settings(max_examples=examples(CSV_QUOTA))
+    @given(content=contents)
+    def check(content):
+        path = _write(tmp_path, "field.csv", content)
+        code, out, err = run_cli([*SMALL_GROW, "--strength-field", str(path)])
+        outcome = assert_clean_outcome(code, out, err, json_output=True)
+        outcomes[outcome] += 1
+        if outcome == "rejected":
+            assert "strength_field" in err, err
+        elif content == valid_text:  # the field of the uniform rule gives the rule's run
+            assert json.loads(out)["broken_elements"] == reference["broken_elements"]
+
+    check()
+    total = sum(outcomes.values())
+    record("strength CSV files", total)
+    assert total >= examples(CSV_QUOTA)
+    assert outcomes["accepted"] >= 0.02 * total and outcomes["rejected"] >= 0.3 * total, outcomes
+
+
+# --------------------------------------------------------------------------------------------
+# Fuzz: mesh files through `toughcal grow --mesh FILE`
+
+MESH_QUOTA = 300
+MESH_GROW = ["grow", "--case", "toughness", "--time", "30", "--json", "--quiet"]
+
+
+def _obj_text(points: np.ndarray, faces: list[list[int]]) -> str:
+    """Wavefront OBJ (1-based face indices), the simplest text format meshio reads."""
+    lines = [f"v {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in points]
+    lines += ["f " + " ".join(str(index + 1) for index in face) for face in faces]
+    return "\n".join(lines) + "\n"
+
+
+def _valid_mesh_arrays():
+    _, mesh = _small_grow_mesh()
+    points = np.column_stack([mesh.vertices, np.zeros(mesh.n_vertices)])
+    return points, [list(row) for row in mesh.cells]
+
+
+_coordinates = st.one_of(
+    st.floats(-60.0, 60.0),
+    st.sampled_from([0.0, float("nan"), float("inf"), 1e300, -1e60, 1e-300, 22.0]),
+)
+
+
+@st.composite
+def mesh_files(draw, points: np.ndarray, faces: list[list[int]]) -> tuple[str, bytes]:
+    """(suffix, content): the valid grid edited (vertices moved, made non-finite, lifted out
+    of plane; faces dropped, duplicated, reversed, re-indexed out of range, shortened), written
+    as OBJ or by meshio as VTU/VTK with some cells of other types; or garbage bytes."""
+    kind = draw(st.sampled_from(["obj", "obj", "obj", "meshio", "garbage", "text"]))
+    if kind == "garbage":
+        return draw(st.sampled_from([".obj", ".vtu", ".vtk", ".msh", ".stl", ".xyz"])), draw(
+            garbage_bytes)
+    points = points.copy()
+    faces = [list(face) for face in faces]
+    for _ in range(draw(st.integers(0, 4))):
+        operation = draw(st.sampled_from(
+            ["move", "move", "lift", "drop", "duplicate", "reverse", "index", "shorten",
+             "scale", "add_point"]))
+        if operation == "move":
+            index = draw(st.integers(0, len(points) - 1))
+            points[index, draw(st.integers(0, 1))] = draw(_coordinates)
+        elif operation == "lift":
+            points[draw(st.integers(0, len(points) - 1)), 2] = draw(st.floats(-5.0, 5.0))
+        elif operation == "drop" and len(faces) > 1:
+            faces.pop(draw(st.integers(0, len(faces) - 1)))
+        elif operation == "duplicate":
+            faces.append(list(faces[draw(st.integers(0, len(faces) - 1))]))
+        elif operation == "reverse":
+            index = draw(st.integers(0, len(faces) - 1))
+            faces[index] = faces[index][::-1]
+        elif operation == "index":
+            face = faces[draw(st.integers(0, len(faces) - 1))]
+            face[draw(st.integers(0, len(face) - 1))] = draw(st.integers(-3, len(points) + 3))
+        elif operation == "shorten":
+            index = draw(st.integers(0, len(faces) - 1))
+            faces[index] = faces[index][: draw(st.integers(1, 3))]
+        elif operation == "scale":
+            points = points * draw(st.sampled_from([1e-60, 1e-3, 1e3, 1e60, -1.0]))
+        else:
+            points = np.vstack([points, [draw(_coordinates), draw(_coordinates), 0.0]])
+    if kind == "obj":
+        return ".obj", _obj_text(points, faces).encode()
+    if kind == "text":
+        return ".obj", draw(mutated_text(_obj_text(points, faces))).encode("utf-8",
+                                                                         "surrogatepass")
+    import meshio
+
+    blocks = []
+    quads = [face for face in faces if len(face) == 4 and all(0 <= i < len(points) for i in face)]
+    if quads:
+        blocks.append(("quad", np.array(quads)))
+    extra = draw(st.sampled_from([None, "line", "triangle", "tetra", "vertex"]))
+    if extra is not None:
+        size = {"line": 2, "triangle": 3, "tetra": 4, "vertex": 1}[extra]
+        blocks.append((extra, np.arange(size).reshape(1, size) % max(len(points), 1)))
+    suffix = draw(st.sampled_from([".vtu", ".vtk"]))
+    buffer = io.BytesIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        try:
+            meshio.write_points_cells(buffer, points, blocks, file_format=suffix[1:])
+        except Exception:  # meshio refuses some arrays; then the file is what it wrote so far
+            pass
+    return suffix, buffer.getvalue()
+
+
+def test_generated_mesh_files_never_give_a_traceback(tmp_path):
+    """Mesh files edited from a valid grid (OBJ, VTU, VTK) and garbage: `toughcal grow --mesh
+    FILE` runs (valid mesh) or exits 2 naming the mesh file, cell or vertex."""
+    points, faces = _valid_mesh_arrays()
+    outcomes = {"accepted": 0, "rejected": 0}
+
+    @settings(max_examples=examples(MESH_QUOTA))
+    @given(file=mesh_files(points, faces))
+    def check(file):
+        suffix, content = file
+        path = _write(tmp_path, f"mesh{suffix}", content)
+        code, out, err = run_cli([*MESH_GROW, "--mesh", str(path)])
+        outcomes[assert_clean_outcome(code, out, err, json_output=True)] += 1
+
+    check()
+    total = sum(outcomes.values())
+    record("mesh files", total)
+    assert total >= examples(MESH_QUOTA)
+    assert outcomes["accepted"] >= 0.02 * total and outcomes["rejected"] >= 0.3 * total, outcomes
+
+
+# --------------------------------------------------------------------------------------------
+# Fuzz: command lines of radial, grow and strength
+
+COMMAND_LINE_QUOTA = 400
+_BAD_TOKENS = ["nan", "inf", "-inf", "-1", "0", "abc", "", "1e400", "1e-60", "1e60", "-0",
+               "1,2", "0x10", "--json"]
+_CASE_TOKENS = {
+    "--case": ["toughness", "viscosity", "transition", "paper", "/nonexistent.toml"],
+    "--youngs-modulus": ["5e9", "1e101"], "--plane-strain-modulus": ["5e9", "2e10"],
+    "--poisson-ratio": ["0.3", "0.5", "-1", "0.4999", "-0.99"],
+    "--toughness": ["1e6", "1e-101"], "--scaled-toughness": ["3e6", "1e7"],
+    "--viscosity": ["1e-3", "1e3"], "--scaled-viscosity": ["0.01", "0.2"],
+    "--leak-off": ["0", "1e-5", "-1e-5"], "--injection-rate": ["0.01", "1e-5"],
+    "--time": ["30", "10", "1e-30", "1e101"],
+    "--confining-stress": ["20e6", "0", "1e9"], "--pore-pressure": ["10e6", "0", "30e6"],
+}
+_GROW_TOKENS = {
+    **_CASE_TOKENS,
+    "--final-time": ["30", "5"], "--final-radius": ["10", "0.1", "1e60"],
+    "--ahead-pressure": ["fracture", "pore", "both"],
+    "--mesh": ["square", "rotated", "perturbed", "triangles", "polygons", "hexagons"],
+    "--element-size": ["4", "6"], "--domain-size": ["40", "60", "20"],
+    "--rotation": ["30", "720"], "--perturbation": ["0.1", "0.5"],
+    "--seed": ["0", "3", "-2", "1.5"],
+    "--injection-point": ["0,0", "4,4", "1;2", "nan,0", "0,1e60", "100,100", "1,2,3"],
+    "--strength": ["uniform", "calibrated", "corrected", "none"],
+    "--strength-factor": ["0.9", "1.2"], "--strength-field": ["/nonexistent.csv"],
+    "--response": ["auto", "direct", "iterative", "sparse"],
+}
+_RADIAL_TOKENS = {**_CASE_TOKENS, "--times": ["10,100", "0,1", "a,b", "1e101", ",", "5,5"]}
+_STRENGTH_TOKENS = {
+    **_CASE_TOKENS,
+    "--element-size": ["2", "0.5"], "--fracture-radius": ["40", "1", "1e60"],
+    "--mesh": ["square", "triangles", "polygons", "perturbed", "hexagons"],
+    "--ahead-pressure": ["fracture", "pore"], "--strength": ["calibrated", "corrected"],
+    "--relation": ["/nonexistent.json"],
+}
+COMMANDS = {
+    "radial": (["radial", "--case", "toughness", "--json"], _RADIAL_TOKENS),
+    "grow": ([*SMALL_GROW], _GROW_TOKENS),
+    "strength": (["strength", "--case", "toughness", "--element-size", "2", "--json"],
+                 _STRENGTH_TOKENS),
+}
+
+
+@st.composite
+def command_lines(draw) -> list[str]:
+    """A subcommand's small valid command line with one to four flags set to values that are
+    valid, malformed or out of range."""
+    command = draw(st.sampled_from(sorted(COMMANDS)))
+    base, tokens = COMMANDS[command]
+    argv = list(base)
+    for flag in draw(st.lists(st.sampled_from(sorted(tokens)), min_size=1, max_size=4)):
+        value = draw(st.one_of(st.sampled_from(tokens[flag]), st.sampled_from(_BAD_TOKENS)))
+        argv += [flag, value] if not value.startswith("--") else [flag]
+    return argv
+
+
+def test_generated_command_lines_never_give_a_traceback():
+    """Flags of `radial`, `grow` and `strength` with valid, malformed and out-of-range values:
+    exit 0 with finite JSON, or 2 with one line."""
+    outcomes = {"accepted": 0, "rejected": 0}
+
+    @settings(max_examples=examples(COMMAND_LINE_QUOTA))
+    @given(argv=command_lines())
+    def check(argv):
+        outcomes[assert_clean_outcome(*run_cli(argv), json_output=True)] += 1
+
+    check()
+    total = sum(outcomes.values())
+    record("command lines", total)
+    assert total >= examples(COMMAND_LINE_QUOTA)
+    assert outcomes["accepted"] >= 0.05 * total and outcomes["rejected"] >= 0.3 * total, outcomes
