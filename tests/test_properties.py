@@ -16,6 +16,7 @@ Two kinds of property (hypothesis; profiles in conftest.py, example counts scale
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import json
 import math
@@ -23,6 +24,7 @@ import string
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -582,3 +584,322 @@ def test_generated_command_lines_never_give_a_traceback():
     record("command lines", total)
     assert total >= examples(COMMAND_LINE_QUOTA)
     assert outcomes["accepted"] >= 0.05 * total and outcomes["rejected"] >= 0.3 * total, outcomes
+
+
+# --------------------------------------------------------------------------------------------
+# Physics: the reference solutions over the parameter space
+
+#: The paper's toughness case (PHYSICS.md section 1): the centre of the eight decades.
+PAPER = {"plane_strain_modulus": 5e9, "scaled_toughness": 3e6, "scaled_viscosity": 0.01,
+         "injection_rate": 0.01, "time": 1000.0}
+
+
+def _decades(centre: float, half_width: float = 4.0):
+    """Log-uniform values over ``2 * half_width`` decades around ``centre``."""
+    return st.floats(-half_width, half_width).map(lambda exponent: centre * 10.0**exponent)
+
+
+def _times(centre: float = 1000.0):
+    """Three distinct increasing times within eight decades of ``centre``."""
+    return st.lists(_decades(centre), min_size=3, max_size=3, unique=True).map(sorted).filter(
+        lambda t: t[1] > t[0] * (1 + 1e-9) and t[2] > t[1] * (1 + 1e-9))
+
+
+def _case(parameters: dict):
+    from toughcal.cases import build_case
+
+    return build_case({"poisson_ratio": 0.0, **parameters})
+
+
+@functools.cache
+def _graded_rule(nodes: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre on rho = 1 - (1 - u)^2, graded to the tip where w ~ (1 - rho)^delta."""
+    x, weights = np.polynomial.legendre.leggauss(nodes)
+    u = 0.5 * (x + 1.0)
+    return 1.0 - (1.0 - u) ** 2, 0.5 * weights * 2.0 * (1.0 - u)
+
+
+def _stored_volume(solution, times: np.ndarray) -> np.ndarray:
+    """2 pi R^2 Int_0^1 w(rho) rho drho (quadrature error ~1e-14 for these profiles)."""
+    rho, weights = _graded_rule()
+    profile = solution.opening(times, rho)
+    return 2.0 * math.pi * solution.radius(times) ** 2 * (profile @ (weights * rho))
+
+
+def _check_solution(solution, times: np.ndarray, *, efficiency_one: bool, alpha_range,
+                    volume_tolerance: float) -> None:
+    """Finite, positive, increasing; opening profile >= 0, non-increasing, 0 at the front;
+    volume balance V = eta Q0 t."""
+    state = solution.state(times)
+    for name in ("radius", "opening_at_injection", "net_pressure_at_injection",
+                 "front_velocity", "efficiency", "alpha"):
+        values = getattr(state, name)
+        assert np.all(np.isfinite(values)) and np.all(values > 0), (name, values)
+    assert np.all(np.diff(state.radius) > 0)  # the fracture grows
+    assert np.all(np.diff(state.opening_at_injection) > 0)  # and opens at the well
+    assert np.all(state.efficiency <= 1.0 + 1e-12)
+    if efficiency_one:
+        np.testing.assert_allclose(state.efficiency, 1.0, rtol=1e-12)
+    else:
+        assert np.all(np.diff(state.efficiency) <= 1e-12)  # leak-off only takes fluid away
+    low, high = alpha_range
+    assert np.all(state.alpha >= low - 1e-9) and np.all(state.alpha <= high + 1e-9), state.alpha
+    rho = np.linspace(0.0, 1.0, 101)
+    profile = solution.opening(times, rho)
+    assert np.all(np.isfinite(profile)) and np.all(profile >= 0.0)
+    assert np.all(np.diff(profile, axis=1) <= 1e-12 * profile[:, :1])  # widest at the well
+    assert np.all(profile[:, -1] == 0.0)  # closed at the front
+    np.testing.assert_allclose(profile[:, 0], state.opening_at_injection, rtol=1e-12)
+    balance = _stored_volume(solution, times) / (state.efficiency * solution.injection_rate * times)
+    assert np.all(np.abs(balance - 1.0) < volume_tolerance), balance - 1.0
+
+
+@settings(max_examples=examples(150))
+@given(
+    modulus=_decades(PAPER["plane_strain_modulus"]),
+    toughness=_decades(PAPER["scaled_toughness"]),
+    viscosity=_decades(PAPER["scaled_viscosity"]),
+    rate=_decades(PAPER["injection_rate"]),
+    times=_times(),
+)
+def test_reference_solutions_are_finite_and_ordered_over_eight_decades(
+        modulus, toughness, viscosity, rate, times):
+    """K and M vertices and Dontsov (no leak-off), E', K', mu', Q0 and t each over eight decades
+    around the paper's toughness case.
+
+    Volume balance (2 pi R^2 Int w rho drho = Q0 t): K vertex and Dontsov are exact identities
+    of their profiles, checked to 1e-10 (quadrature ~1e-14); the M vertex's published
+    coefficients have four digits, so 5e-4 (measured 1.05e-4). Dontsov lies below both vertex
+    radii (each vertex neglects one of the two dissipations, so its fracture runs further:
+    R <= min(R_M, R_K) to 1e-9) and above half of the smaller (measured minimum 0.92 over
+    tau = 1e-40..1e40); it is within 0.1% of the K vertex for tau >= 1e9 and of 0.6944 L_m for
+    tau <= 1e-9 (PHYSICS.md section 6), and alpha = d ln R / d ln t stays in [2/5, 4/9].
+    """
+    from toughcal.materials import dimensionless_time
+    from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
+
+    case = _case({"plane_strain_modulus": modulus, "scaled_toughness": toughness,
+                  "scaled_viscosity": viscosity, "injection_rate": rate, "time": times[-1]})
+    t = np.asarray(times)
+    k_vertex, m_vertex, dontsov = KVertex(case), MVertex(case), DontsovSolution(case)
+    _check_solution(k_vertex, t, efficiency_one=True, alpha_range=(0.4, 0.4),
+                    volume_tolerance=1e-10)
+    _check_solution(m_vertex, t, efficiency_one=True, alpha_range=(4 / 9, 4 / 9),
+                    volume_tolerance=5e-4)
+    _check_solution(dontsov, t, efficiency_one=True, alpha_range=(0.4, 4 / 9),
+                    volume_tolerance=1e-10)
+    radius, r_k, r_m = dontsov.radius(t), k_vertex.radius(t), m_vertex.radius(t)
+    smaller = np.minimum(r_k, r_m)
+    assert np.all(radius <= smaller * (1 + 1e-9))
+    assert np.all(radius >= 0.5 * smaller)
+    for index, time in enumerate(t):
+        tau = dimensionless_time(case, float(time))
+        if tau >= 1e9:
+            assert abs(radius[index] / r_k[index] - 1) < 1e-3
+        if tau <= 1e-9:
+            assert abs(radius[index] / (r_m[index] * 0.6944 / 0.6955) - 1) < 1e-3
+
+
+@settings(max_examples=examples(30))
+@given(
+    modulus=_decades(PAPER["plane_strain_modulus"]),
+    toughness=_decades(PAPER["scaled_toughness"]),
+    viscosity=_decades(PAPER["scaled_viscosity"]),
+    rate=_decades(PAPER["injection_rate"]),
+    leak_off=_decades(1e-5),
+    times=_times(),
+)
+def test_dontsov_with_leak_off_is_finite_and_ordered_or_names_its_range(
+        modulus, toughness, viscosity, rate, leak_off, times):
+    """Dontsov with Carter leak-off, every parameter (C' too) over eight decades: either an
+    InputError naming leak_off and the phi range the solver supports, or a solution that is
+    finite and ordered (efficiency in (0, 1], non-increasing; alpha in [1/4, 4/9]; volume
+    balance V = eta Q0 t to 1e-10, an identity of the profile and the leak-off volume), below
+    the three vertex radii (M, K and the leak-off vertex, each of which neglects a sink of
+    energy or fluid: R <= min(R_M, R_K, R~) to 1e-9) and above half of the smallest (measured
+    minimum 0.72)."""
+    from toughcal.reference.radial import (
+        DontsovSolution,
+        KVertex,
+        MVertex,
+        leak_off_vertex_radius,
+    )
+    from toughcal.validation import InputError
+
+    case = _case({"plane_strain_modulus": modulus, "scaled_toughness": toughness,
+                  "scaled_viscosity": viscosity, "injection_rate": rate, "time": times[-1],
+                  "leak_off": leak_off / 2})
+    try:
+        dontsov = DontsovSolution(case)
+    except InputError as error:
+        assert error.parameter == "leak_off" and "1e-130..1e130" in str(error)
+        return
+    t = np.asarray(times)
+    _check_solution(dontsov, t, efficiency_one=False, alpha_range=(0.25, 4 / 9),
+                    volume_tolerance=1e-10)
+    smallest = np.minimum.reduce([KVertex(case).radius(t), MVertex(case).radius(t),
+                                  leak_off_vertex_radius(case, t)])
+    radius = dontsov.radius(t)
+    assert np.all(radius <= smallest * (1 + 1e-9)) and np.all(radius >= 0.5 * smallest)
+
+
+_inside = st.floats(-100.0, 100.0).map(lambda exponent: 10.0**exponent)
+_anywhere = st.one_of(  # three in four draws inside the supported range, the rest at its edges
+    _inside, _inside, _inside,
+    st.sampled_from([1e-100, 1e100, 9.99e-101, 1.01e100, 5e-324, 1.7e308, 1e-120, 1e120]),
+)
+
+
+@settings(max_examples=examples(300))
+@given(modulus=_anywhere, toughness=_anywhere, viscosity=_anywhere, rate=_anywhere,
+       time=_anywhere)
+def test_reference_solutions_cover_the_supported_range_or_name_it(
+        modulus, toughness, viscosity, rate, time):
+    """Anywhere in (and just beyond) the supported 1e-100..1e100 of every parameter: the three
+    solutions give finite positive radius, opening, pressure and velocity with R_D <=
+    min(R_M, R_K), or an InputError naming the parameter and the range."""
+    from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
+    from toughcal.validation import InputError
+
+    try:
+        case = _case({"plane_strain_modulus": modulus, "scaled_toughness": toughness,
+                      "scaled_viscosity": viscosity, "injection_rate": rate, "time": time})
+        solutions = [KVertex(case), MVertex(case), DontsovSolution(case)]
+    except InputError as error:
+        text = str(error)
+        assert error.parameter in ("plane_strain_modulus", "scaled_toughness", "toughness",
+                                   "scaled_viscosity", "viscosity", "injection_rate", "time")
+        assert "[1e-100, 1e+100]" in text or "finite" in text or "> 0" in text, text
+        supported = all(1e-100 <= value <= 1e100
+                        for value in (modulus, toughness, viscosity, rate, time))
+        assert not supported or "finite" in text or "> 0" in text, text
+        return
+    states = [solution.state(time) for solution in solutions]
+    for state in states:
+        for name in ("radius", "opening_at_injection", "net_pressure_at_injection",
+                     "front_velocity"):
+            value = getattr(state, name)
+            assert np.all(np.isfinite(value)) and np.all(value > 0), (name, value)
+    k_state, m_state, dontsov_state = states
+    assert dontsov_state.radius[0] <= min(k_state.radius[0], m_state.radius[0]) * (1 + 1e-9)
+
+
+# --------------------------------------------------------------------------------------------
+# Physics: the tensile-strength growth model over the parameter space
+
+
+@functools.cache
+def _dimensionless_growth(resolution: int) -> tuple[int, float, float]:
+    """(broken cells, R_eq/R_K, p_net/p_K) of the paper's toughness case at t = 1000 s with
+    d = R_K(t)/resolution: the numbers every scaled case must reproduce."""
+    summary = _growth_summary(PAPER, resolution, "fracture")[1]
+    return (summary["broken_elements"], summary["equivalent_radius"] / summary["reference_radius"],
+            summary["net_pressure"] / summary["reference_net_pressure"])
+
+
+def _growth_summary(parameters: dict, resolution: int, convention: str, **rock):
+    from toughcal.growth.runner import ToughnessRunSpec, run_toughness, toughness_summary
+    from toughcal.mesh.factory import MeshSpec
+    from toughcal.reference.radial import KVertex
+
+    case = _case({**parameters, **rock})
+    element_size = float(KVertex(case).radius(case.time)) / resolution
+    spec = ToughnessRunSpec(mesh=MeshSpec(kind="square", element_size=element_size),
+                            ahead_pressure=convention)
+    history = run_toughness(case, spec)
+    return history, toughness_summary(history, case)
+
+
+def _check_history(history) -> None:
+    """A growth history is finite and ordered: events in time, volume = Q0 t, the broken set
+    only grows, breaks at positive net pressure, openings >= 0 and only where broken."""
+    for name in ("event_volume", "event_time", "event_net_pressure", "event_net_pressure_after",
+                 "break_net_pressure", "snapshot_openings", "tensile_strength"):
+        assert np.all(np.isfinite(getattr(history, name))), name
+    assert np.all(np.diff(history.event_time) >= 0.0)
+    assert np.all(np.diff(history.event_broken_count) > 0)
+    assert np.all(np.diff(history.event_equivalent_radius()) > 0)
+    assert np.all(history.event_net_pressure[1:] > 0.0)
+    # A break lowers the pressure at the same volume (the fracture got more compliant).
+    assert np.all(history.event_net_pressure_after[1:] <= history.event_net_pressure[1:]
+                  * (1 + 1e-9))
+    assert history.final_net_pressure > 0 and math.isfinite(history.final_equivalent_radius)
+    openings = history.snapshot_openings[-1]
+    broken = history.broken_mask()
+    assert np.all(openings[broken] > 0.0) and np.all(openings[~broken] == 0.0)
+
+
+@settings(max_examples=examples(80))
+@given(
+    modulus=_decades(PAPER["plane_strain_modulus"]),
+    toughness=_decades(PAPER["scaled_toughness"]),
+    rate=_decades(PAPER["injection_rate"]),
+    time=_decades(PAPER["time"]),
+    resolution=st.sampled_from([6, 8, 10]),
+)
+def test_growth_is_finite_ordered_and_scale_free_over_eight_decades(
+        modulus, toughness, rate, time, resolution):
+    """The uniform-pressure tensile-strength model (a = 1, fracture convention), E', K', Q0 and t
+    each over eight decades, d = R_K(t)/resolution: a finite, ordered history, and the same
+    dimensionless result as the paper's case. The model has no length or pressure scale of its
+    own (sigma_t = K_Ic/sqrt(d), C ~ E'/d), so the broken cell count must be equal and R/R_K and
+    p/p_K agree to 1e-9 (round-off only; the 1e-9 tie tolerance keeps ties together)."""
+    parameters = {"plane_strain_modulus": modulus, "scaled_toughness": toughness,
+                  "scaled_viscosity": 0.01, "injection_rate": rate, "time": time}
+    history, summary = _growth_summary(parameters, resolution, "fracture")
+    _check_history(history)
+    assert history.status == "final_time"
+    count, radius_ratio, pressure_ratio = _dimensionless_growth(resolution)
+    assert summary["broken_elements"] == count
+    assert summary["equivalent_radius"] / summary["reference_radius"] == pytest.approx(
+        radius_ratio, rel=1e-9)
+    assert summary["net_pressure"] / summary["reference_net_pressure"] == pytest.approx(
+        pressure_ratio, rel=1e-9)
+
+
+@settings(max_examples=examples(50))
+@given(
+    modulus=_decades(PAPER["plane_strain_modulus"]),
+    toughness=_decades(PAPER["scaled_toughness"]),
+    rate=_decades(PAPER["injection_rate"]),
+    confining=_decades(20e6),
+    pore_fraction=st.floats(0.0, 1.0),
+    resolution=st.sampled_from([6, 8]),
+)
+def test_growth_in_the_pore_convention_is_finite_and_ordered(
+        modulus, toughness, rate, confining, pore_fraction, resolution):
+    """The pore convention brings in sigma0 - p_pore (eight decades of sigma0, p_pore anywhere
+    below it): the history stays finite and ordered, and the first break comes no earlier than
+    in the fracture convention: from the same initial disc, cell j breaks at p = (sigma_t +
+    sigma0 - p_pore)/s_j instead of sigma_t/(s_j + 1), never less (s_j > 0)."""
+    parameters = {"plane_strain_modulus": modulus, "scaled_toughness": toughness,
+                  "scaled_viscosity": 0.01, "injection_rate": rate, "time": 1000.0}
+    rock = {"confining_stress": confining, "pore_pressure": pore_fraction * confining}
+    pore, pore_summary = _growth_summary(parameters, resolution, "pore", **rock)
+    _check_history(pore)
+    assert pore.status in ("final_time", "boundary")
+    fracture, _ = _growth_summary(parameters, resolution, "fracture", **rock)
+    if pore.n_events:
+        assert pore.event_volume[1] >= fracture.event_volume[1] * (1 - 1e-12)
+
+
+@settings(max_examples=examples(60))
+@given(modulus=_inside, toughness=_inside, rate=_inside, time=_inside)
+def test_growth_over_the_supported_range_is_scale_free_or_names_the_length_range(
+        modulus, toughness, rate, time):
+    """E', K', Q0 and t anywhere in the reference's 1e-100..1e100: the run reproduces the
+    paper's dimensionless result, or the fracture is too large or too small for a mesh and an
+    InputError names the length and the range meshes support (1e-50..1e50 m)."""
+    from toughcal.validation import InputError
+
+    parameters = {"plane_strain_modulus": modulus, "scaled_toughness": toughness,
+                  "scaled_viscosity": 1.0, "injection_rate": rate, "time": time}
+    try:
+        history, summary = _growth_summary(parameters, 8, "fracture")
+    except InputError as error:
+        assert error.parameter in ("element_size", "domain_size", "mesh.vertices",
+                                   "mesh element size"), str(error)
+        assert "1e-50, 1e+50" in str(error) or "1e+50" in str(error), str(error)
+        return
+    _check_history(history)
+    assert summary["broken_elements"] == _dimensionless_growth(8)[0]
