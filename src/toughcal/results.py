@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .validation import InputError
+from .validation import InputError, SolverError
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -34,6 +34,7 @@ __all__ = [
     "circularity",
     "atomic_write_bytes",
     "atomic_savez",
+    "atomic_savefig",
 ]
 
 SCHEMA_VERSION = 1
@@ -78,12 +79,20 @@ def circularity(radii: np.ndarray) -> float:
     return float(np.min(radii)) / largest if largest > 0 else 0.0
 
 
+def _default_file_mode() -> int:
+    """The mode ``open`` would give a new file: 0666 minus the process umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same directory and a rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
+        os.chmod(temporary, _default_file_mode())  # mkstemp makes 0600; a file gets 0666 - umask
         with os.fdopen(handle, "wb") as stream:
             stream.write(data)
             stream.flush()
@@ -103,6 +112,28 @@ def atomic_savez(path: str | Path, **arrays: np.ndarray) -> Path:
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays)
     return atomic_write_bytes(path, buffer.getvalue())
+
+
+def atomic_savefig(figure, path: str | Path, **options) -> Path:
+    """``figure.savefig`` made atomic (rendered in memory, then written by a rename): a run
+    killed while drawing leaves the previous figure or none, never half a PNG."""
+    import io
+
+    path = Path(path)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format=path.suffix.lstrip(".").lower() or "png", **options)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def _first_non_finite(value) -> str | None:
+    """Where a float array or scalar is NaN or infinite ("[i, j]" or ""), None if finite."""
+    array = np.asarray(value)
+    if array.dtype.kind not in "fc" or np.all(np.isfinite(array)):
+        return None
+    if array.ndim == 0:
+        return ""
+    first = np.argwhere(~np.isfinite(array))[0]
+    return "[" + ", ".join(str(int(i)) for i in first) + "]"
 
 
 @dataclass(frozen=True, eq=False)
@@ -312,13 +343,35 @@ class GrowthHistory:
         return radius[np.clip(index, 0, radius.size - 1)]
 
     # ------------------------------------------------------------------ persistence
+    def non_finite_field(self) -> str | None:
+        """The first field holding NaN or inf (e.g. ``"event_time[3]"``), None if all finite."""
+        for item in fields(self):
+            where = _first_non_finite(getattr(self, item.name))
+            if where is not None:
+                return f"{item.name}{where}"
+        return None
+
     def save(self, path: str | Path) -> Path:
-        """Write an ``.npz`` archive atomically (no pickles)."""
+        """Write an ``.npz`` archive atomically (no pickles).
+
+        A history holding NaN or inf anywhere (arrays, final values, metadata) is refused with a
+        :class:`~toughcal.validation.SolverError` naming the field: a result that is not a number
+        is never written as if it were one.
+        """
+        bad = self.non_finite_field()
+        if bad is not None:
+            raise SolverError(f"growth history not saved: {bad} is not finite (NaN or inf)")
+        try:
+            metadata = json.dumps(self.metadata, sort_keys=True, allow_nan=False)
+        except ValueError:
+            raise SolverError(
+                "growth history not saved: its metadata holds NaN or inf"
+            ) from None
         arrays: dict[str, np.ndarray] = {}
         for item in fields(self):
             value = getattr(self, item.name)
             if item.name == "metadata":
-                arrays["metadata"] = np.array(json.dumps(value, sort_keys=True))
+                arrays["metadata"] = np.array(metadata)
             elif isinstance(value, str):
                 arrays[item.name] = np.array(value)
             else:
@@ -331,11 +384,26 @@ class GrowthHistory:
         path = Path(path)
         try:
             with np.load(path, allow_pickle=False) as archive:
+                if not hasattr(archive, "files"):  # a bare .npy array, not an archive
+                    raise ValueError("not an .npz archive")
                 content = {name: archive[name] for name in archive.files}
-        except (OSError, ValueError) as error:
+        except Exception as error:  # a damaged archive raises many kinds of error
+            # (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError
+            # for a flipped version byte, ...): all are a file that is not a history.
             raise InputError(
-                "history", str(path), "must be a toughcal history .npz file", str(error)
+                "history", str(path), "must be a toughcal history .npz file",
+                f"{type(error).__name__}: {error}",
             ) from None
+        try:
+            return cls._from_arrays(content, path)
+        except (TypeError, ValueError) as error:  # arrays of the wrong shape or kind
+            raise InputError(
+                "history", str(path), "must be a toughcal history .npz file",
+                f"{type(error).__name__}: {error}",
+            ) from None
+
+    @classmethod
+    def _from_arrays(cls, content: dict[str, np.ndarray], path: Path) -> GrowthHistory:
         version = int(content.get("schema_version", -1))
         if version != SCHEMA_VERSION:
             raise InputError(
@@ -359,7 +427,11 @@ class GrowthHistory:
                 values[item.name] = int(raw)
             else:
                 values[item.name] = np.asarray(raw)
-        return cls(**values)
+        history = cls(**values)
+        bad = history.non_finite_field()
+        if bad is not None:
+            raise InputError("history", str(path), "must hold finite numbers", f"{bad} is not")
+        return history
 
     def summary(self) -> dict[str, Any]:
         """Final-state numbers for tables and JSON."""

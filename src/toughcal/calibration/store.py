@@ -239,6 +239,9 @@ def _atomic_file(target: Path) -> Iterator[Path]:
                                          dir=target.parent)
     os.close(handle)
     temporary_path = Path(temporary)
+    umask = os.umask(0)  # mkstemp makes the file private (0600); give it an ordinary file's mode
+    os.umask(umask)
+    os.chmod(temporary_path, 0o666 & ~umask)
     try:
         yield temporary_path
         with open(temporary_path, "rb+") as written:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import signal
 import sys
 from pathlib import Path
 
@@ -94,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
         )
     except SweepInterrupted as interrupted:
         print(f"toughcal: {interrupted}", file=sys.stderr)
-        return 130
+        return 128 + int(getattr(signal, interrupted.signal_name, signal.SIGINT))
     output = Path(args.output)
     for name, family in sorted(result.relation.families.items()):
         fit = family.fit
@@ -105,7 +106,9 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"wrote {output / 'relation.json'}, {output / 'verification.md'} and figures")
     if args.install_relation:
+        from ..results import atomic_write_bytes
+
         target = relation_data_path()
-        target.write_bytes((output / "relation.json").read_bytes())
+        atomic_write_bytes(target, (output / "relation.json").read_bytes())
         print(f"installed the relation in {target}")
     return 0

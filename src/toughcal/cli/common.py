@@ -12,7 +12,7 @@ import numpy as np
 
 from ..cases import CASE_PARAMETERS, build_case, case_parameters
 from ..materials import Case
-from ..validation import InputError
+from ..validation import InputError, SolverError
 
 __all__ = [
     "add_case_arguments",
@@ -118,21 +118,33 @@ def parse_point(parameter: str, text: str) -> tuple[float, float]:
     return x, y
 
 
-def to_jsonable(value: Any) -> Any:
+def to_jsonable(value: Any, *, strict: bool = False, where: str = "output") -> Any:
     """Convert numpy scalars/arrays and nested containers into JSON-ready Python objects.
 
-    Non-finite floats become ``None`` so that the output is strict JSON; callers must not
-    produce them in the first place for a quantity that has a value.
+    Non-finite floats become ``None`` so that the output is strict JSON; with ``strict`` they
+    raise :class:`~toughcal.validation.SolverError` naming the field instead (what the CLI's
+    JSON and summary files use: a quantity that has no value must say so with an explicit
+    ``None``, never by a NaN turned silently into null).
     """
     if isinstance(value, dict):
-        return {str(key): to_jsonable(item) for key, item in value.items()}
+        return {
+            str(key): to_jsonable(item, strict=strict, where=f"{where}.{key}")
+            for key, item in value.items()
+        }
     if isinstance(value, (list, tuple)):
-        return [to_jsonable(item) for item in value]
+        return [
+            to_jsonable(item, strict=strict, where=f"{where}[{index}]")
+            for index, item in enumerate(value)
+        ]
     if isinstance(value, np.ndarray):
-        return to_jsonable(value.tolist())
+        return to_jsonable(value.tolist(), strict=strict, where=where)
     if isinstance(value, (np.floating, float)):
         number = float(value)
-        return number if math.isfinite(number) else None
+        if math.isfinite(number):
+            return number
+        if strict:
+            raise SolverError(f"{where} = {number!r}: a non-finite result is never printed")
+        return None
     if isinstance(value, (np.integer,)):
         return int(value)
     if isinstance(value, np.bool_):
@@ -141,5 +153,6 @@ def to_jsonable(value: Any) -> Any:
 
 
 def print_json(document: dict[str, Any]) -> None:
-    json.dump(to_jsonable(document), sys.stdout, indent=2, allow_nan=False)
-    sys.stdout.write("\n")
+    """Print one strict JSON document; NaN or inf anywhere raises SolverError (exit 1)."""
+    text = json.dumps(to_jsonable(document, strict=True), indent=2, allow_nan=False)
+    sys.stdout.write(text + "\n")

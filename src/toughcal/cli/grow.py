@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
 import sys
+import threading
 import time as clock
 from pathlib import Path
 
@@ -18,7 +21,7 @@ from ..growth.runner import (
 )
 from ..mesh.factory import MESH_FAMILIES, MeshSpec
 from ..results import atomic_write_bytes
-from ..validation import InputError
+from ..validation import InputError, check_positive
 from .common import add_case_arguments, parse_point, print_json, resolve_case, to_jsonable
 from .progress import ProgressReporter
 
@@ -36,6 +39,14 @@ def register(subparsers) -> None:
     add_grow_arguments(parser)
     parser.add_argument(
         "--output", metavar="DIR", help="write history.npz, summary.json, figure.png"
+    )
+    parser.add_argument(
+        "--checkpoint-interval",
+        type=float,
+        default=20.0,
+        metavar="S",
+        help="with --output: save DIR/history.npz (status running) every S seconds of a long "
+        "run, so that a killed run leaves its finished events (default 20)",
     )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
@@ -180,12 +191,42 @@ def run_spec_from_args(args: argparse.Namespace) -> ToughnessRunSpec:
     )
 
 
+def _checkpoint_writer(directory: Path):
+    """The growth driver's checkpoint hook: DIR/history.npz (status "running"), atomically."""
+
+    def write(history) -> None:
+        directory.mkdir(parents=True, exist_ok=True)
+        history.save(directory / "history.npz")
+
+    return write
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt(received: list[int]):
+    """SIGTERM (batch schedulers, ``kill``) ends the run like Ctrl-C: the driver stops between
+    events and the history so far is written. The signal number is appended to ``received``.
+    Outside the main thread (no signal handlers there) this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        received.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _write_outputs(directory: Path, history, summary, case) -> None:
     directory.mkdir(parents=True, exist_ok=True)
     history.save(directory / "history.npz")
     atomic_write_bytes(
         directory / "summary.json",
-        json.dumps(to_jsonable(summary), indent=2, allow_nan=False).encode(),
+        json.dumps(to_jsonable(summary, strict=True), indent=2, allow_nan=False).encode(),
     )
     from ..report.plots import plot_growth
 
@@ -244,10 +285,16 @@ def run(args: argparse.Namespace) -> int:
     case = resolve_case(args)
     spec = run_spec_from_args(args)
     output = Path(args.output) if args.output else None
+    interval = check_positive("checkpoint_interval", args.checkpoint_interval, "s")
     reporter = ProgressReporter("growing", enabled=not args.quiet and not args.json)
     started = clock.perf_counter()
-    with reporter:
-        history = run_toughness(case, spec, progress=reporter.update)
+    received: list[int] = []
+    with reporter, _terminate_as_interrupt(received):
+        history = run_toughness(
+            case, spec, progress=reporter.update,
+            checkpoint=_checkpoint_writer(output) if output is not None else None,
+            checkpoint_interval=interval,
+        )
     summary = toughness_summary(history, case)
     summary["wall_time"] = clock.perf_counter() - started
     if history.status == "interrupted":
@@ -257,7 +304,7 @@ def run(args: argparse.Namespace) -> int:
             f"toughcal: interrupted; the history so far is in {directory / 'history.npz'}",
             file=sys.stderr,
         )
-        return 130
+        return 128 + (received[0] if received else signal.SIGINT)
     if output is not None:
         _write_outputs(output, history, summary, case)
     if args.json:

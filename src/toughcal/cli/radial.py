@@ -27,6 +27,7 @@ from ..materials import (
     scaled_viscosity,
 )
 from ..reference.radial import PRESSURE_SAMPLE_RHO, reference_solution
+from ..results import atomic_savefig
 from ..validation import InputError
 from .common import add_case_arguments, print_json, resolve_case
 
@@ -99,7 +100,7 @@ def _solution_fields(solution, time: float) -> dict[str, float]:
 def radial_summary(case: Case, time: float, solutions: dict[str, Any]) -> dict[str, Any]:
     """The JSON-ready summary at one time: regime, tau, the Dontsov fields and the vertices."""
     log_tau = log_dimensionless_time(case, time)
-    tau = math.exp(log_tau) if log_tau < 709.0 else math.inf  # inf -> null in JSON
+    tau = _exp_or_none(log_tau)  # null in JSON where it overflows (log10_tau is always there)
     summary: dict[str, Any] = {
         "time": time,
         "tau": tau,
@@ -133,8 +134,9 @@ def _case_record(case: Case) -> dict[str, Any]:
     return record
 
 
-def _exp_or_inf(log_value: float) -> float:
-    return math.exp(log_value) if log_value < 709.0 else math.inf
+def _exp_or_none(log_value: float) -> float | None:
+    """exp of a logarithm; None (JSON null) where it overflows, so that no inf is printed."""
+    return math.exp(log_value) if log_value < 709.0 else None
 
 
 def _time_was_given(args: argparse.Namespace) -> bool:
@@ -157,9 +159,9 @@ def run(args: argparse.Namespace) -> int:
     document: dict[str, Any] = {
         "command": "radial",
         "case": _case_record(case),
-        "transition_time": _exp_or_inf(log_transition_time(case)),
+        "transition_time": _exp_or_none(log_transition_time(case)),
         "log10_transition_time": log_transition_time(case) / math.log(10.0),
-        "leak_off_parameter": _exp_or_inf(log_phi) if log_phi > -math.inf else 0.0,
+        "leak_off_parameter": _exp_or_none(log_phi) if log_phi > -math.inf else 0.0,
         "pressure_sample_rho": PRESSURE_SAMPLE_RHO,
         "solution": "dontsov",
         "source": solutions["dontsov"].source,
@@ -298,6 +300,6 @@ def _plot(case: Case, solutions: dict[str, Any], times: list[float], path: Path)
         axis.grid(True, alpha=0.3)
         axis.legend()
     try:
-        figure.savefig(path, dpi=120)
+        atomic_savefig(figure, path, dpi=120)
     except OSError as error:
         raise InputError("plot", str(path), "must be a writable .png path", str(error)) from None

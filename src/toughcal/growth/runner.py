@@ -220,8 +220,15 @@ def run_toughness(
     case: Case,
     spec: ToughnessRunSpec,
     progress: Callable[[float, dict[str, float]], None] | None = None,
+    checkpoint: Callable[[GrowthHistory], None] | None = None,
+    checkpoint_interval: float = 20.0,
 ) -> GrowthHistory:
-    """Run the uniform-pressure tensile-strength model; the history carries its inputs."""
+    """Run the uniform-pressure tensile-strength model; the history carries its inputs.
+
+    ``checkpoint(history)`` receives the partial history (status ``running``) every
+    ``checkpoint_interval`` seconds of wall time (see ``grow_toughness_dominated``).
+    """
+    checkpoint_interval = check_positive("checkpoint_interval", checkpoint_interval, "s")
     mesh, response, strength, settings, spec = prepare_toughness_run(case, spec)
     metadata: dict[str, Any] = {
         "model": "toughness",
@@ -240,7 +247,8 @@ def run_toughness(
         "elasticity_model": spec.model,
     }
     return grow_toughness_dominated(
-        mesh, response, strength, settings, metadata=metadata, progress=progress
+        mesh, response, strength, settings, metadata=metadata, progress=progress,
+        checkpoint=checkpoint, checkpoint_interval=checkpoint_interval,
     )
 
 

@@ -234,6 +234,7 @@ def _grow(
         raise InputError("domain_size", "mesh", "must be larger than the initial broken disc")
     broken[initial] = True
     recorder.break_event[initial] = 0
+    recorder.events[0][4] = int(initial.size)  # event 0 is the initial disc
     response.add_broken(initial)
     broken_area = float(areas[initial].sum())
     front = _neighbours(mesh, initial)

@@ -10,6 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..results import atomic_savefig  # noqa: E402
+
 __all__ = ["plot_strength_factor", "plot_radius_errors", "plot_calibration"]
 
 
@@ -108,12 +110,12 @@ def plot_calibration(relation, pooled, fit_records, table, plan, output) -> list
     plot_strength_factor(relation, pooled, axes)
     figure.tight_layout()
     paths.append(output / "strength_factor.png")
-    figure.savefig(paths[-1], dpi=110)
+    atomic_savefig(figure, paths[-1], dpi=110)
     plt.close(figure)
     figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
     plot_radius_errors(table, plan.windows, left, right)
     figure.tight_layout()
     paths.append(output / "radius_error.png")
-    figure.savefig(paths[-1], dpi=110)
+    atomic_savefig(figure, paths[-1], dpi=110)
     plt.close(figure)
     return paths

@@ -97,7 +97,8 @@ def plot_growth(history, case, path: str | Path) -> Path:
     plot_radius_history(history, right, vertex.radius)
     right.set_title("R_eq(t) against the K vertex")
     figure.tight_layout()
-    path = Path(path)
-    figure.savefig(path, dpi=110)
+    from ..results import atomic_savefig
+
+    path = atomic_savefig(figure, path, dpi=110)
     plt.close(figure)
     return path
