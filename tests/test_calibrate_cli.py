@@ -14,6 +14,7 @@ import pytest
 
 from toughcal.calibration.store import SweepStore
 from toughcal.cli import main
+from toughcal.validation import InputError
 
 TINY = ["--quick", "--final-radius-cells", "12", "--quiet"]
 
@@ -47,8 +48,11 @@ def test_killed_calibration_resumes_without_losing_or_recomputing(tmp_path):
     try:
         while time.monotonic() < deadline and process.poll() is None:
             if store_path.exists():
-                with SweepStore(store_path, readonly=True) as store:
-                    records = store.records()
+                try:
+                    with SweepStore(store_path, readonly=True) as store:
+                        records = store.records()
+                except InputError:  # the file exists but its tables are not created yet
+                    records = []
                 finished_before = {r["key"]: r["finished"] for r in records
                                    if r["status"] == "finished"}
                 if len(finished_before) >= 2:

@@ -903,3 +903,105 @@ def test_growth_over_the_supported_range_is_scale_free_or_names_the_length_range
         return
     _check_history(history)
     assert summary["broken_elements"] == _dimensionless_growth(8)[0]
+
+
+# --------------------------------------------------------------------------------------------
+# Fuzz: the Python API's constructors and reference-solution methods
+
+API_QUOTA = 1000
+_ODD_ARGUMENTS = st.one_of(
+    st.sampled_from([None, True, "abc", "1.5", [1, 2], (1,), {"a": 1}, float("nan"),
+                     float("inf"), -1, 0, 1e300, -1e-300, 2**70, np.float32(1.0),
+                     np.array([1.0, 2.0]), np.array(3.0), np.array(["a", "b"]), object(), 1j,
+                     b"x", (0.0, float("nan")), [[0.0, 1.0]], "", "square", "fracture"]),
+    st.text(max_size=5),
+    st.integers(-5, 5),
+    st.floats(allow_nan=True, allow_infinity=True),
+)
+
+
+def _api_calls():
+    """name -> (callable, valid keyword arguments): the public constructors and builders."""
+    from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec
+    from toughcal.growth.toughness import ToughnessGrowthSettings
+    from toughcal.materials import Case, Fluid, Injection, Rock
+    from toughcal.mesh import square_grid
+    from toughcal.mesh.builders import perturbed_grid, rotated_grid
+    from toughcal.mesh.core import GridInfo, Mesh, PlaneTransform
+    from toughcal.mesh.factory import MeshSpec
+    from toughcal.mesh.unstructured import triangle_mesh, voronoi_mesh
+
+    case, _ = _small_grow_mesh()
+    return {
+        "Rock": (Rock, dict(youngs_modulus=5e9, toughness=1e6, poisson_ratio=0.3,
+                            confining_stress=1e6, pore_pressure=0.0)),
+        "Fluid": (Fluid, dict(viscosity=1e-3, leak_off=0.0)),
+        "Injection": (Injection, dict(injection_rate=0.01)),
+        "Case": (Case, dict(rock=case.rock, fluid=case.fluid, injection=case.injection,
+                            time=10.0, name="x")),
+        "MeshSpec": (MeshSpec, dict(kind="square", element_size=1.0, domain_size=10.0,
+                                    rotation=0.0, perturbation=0.1, seed=0)),
+        "StrengthSpec": (StrengthSpec, dict(rule="uniform", factor=1.0, field_path=None,
+                                            relation_path=None, convention=None)),
+        "ToughnessRunSpec": (ToughnessRunSpec, dict(
+            mesh=MeshSpec(), strength=StrengthSpec(), ahead_pressure="fracture",
+            injection_point=(0.0, 0.0), final_radius=None, snapshot_times=(), response="auto")),
+        "ToughnessGrowthSettings": (ToughnessGrowthSettings, dict(
+            injection_rate=0.01, final_time=10.0, final_radius=None, ahead_pressure="fracture",
+            confining_stress=0.0, pore_pressure=0.0, injection_point=(0.0, 0.0),
+            initial_radius=None, snapshot_times=(), tie_tolerance=1e-9, max_events=10)),
+        "GridInfo": (GridInfo, dict(shape=(3, 3), spacing=1.0, origin=(0.0, 0.0), rotation=0.0)),
+        "PlaneTransform": (PlaneTransform, dict(origin=np.zeros(3), basis=np.eye(3)[:, :2])),
+        "square_grid": (square_grid, dict(element_size=1.0, domain_size=9.0, center=(0.0, 0.0))),
+        "rotated_grid": (rotated_grid, dict(element_size=1.0, domain_size=9.0, rotation=0.3,
+                                            center=(0.0, 0.0))),
+        "perturbed_grid": (perturbed_grid, dict(element_size=1.0, domain_size=9.0, fraction=0.1,
+                                                seed=0, center=(0.0, 0.0))),
+        "triangle_mesh": (triangle_mesh, dict(element_size=1.0, domain_size=9.0,
+                                              center=(0.0, 0.0), seed=0, jitter=0.1,
+                                              backend="delaunay")),
+        "voronoi_mesh": (voronoi_mesh, dict(element_size=1.0, domain_size=9.0,
+                                            center=(0.0, 0.0), seed=0, jitter=0.1)),
+        "Mesh": (Mesh, dict(vertices=np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]),
+                            cells=np.array([[0, 1, 2, 3]]), kind="imported")),
+    }
+
+
+def test_generated_api_arguments_give_input_errors_only():
+    """Every public constructor and mesh builder with one argument replaced by a value of the
+    wrong type, shape or range, and the reference solutions' methods with odd times and rho:
+    the call succeeds or raises InputError, never another exception."""
+    from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
+    from toughcal.validation import InputError
+
+    calls = _api_calls()
+    case, _ = _small_grow_mesh()
+    solutions = [KVertex(case), MVertex(case), DontsovSolution(case)]
+    outcomes = {"accepted": 0, "rejected": 0}
+
+    @settings(max_examples=examples(API_QUOTA))
+    @given(name=st.sampled_from(sorted(calls) + ["reference"]), data=st.data())
+    def check(name, data):
+        value = data.draw(_ODD_ARGUMENTS, label="value")
+        if name == "reference":
+            solution = data.draw(st.sampled_from(solutions), label="solution")
+            method = data.draw(st.sampled_from(["radius", "state", "efficiency", "opening",
+                                                "net_pressure", "front_velocity"]))
+            arguments = [value] if method not in ("opening", "net_pressure") else data.draw(
+                st.sampled_from([[value, 0.5], [10.0, value]]))
+            call = lambda: getattr(solution, method)(*arguments)  # noqa: E731
+        else:
+            function, keywords = calls[name]
+            key = data.draw(st.sampled_from(sorted(keywords)), label="argument")
+            call = lambda: function(**{**keywords, key: value})  # noqa: E731
+        try:
+            call()
+            outcomes["accepted"] += 1
+        except InputError:
+            outcomes["rejected"] += 1
+
+    check()
+    total = sum(outcomes.values())
+    record("API arguments", total)
+    assert total >= examples(API_QUOTA)
+    assert outcomes["accepted"] >= 0.05 * total and outcomes["rejected"] >= 0.3 * total, outcomes

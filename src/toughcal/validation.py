@@ -8,7 +8,7 @@ the range it accepts. The CLI turns an ``InputError`` into a one-line message an
 from __future__ import annotations
 
 import math
-from numbers import Real
+from numbers import Integral, Real
 
 __all__ = [
     "InputError",
@@ -17,6 +17,9 @@ __all__ = [
     "check_nonnegative",
     "check_in_range",
     "check_finite",
+    "check_choice",
+    "check_integer",
+    "check_float_array",
 ]
 
 
@@ -90,3 +93,40 @@ def check_in_range(
         right = ")" if high_open else "]"
         raise InputError(parameter, value, f"must be in {left}{low:g}, {high:g}{right}")
     return number
+
+
+def check_choice(parameter: str, value: object, choices) -> str:
+    """One of the strings ``choices`` (anything else, of any type, is an InputError)."""
+    choices = tuple(choices)
+    if not isinstance(value, str) or value not in choices:
+        raise InputError(parameter, value, f"must be one of {', '.join(map(str, choices))}")
+    return value
+
+
+def check_integer(parameter: str, value: object, low: int | None = None) -> int:
+    """An integer (numpy integers too; not a bool, not a float), optionally >= ``low``."""
+    if isinstance(value, bool) or not isinstance(value, Integral):
+        raise InputError(parameter, value, "must be an integer" + (
+            f" >= {low}" if low is not None else ""))
+    if low is not None and value < low:
+        raise InputError(parameter, value, f"must be an integer >= {low}")
+    return int(value)
+
+
+def check_float_array(parameter: str, value: object, shape: tuple[int | None, ...]):
+    """A finite float64 array of ``shape`` (None: any length along that axis)."""
+    import numpy as np
+
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(parameter, type(value).__name__, "must be an array of numbers") from None
+    if array.ndim != len(shape) or any(
+        expected is not None and size != expected
+        for size, expected in zip(array.shape, shape, strict=True)
+    ):
+        text = "(" + ", ".join("n" if size is None else str(size) for size in shape) + ")"
+        raise InputError(parameter, array.shape, f"must have shape {text}")
+    if not np.all(np.isfinite(array)):
+        raise InputError(parameter, "non-finite entries", "must be finite numbers")
+    return array

@@ -20,7 +20,7 @@ from ..materials import Case, plane_strain_modulus, scaled_toughness
 from ..mesh.factory import MeshSpec, build_mesh
 from ..reference.radial import KVertex
 from ..results import GrowthHistory
-from ..validation import InputError, check_positive
+from ..validation import InputError, check_choice, check_float_array, check_positive
 from .response import DirectResponse, IterativeResponse
 from .toughness import AHEAD_PRESSURE_CONVENTIONS, ToughnessGrowthSettings, grow_toughness_dominated
 
@@ -60,11 +60,13 @@ class StrengthSpec:
     convention: str | None = None
 
     def __post_init__(self) -> None:
-        if self.rule not in STRENGTH_RULES:
-            raise InputError("strength", self.rule, f"must be one of {', '.join(STRENGTH_RULES)}")
+        check_choice("strength", self.rule, STRENGTH_RULES)
         check_positive("strength_factor", self.factor)
-        if self.convention not in (None, "fracture", "pore"):
-            raise InputError("convention", self.convention, "must be 'fracture' or 'pore'")
+        if self.convention is not None:
+            check_choice("convention", self.convention, ("fracture", "pore"))
+        for name in ("field_path", "relation_path"):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), str):
+                raise InputError(name, getattr(self, name), "must be a file path (text) or None")
         if (self.rule == "field") != (self.field_path is not None):
             raise InputError(
                 "strength_field", self.field_path, "is given with --strength-field only"
@@ -94,12 +96,17 @@ class ToughnessRunSpec:
             check_positive("block_size", self.block_size, "m")
         if self.joint_stiffness is not None:
             check_positive("joint_stiffness", self.joint_stiffness, "Pa/m")
-        if self.ahead_pressure not in AHEAD_PRESSURE_CONVENTIONS:
-            raise InputError("ahead_pressure", self.ahead_pressure, "must be 'fracture' or 'pore'")
-        if self.response not in RESPONSE_KINDS:
-            raise InputError(
-                "response", self.response, f"must be one of {', '.join(RESPONSE_KINDS)}"
-            )
+        check_choice("ahead_pressure", self.ahead_pressure, AHEAD_PRESSURE_CONVENTIONS)
+        check_choice("response", self.response, RESPONSE_KINDS)
+        for name, kind in (("mesh", MeshSpec), ("strength", StrengthSpec)):
+            if not isinstance(getattr(self, name), kind):
+                raise InputError(name, getattr(self, name), f"must be a {kind.__name__}")
+        point = check_float_array("injection_point", self.injection_point, (2,))
+        object.__setattr__(self, "injection_point", (float(point[0]), float(point[1])))
+        if isinstance(self.snapshot_times, str | bytes) or not np.iterable(self.snapshot_times):
+            raise InputError("snapshot_times", self.snapshot_times, "must be a sequence of times")
+        for time in self.snapshot_times:
+            check_positive("snapshot_times", time, "s")
         if self.final_radius is not None:
             check_positive("final_radius", self.final_radius, "m")
 

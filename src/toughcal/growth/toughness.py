@@ -32,7 +32,16 @@ import numpy as np
 
 from ..results import GrowthHistory, equivalent_radius
 from ..threads import single_threaded
-from ..validation import InputError, SolverError, check_nonnegative, check_positive
+from ..validation import (
+    InputError,
+    SolverError,
+    check_choice,
+    check_float_array,
+    check_in_range,
+    check_integer,
+    check_nonnegative,
+    check_positive,
+)
 from .response import ElasticResponse
 
 __all__ = [
@@ -82,19 +91,19 @@ class ToughnessGrowthSettings:
             object.__setattr__(
                 self, "final_radius", check_positive("final_radius", self.final_radius, "m")
             )
-        if self.ahead_pressure not in AHEAD_PRESSURE_CONVENTIONS:
-            raise InputError("ahead_pressure", self.ahead_pressure, "must be 'fracture' or 'pore'")
+        check_choice("ahead_pressure", self.ahead_pressure, AHEAD_PRESSURE_CONVENTIONS)
         check_nonnegative("confining_stress", self.confining_stress, "Pa")
         check_nonnegative("pore_pressure", self.pore_pressure, "Pa")
         if self.initial_radius is not None:
             check_positive("initial_radius", self.initial_radius, "m")
-        for time in self.snapshot_times:
-            check_positive("snapshot_times", time, "s")
-        object.__setattr__(
-            self, "snapshot_times", tuple(sorted(float(t) for t in self.snapshot_times))
-        )
-        if not 0.0 <= self.tie_tolerance < 1e-3:
-            raise InputError("tie_tolerance", self.tie_tolerance, "must be in [0, 1e-3)")
+        point = check_float_array("injection_point", self.injection_point, (2,))
+        object.__setattr__(self, "injection_point", (float(point[0]), float(point[1])))
+        if isinstance(self.snapshot_times, str | bytes) or not np.iterable(self.snapshot_times):
+            raise InputError("snapshot_times", self.snapshot_times, "must be a sequence of times")
+        times = [check_positive("snapshot_times", time, "s") for time in self.snapshot_times]
+        object.__setattr__(self, "snapshot_times", tuple(sorted(times)))
+        check_in_range("tie_tolerance", self.tie_tolerance, 0.0, 1e-3, high_open=True)
+        check_integer("max_events", self.max_events, 1)
 
 
 def initial_broken_disc(mesh, injection_point, radius: float) -> np.ndarray:

@@ -28,7 +28,10 @@ def _domain_sizes(domain_size) -> tuple[float, float]:
     if np.ndim(domain_size) == 0:
         size = check_length("domain_size", domain_size)
         return size, size
-    sizes = np.asarray(domain_size, dtype=float).ravel()
+    try:
+        sizes = np.asarray(domain_size, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise InputError("domain_size", domain_size, "must be a length or a pair (m)") from None
     if sizes.shape != (2,):
         raise InputError("domain_size", domain_size, "must be a length or a pair (m)")
     return (
@@ -38,7 +41,10 @@ def _domain_sizes(domain_size) -> tuple[float, float]:
 
 
 def _center(center) -> tuple[float, float]:
-    values = np.asarray(center, dtype=float).ravel()
+    try:
+        values = np.asarray(center, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise InputError("center", center, "must be a point (x, y) in metres") from None
     if values.shape != (2,):
         raise InputError("center", center, "must be a point (x, y) in metres")
     return check_finite("center[0]", values[0]), check_finite("center[1]", values[1])

@@ -21,7 +21,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..validation import InputError, check_positive
+from ..validation import (
+    InputError,
+    check_choice,
+    check_finite,
+    check_float_array,
+    check_integer,
+    check_positive,
+)
 
 __all__ = ["Mesh", "GridInfo", "PlaneTransform", "MESH_KINDS", "LENGTH_RANGE", "check_length"]
 
@@ -70,17 +77,18 @@ class GridInfo:
     rotation: float = 0.0
 
     def __post_init__(self):
-        nx, ny = (int(value) for value in self.shape)
-        if nx < 1 or ny < 1:
-            raise InputError("grid.shape", self.shape, "must be two integers >= 1")
-        if not (math.isfinite(self.spacing) and self.spacing > 0.0):
-            raise InputError("grid.spacing", self.spacing, "must be a finite number > 0 (m)")
-        if not math.isfinite(self.rotation):
-            raise InputError("grid.rotation", self.rotation, "must be a finite angle (radians)")
+        shape = self.shape
+        if not isinstance(shape, tuple | list) or len(shape) != 2:
+            if not (isinstance(shape, np.ndarray) and shape.shape == (2,)):
+                raise InputError("grid.shape", shape, "must be two integers >= 1")
+        nx, ny = (check_integer("grid.shape", value, 1) for value in shape)
+        spacing = check_positive("grid.spacing", self.spacing, "m")
+        rotation = check_finite("grid.rotation", self.rotation)
+        origin = check_float_array("grid.origin", self.origin, (2,))
         object.__setattr__(self, "shape", (nx, ny))
-        object.__setattr__(self, "origin", (float(self.origin[0]), float(self.origin[1])))
-        object.__setattr__(self, "spacing", float(self.spacing))
-        object.__setattr__(self, "rotation", float(self.rotation))
+        object.__setattr__(self, "origin", (float(origin[0]), float(origin[1])))
+        object.__setattr__(self, "spacing", spacing)
+        object.__setattr__(self, "rotation", rotation)
 
     @property
     def axes(self) -> np.ndarray:
@@ -116,8 +124,8 @@ class PlaneTransform:
     basis: np.ndarray
 
     def __post_init__(self):
-        origin = np.asarray(self.origin, dtype=np.float64).reshape(-1)
-        basis = np.asarray(self.basis, dtype=np.float64)
+        origin = check_float_array("transform.origin", self.origin, (None,))
+        basis = check_float_array("transform.basis", self.basis, (None, None))
         if origin.shape != (3,) or not np.all(np.isfinite(origin)):
             raise InputError("transform.origin", self.origin, "must be 3 finite coordinates (m)")
         if basis.shape != (3, 2) or not np.all(np.isfinite(basis)):
@@ -187,8 +195,7 @@ class Mesh:
 
     def __post_init__(self):
         vertices, cells = _check_arrays(self.vertices, self.cells)
-        if self.kind not in MESH_KINDS:
-            raise InputError("mesh.kind", self.kind, f"must be one of {', '.join(MESH_KINDS)}")
+        check_choice("mesh.kind", self.kind, MESH_KINDS)
         if self.grid is not None and not isinstance(self.grid, GridInfo):
             raise InputError("mesh.grid", type(self.grid).__name__, "must be a GridInfo or None")
         if self.transform is not None and not isinstance(self.transform, PlaneTransform):

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..validation import InputError, check_in_range, check_positive
+from ..validation import InputError, check_in_range, check_integer, check_positive
 from .builders import perturbed_grid, rotated_grid, square_grid
 from .core import Mesh
 from .io import read_mesh
@@ -42,6 +42,11 @@ class MeshSpec:
         return self.kind not in MESH_FAMILIES
 
     def __post_init__(self) -> None:
+        if not isinstance(self.kind, str):
+            raise InputError(
+                "mesh", self.kind, f"must be one of {', '.join(MESH_FAMILIES)} or a file path"
+            )
+        check_integer("seed", self.seed, 0)
         if not self.is_file:
             if self.element_size is not None:
                 check_positive("element_size", self.element_size, "m")

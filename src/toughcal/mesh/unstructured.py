@@ -33,7 +33,7 @@ import scipy.sparse
 import scipy.sparse.csgraph
 import scipy.spatial
 
-from ..validation import InputError, check_in_range
+from ..validation import InputError, check_choice, check_in_range
 from .builders import _center, _domain_sizes
 from .core import Mesh, check_length
 
@@ -51,6 +51,10 @@ def _check_seed(seed) -> int:
 def _domain(element_size, domain_size, center):
     d = check_length("element_size", element_size)
     size_x, size_y = _domain_sizes(domain_size)
+    if min(size_x, size_y) < d:  # a smaller box may hold no generator at all
+        raise InputError(
+            "domain_size", domain_size, f"must be at least one element size ({d:g} m) per side"
+        )
     if size_x * size_y / d**2 > 5e6:
         raise InputError(
             "domain_size / element_size", (size_x / d, size_y / d), "gives more than 5e6 cells"
@@ -133,8 +137,7 @@ def triangle_mesh(
     d, centre, lower, upper = _domain(element_size, domain_size, center)
     jitter = check_in_range("jitter", jitter, 0.0, 0.3)
     seed = _check_seed(seed)
-    if backend not in TRIANGLE_BACKENDS:
-        raise InputError("backend", backend, f"must be one of {', '.join(TRIANGLE_BACKENDS)}")
+    check_choice("backend", backend, TRIANGLE_BACKENDS)
     spacing = d * math.sqrt(4.0 / math.sqrt(3.0))  # equilateral triangle of area d^2
     if backend == "triangle":
         points, triangles = _triangle_backend(lower, upper, spacing)
