@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import io
+import itertools
 import json
 import math
 import string
@@ -391,7 +392,7 @@ def test_generated_strength_fields_never_give_a_traceback(tmp_path):
         outcome = assert_clean_outcome(code, out, err, json_output=True)
         outcomes[outcome] += 1
         if outcome == "rejected":
-            assert "strength_field" in err, err
+            assert "strength_field" in err, err  # the message names the file
         elif content == valid_text:  # the field of the uniform rule gives the rule's run
             assert json.loads(out)["broken_elements"] == reference["broken_elements"]
 
@@ -774,14 +775,17 @@ def test_reference_solutions_cover_the_supported_range_or_name_it(
                         for value in (modulus, toughness, viscosity, rate, time))
         assert not supported or "finite" in text or "> 0" in text, text
         return
-    states = [solution.state(time) for solution in solutions]
+    times = np.array([time * 1e-3, time, time * 1e3])  # evaluation beyond the case's time too
+    states = [solution.state(times) for solution in solutions]
     for state in states:
         for name in ("radius", "opening_at_injection", "net_pressure_at_injection",
                      "front_velocity"):
             value = getattr(state, name)
             assert np.all(np.isfinite(value)) and np.all(value > 0), (name, value)
     k_state, m_state, dontsov_state = states
-    assert dontsov_state.radius[0] <= min(k_state.radius[0], m_state.radius[0]) * (1 + 1e-9)
+    assert np.all(dontsov_state.radius
+                  <= np.minimum(k_state.radius, m_state.radius) * (1 + 1e-9))
+    assert np.all(np.diff(dontsov_state.radius) > 0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1005,3 +1009,95 @@ def test_generated_api_arguments_give_input_errors_only():
     record("API arguments", total)
     assert total >= examples(API_QUOTA)
     assert outcomes["accepted"] >= 0.05 * total and outcomes["rejected"] >= 0.3 * total, outcomes
+
+
+# --------------------------------------------------------------------------------------------
+# Fuzz: what `toughcal report` reads (sweep tables and stores, histories)
+
+REPORT_QUOTA = 300
+
+
+@pytest.fixture(scope="module")
+def report_inputs(tmp_path_factory):
+    """A tiny finished sweep (two growth points) as a store and its CSV export, and a history."""
+    from toughcal.calibration.store import SweepStore
+    from toughcal.calibration.sweep import ParameterGrid, run_sweep
+
+    directory = tmp_path_factory.mktemp("report-inputs")
+    grid = ParameterGrid({"mesh": ["square"], "final_radius_cells": [12.0],
+                          "element_size": [1.0, 2.0]})
+    run_sweep(grid, "toughcal.calibration.points:growth_point", directory / "sweep.sqlite",
+              workers=0, progress=False)
+    with SweepStore(directory / "sweep.sqlite", readonly=True) as store:
+        store.to_csv(directory / "sweep.csv")
+    code, _, _ = run_cli([*SMALL_GROW, "--output", str(directory / "run")])
+    assert code == 0
+    return {"csv": (directory / "sweep.csv").read_text(),
+            "sqlite": (directory / "sweep.sqlite").read_bytes(),
+            "npz": (directory / "run" / "history.npz").read_bytes()}
+
+
+@st.composite
+def damaged_bytes(draw, data: bytes) -> bytes:
+    """``data`` truncated, with bytes flipped or a block overwritten."""
+    data = bytearray(data)
+    for _ in range(draw(st.integers(1, 3))):
+        operation = draw(st.sampled_from(["truncate", "flip", "flip", "block"]))
+        if not data:
+            break
+        position = draw(st.integers(0, len(data) - 1))
+        if operation == "truncate":
+            del data[position:]
+        elif operation == "flip":
+            data[position] ^= draw(st.integers(1, 255))
+        else:
+            data[position: position + 64] = draw(st.binary(min_size=1, max_size=64))
+    return bytes(data)
+
+
+def test_generated_report_inputs_give_records_or_input_errors(tmp_path, report_inputs):
+    """Sweep CSV exports edited row by row and as text, damaged sweep stores and damaged
+    histories: the readers behind `toughcal report` return records / a history, or raise
+    InputError; a damaged file through `toughcal report` itself is exit 2."""
+    from toughcal.report.digest import load_history
+    from toughcal.report.files import read_sweep_records
+    from toughcal.validation import InputError
+
+    outcomes = {"accepted": 0, "rejected": 0}
+    inputs = st.one_of(
+        strength_csv_texts(report_inputs["csv"]).map(lambda text: (".csv", text.encode())),
+        mutated_text(report_inputs["csv"]).map(
+            lambda text: (".csv", text.encode("utf-8", "surrogatepass"))),
+        damaged_bytes(report_inputs["sqlite"]).map(lambda data: (".sqlite", data)),
+        damaged_bytes(report_inputs["npz"]).map(lambda data: (".npz", data)),
+        garbage_bytes.flatmap(lambda data: st.sampled_from(
+            [(".csv", data), (".npz", data), (".sqlite", data), (".parquet", data)])),
+    )
+
+    cases = itertools.count()
+
+    @settings(max_examples=examples(REPORT_QUOTA))
+    @given(file=inputs)
+    def check(file):
+        suffix, content = file
+        directory = tmp_path / f"case{next(cases)}"  # a store leaves -wal/-shm files beside it
+        directory.mkdir()
+        path = _write(directory, f"input{suffix}", content)
+        try:
+            if suffix == ".npz":
+                load_history(path)
+            else:
+                read_sweep_records(path)
+            outcomes["accepted"] += 1
+        except InputError:
+            outcomes["rejected"] += 1
+
+    check()
+    total = sum(outcomes.values())
+    record("report inputs", total)
+    assert total >= examples(REPORT_QUOTA)
+    assert outcomes["accepted"] >= 0.05 * total and outcomes["rejected"] >= 0.3 * total, outcomes
+    for suffix in (".npz", ".csv", ".sqlite"):
+        path = _write(tmp_path, f"damaged{suffix}", b"PK\x03\x04 not what it says")
+        code, out, err = run_cli(["report", str(path), "--output", str(tmp_path / "report")])
+        assert assert_clean_outcome(code, out, err, json_output=False) == "rejected"

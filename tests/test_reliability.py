@@ -525,3 +525,96 @@ def test_corrupted_history_files_are_input_errors(tmp_path):
         except InputError as error:
             assert error.parameter == "history"
     assert loaded < len(variants)
+
+
+# --------------------------------------------------------------------------------------------
+# Bad-input paths found by the fuzz tests (tests/test_properties.py), pinned as examples
+
+
+def _cli_error(capsys, argv: list[str]) -> str:
+    code = main(argv)
+    error = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in error and "Traceback" not in error, (code, error)
+    return error
+
+
+def test_unreadable_mesh_files_are_input_errors_not_meshio_exits(tmp_path, capsys):
+    """meshio prints and calls sys.exit(1) for some unreadable files (an empty .vtu)."""
+    for name, content in (("empty.vtu", b""), ("garbage.vtk", b"\x00\x01"), ("bad.obj", b"v x")):
+        path = tmp_path / name
+        path.write_bytes(content)
+        error = _cli_error(capsys, ["grow", "--case", "toughness", "--mesh", str(path)])
+        assert error.startswith("toughcal: error: mesh file = ")
+
+
+def test_overlapping_cells_that_share_no_edge_are_refused():
+    """A triangle drawn over two squares of a grid with the grid's own vertices: every other
+    check passes, and a centroid on its edge made the influence matrix infinite."""
+    from toughcal.mesh.io import mesh_from_points_and_cells
+
+    points = [[x, y] for x in (0.0, 1.0, 2.0) for y in (0.0, 1.0, 2.0)]
+    squares = [[0, 3, 4, 1], [1, 4, 5, 2], [3, 6, 7, 4], [4, 7, 8, 5]]
+    mesh_from_points_and_cells(points, squares)  # the grid itself is fine
+    with pytest.raises(InputError, match=r"mesh.cells\[\d\].*overlapping cell"):
+        mesh_from_points_and_cells(points, [*squares, [0, 6, 2]])
+
+
+def test_oversized_csv_fields_and_non_positive_strengths_are_input_errors(tmp_path, capsys):
+    from toughcal.strength import strength_csv_text, uniform_strength
+
+    small = ["grow", "--case", "toughness", "--element-size", "4", "--domain-size", "40",
+             "--time", "30"]
+    unclosed = tmp_path / "unclosed.csv"
+    unclosed.write_text("element_id,x,y,area,tensile_strength\n\"" + "9" * 200_000)
+    assert "field larger than field limit" in _cli_error(
+        capsys, [*small, "--strength-field", str(unclosed)])
+    from test_properties import _small_grow_mesh
+
+    case, mesh = _small_grow_mesh()
+    strength = uniform_strength(mesh, case.rock.toughness)
+    strength[60] = 0.0  # the central cell: breaks at zero injected volume
+    zero = tmp_path / "zero.csv"
+    zero.write_text(strength_csv_text(mesh, strength))
+    error = _cli_error(capsys, [*small, "--strength-field", str(zero)])
+    assert "strength_field" in error and "element 60" in error and "> 0 Pa" in error
+
+
+def test_damaged_report_inputs_are_input_errors(tmp_path, capsys):
+    """`toughcal report` on a damaged history, a CSV with more fields than its header, and a
+    CSV that is not a sweep export."""
+    damaged = tmp_path / "history.npz"
+    damaged.write_bytes(b"PK\x03\x04" + bytes(100))
+    assert "history = " in _cli_error(capsys, ["report", str(damaged), "--output",
+                                               str(tmp_path / "r")])
+    extra = tmp_path / "extra.csv"
+    extra.write_text("key,status,param_a\nk,finished,1,surplus\n")
+    assert "more fields than the header" in _cli_error(
+        capsys, ["report", str(extra), "--output", str(tmp_path / "r")])
+    foreign = tmp_path / "foreign.csv"
+    foreign.write_text("a,b\n")
+    assert "param_* columns" in _cli_error(
+        capsys, ["report", str(foreign), "--output", str(tmp_path / "r")])
+
+
+@pytest.mark.parametrize("arguments, expected", [
+    (["radial", "--case", "toughness", "--viscosity", "1e-300"], "scaled_viscosity = "),
+    (["radial", "--case", "toughness", "--time", "1e101"], "time = 1e+101: must be in"),
+    (["grow", "--case", "toughness", "--element-size", "abc"],
+     "element_size = 'abc': must be a number"),
+    (["grow", "--case", "toughness", "--seed", "1.5"], "seed = '1.5': must be an integer"),
+    (["grow", "--case", "toughness", "--ahead-pressure", "x"],
+     "ahead_pressure = 'x': must be one of 'fracture', 'pore'"),
+    (["grow", "--case", "toughness", "--time"], "time = None: needs a value"),
+    (["grow", "--case", "toughness", "--element-size", "1e-60"], "the range meshes support"),
+    (["strength", "--case", "toughness", "--element-size", "2", "--mesh", "hexagons"],
+     "mesh = 'hexagons': must be a mesh family or an existing mesh file"),
+])
+def test_command_line_messages_name_parameter_value_and_range(arguments, expected, capsys):
+    assert expected in _cli_error(capsys, arguments)
+
+
+def test_huge_mesh_coordinates_are_refused_before_any_overflow():
+    from toughcal.mesh.core import Mesh
+
+    with pytest.raises(InputError, match=r"within \+-1e\+50 m"):
+        Mesh(vertices=[[0.0, 0.0], [1e300, 0.0], [0.0, 1e300]], cells=[[0, 1, 2]])

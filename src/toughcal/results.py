@@ -281,6 +281,9 @@ class GrowthHistory:
         not reach have ``count`` 0 and no mean.
         """
         levels = self.volume_levels()
+        # A level at zero injected volume (pore convention, threshold <= 0) has no reference.
+        positive = levels["time"] > 0.0
+        levels = {name: values[positive] for name, values in levels.items()}
         rows = []
         if levels["time"].size:
             reference = np.asarray(reference_radius(levels["time"]), dtype=float)

@@ -321,6 +321,11 @@ class SweepStore:
                 tables = {"meta", "points"}
         if not {"meta", "points"} <= tables:
             raise sqlite3.DatabaseError("no 'meta' and 'points' tables: not a sweep store")
+        # A damaged file (disk, copy, editing) is refused here, by name, rather than by a
+        # DatabaseError deep inside a sweep or a report (the check reads every page once).
+        verdict = connection.execute("PRAGMA quick_check").fetchone()[0]
+        if verdict != "ok":
+            raise sqlite3.DatabaseError(f"integrity check failed: {verdict}")
         version = self._meta("schema_version")
         if version != str(SCHEMA_VERSION):
             raise InputError("store", str(self.path), f"must have schema version "

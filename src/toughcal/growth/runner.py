@@ -114,7 +114,15 @@ class ToughnessRunSpec:
 def _field_strength(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
     from ..strength import read_strength_field
 
-    return read_strength_field(spec.field_path, mesh)
+    strength = read_strength_field(spec.field_path, mesh)
+    if run.ahead_pressure == "fracture" and np.any(strength <= 0.0):
+        bad = int(np.flatnonzero(strength <= 0.0)[0])
+        raise InputError(
+            "strength_field", f"{spec.field_path}: element {bad}",
+            "tensile_strength must be > 0 Pa in the fracture convention (a strength <= 0 breaks "
+            "at zero injected volume)", repr(float(strength[bad])),
+        )
+    return strength
 
 
 def _uniform(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
@@ -264,6 +272,12 @@ def toughness_summary(history: GrowthHistory, case: Case) -> dict[str, Any]:
     vertex = KVertex(case)
     summary = history.summary()
     time = history.final_time
+    if not time > 0.0:
+        raise InputError(
+            "tensile_strength", f"{history.n_events} events at zero injected volume",
+            "must exceed -(confining_stress - pore_pressure) on the front in the pore convention "
+            "(else the fracture breaks through without any fluid)",
+        )
     reference = float(vertex.radius(time))
     radius = summary["equivalent_radius"]
     reference_pressure = float(vertex.net_pressure_at_injection(time))

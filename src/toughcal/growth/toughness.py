@@ -224,6 +224,14 @@ def _grow(
     if not np.all(np.isfinite(strength)):
         bad = int(np.flatnonzero(~np.isfinite(strength))[0])
         raise InputError("tensile_strength", f"cell {bad}", "must be finite for every cell")
+    if settings.ahead_pressure == "fracture" and np.any(strength <= 0.0):
+        # The element ahead carries the fracture's pressure: its effective stress p (s + 1) is
+        # never negative, and a strength <= 0 would break it at zero injected volume.
+        bad = int(np.flatnonzero(strength <= 0.0)[0])
+        raise InputError(
+            "tensile_strength", f"cell {bad}: {strength[bad]!r}",
+            "must be > 0 Pa in the fracture convention",
+        )
     element_size = float(mesh.element_size)
     injection_point = np.asarray(settings.injection_point, dtype=float)
     initial_radius = settings.initial_radius or 3.0 * element_size

@@ -214,6 +214,8 @@ class Mesh:
                 "d = sqrt(mean cell area)",
             )
         faces, face_vertices = _faces(cells, corner_counts)
+        if self.grid is None:  # a grid's cells are checked against GridInfo instead
+            _check_overlaps(vertices, cells, corner_counts, centroids)
         face_lengths = np.linalg.norm(
             vertices[face_vertices[:, 1]] - vertices[face_vertices[:, 0]], axis=1
         )
@@ -449,6 +451,45 @@ def _check_geometry(vertices, cells, corner_counts):
     # Polygon centroid by the shoelace formula.
     centroid = ((a + b) * cross[..., None]).sum(axis=1) / (3.0 * doubled_area[:, None])
     return areas, centroid + anchor[:, 0, :]
+
+
+def _check_overlaps(vertices, cells, corner_counts, centroids):
+    """Refuse cells that overlap: no cell's centroid may lie inside or on another cell.
+
+    (Cells sharing an edge are not enough to catch this: a cell drawn over its neighbours with
+    its own vertices passes every other check, and a centroid on another cell's edge makes the
+    hypersingular influence infinite.) Candidates are the centroids within each cell's
+    circumradius about its centroid (a k-d tree); each is tested against the cell's edges.
+    """
+    starts, ends, valid = _cell_edges(vertices, cells, corner_counts)
+    radii = np.where(valid, np.linalg.norm(starts - centroids[:, None, :], axis=2), 0.0).max(1)
+    if len(cells) < 2:
+        return
+    pairs = cKDTree(centroids).query_pairs(float(radii.max()) * (1.0 + 1e-9),
+                                           output_type="ndarray")
+    if len(pairs) == 0:
+        return
+    owner = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    point = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    distance = np.linalg.norm(centroids[point] - centroids[owner], axis=1)
+    near = distance <= radii[owner] * (1.0 + 1e-9)
+    owner, point = owner[near], point[near]
+    # Point inside (or on) convex cell `owner`: on the left of (or on) every edge, within a
+    # relative tolerance of the edge length times the cell size.
+    edge = ends[owner] - starts[owner]
+    offset = centroids[point][:, None, :] - starts[owner]
+    cross = edge[..., 0] * offset[..., 1] - edge[..., 1] * offset[..., 0]
+    tolerance = 1e-9 * np.linalg.norm(edge, axis=2) * radii[owner][:, None]
+    inside = np.all(~valid[owner] | (cross >= -tolerance), axis=1)
+    if np.any(inside):
+        first = int(np.flatnonzero(inside)[0])
+        cell, other = int(owner[first]), int(point[first])
+        raise InputError(
+            f"mesh.cells[{cell}]",
+            cells[cell, : corner_counts[cell]].tolist(),
+            f"is overlapping cell {other} (whose centroid lies inside or on it): cells must "
+            "not overlap",
+        )
 
 
 def _faces(cells, corner_counts):

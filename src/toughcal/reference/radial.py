@@ -119,6 +119,10 @@ class RadialState:
 #: logarithms of t_mk and phi) stays a normal double. Checked by tests/test_properties.py over
 #: the whole range.
 SUPPORTED_MAGNITUDES = (1e-100, 1e100)
+#: Times at which a solution may be evaluated (s): wider than a case's final time, so that the
+#: events of a run that ends at 1e-100 s still have a reference. Everything is computed in
+#: logarithms; with the parameters inside SUPPORTED_MAGNITUDES every output stays finite.
+EVALUATION_TIMES = (1e-300, 1e300)
 _SUPPORTED_TEXT = "(the range the reference solutions support)"
 
 
@@ -155,7 +159,7 @@ def _time_array(time) -> tuple[np.ndarray, bool]:
         raise InputError("time", time, "must be a scalar or a 1-D array of times (s)")
     if not np.all(np.isfinite(array)) or np.any(array <= 0.0):
         raise InputError("time", time, "must be finite and > 0 s")
-    low, high = SUPPORTED_MAGNITUDES
+    low, high = EVALUATION_TIMES
     if np.any(array < low) or np.any(array > high):
         raise InputError("time", time, f"must be in [{low:g}, {high:g}] s {_SUPPORTED_TEXT}")
     return np.atleast_1d(array), array.ndim == 0

@@ -62,9 +62,10 @@ def load_history(path: str | Path):
     try:
         with np.load(path, allow_pickle=False) as archive:
             kind = str(archive["history_kind"]) if "history_kind" in archive.files else ""
-    except (OSError, ValueError) as error:
+    except Exception as error:  # a damaged archive raises many kinds of error (zip, zlib, ...)
         raise InputError(
-            "history", str(path), "must be a toughcal history .npz file", str(error)
+            "history", str(path), "must be a toughcal history .npz file",
+            f"{type(error).__name__}: {error}",
         ) from None
     if kind == "hydraulic":
         try:

@@ -65,9 +65,9 @@ def _plain_log_axis(axis) -> None:
 
 
 def save_figure(figure, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=DPI)
+    from ..results import atomic_savefig
+
+    path = atomic_savefig(figure, path, dpi=DPI)  # a killed report never leaves half a PNG
     plt.close(figure)
     return path
 

@@ -14,6 +14,7 @@ import csv
 import datetime
 import json
 import math
+import sqlite3
 from pathlib import Path
 from typing import Any
 
@@ -90,6 +91,9 @@ def _records_from_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return records
 
 
+_EXTRA_FIELDS = "\0extra"  # csv.DictReader's key for fields beyond the header
+
+
 def read_sweep_records(path: str | Path) -> list[dict[str, Any]]:
     """The records (``parameters``, ``status``, ``results``) of a sweep store or exported table."""
     path = Path(path)
@@ -98,10 +102,17 @@ def read_sweep_records(path: str | Path) -> list[dict[str, Any]]:
         from ..calibration.store import SweepStore
 
         with SweepStore(path, readonly=True) as store:
-            return [
-                {"parameters": r["parameters"], "status": r["status"], "results": r["results"]}
-                for r in store.records()
-            ]
+            try:
+                return [
+                    {"parameters": r["parameters"], "status": r["status"],
+                     "results": r["results"]}
+                    for r in store.records()
+                ]
+            except (sqlite3.DatabaseError, ValueError) as error:  # damaged pages or records
+                raise InputError(
+                    "sweep store", str(path), "must be a readable toughcal sweep store",
+                    f"{type(error).__name__}: {error}",
+                ) from None
     if suffix == ".parquet":
         import pyarrow.parquet as pq
 
@@ -115,12 +126,19 @@ def read_sweep_records(path: str | Path) -> list[dict[str, Any]]:
     if suffix == ".csv":
         try:
             with path.open(newline="", encoding="utf-8") as stream:
-                rows = list(csv.DictReader(stream))
-        except (OSError, UnicodeDecodeError) as error:
+                reader = csv.DictReader(stream, restkey=_EXTRA_FIELDS)
+                rows = list(reader)
+                header = reader.fieldnames or []
+        except (OSError, UnicodeDecodeError, csv.Error) as error:
             raise InputError(
                 "sweep table", str(path), "must be a readable CSV", str(error)
             ) from None
-        if rows and not any(key.startswith("param_") for key in rows[0]):
+        for line, row in enumerate(rows, start=2):
+            if _EXTRA_FIELDS in row:
+                raise InputError(
+                    "sweep table", f"{path}: row {line}", "has more fields than the header"
+                )
+        if not any(str(key).startswith("param_") for key in header):
             raise InputError(
                 "sweep table", str(path), "must have param_* columns (a toughcal sweep export)"
             )

@@ -67,11 +67,12 @@ def plot_front(history, axes, reference_radius: float | None = None, margin: flo
 def plot_radius_history(history, axes, reference=None, label="model R_eq"):
     """The staircase R_eq(t) against a reference R(t) (a callable of time)."""
     time = history.event_time[1:]
-    radius = history.event_equivalent_radius()[1:]
+    every_radius = history.event_equivalent_radius()
+    radius = every_radius[1:]
     final = history.final_time
     axes.step(
         np.append(time, final),
-        np.append(radius, radius[-1] if radius.size else 0),
+        np.append(radius, radius[-1] if radius.size else every_radius[0]),  # the initial disc
         where="post",
         label=label,
     )
