@@ -289,7 +289,10 @@ class SweepStore:
             self._connection = sqlite3.connect(self.path, timeout=timeout, isolation_level=None)
         try:
             self._prepare()
-        except sqlite3.DatabaseError as error:
+        except InputError:
+            self._connection.close()
+            raise
+        except (sqlite3.DatabaseError, UnicodeDecodeError) as error:  # damaged text too
             self._connection.close()
             raise InputError("store", str(path), "must be a toughcal sweep store (SQLite) or a "
                              "path for a new one", detail=str(error)) from None
@@ -484,8 +487,14 @@ class SweepStore:
 
     def _record_from_row(self, row: tuple) -> dict:
         record = dict(zip(self._COLUMNS, row, strict=True))
-        record["parameters"] = json.loads(record["parameters"])
-        record["results"] = None if record["results"] is None else json.loads(record["results"])
+        try:
+            record["parameters"] = json.loads(record["parameters"])
+            record["results"] = (
+                None if record["results"] is None else json.loads(record["results"])
+            )
+        except (TypeError, ValueError) as error:  # a damaged record (the file was edited?)
+            raise InputError("store", str(self.path), "must hold readable point records",
+                             detail=f"point {record.get('key')!r}: {error}") from None
         return record
 
     def get(self, key: str) -> dict | None:

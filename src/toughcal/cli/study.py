@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import signal
 import sys
 import time as clock
 from pathlib import Path
@@ -71,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
                             command=_command(args))
     except StudyInterrupted as interrupted:
         print(f"toughcal: {interrupted}", file=sys.stderr)
-        return 130
+        return 128 + int(getattr(signal, interrupted.signal_name, signal.SIGINT))
     finally:
         display.close()
     if args.gallery:
