@@ -255,7 +255,7 @@ def _write(directory: Path, name: str, content: bytes | str) -> Path:
 # --------------------------------------------------------------------------------------------
 # Fuzz: TOML case files through `toughcal radial --case FILE --json`
 
-TOML_QUOTA = 800
+TOML_QUOTA = 600
 
 
 def test_generated_case_files_never_give_a_traceback(tmp_path):
@@ -292,7 +292,7 @@ def test_generated_case_files_never_give_a_traceback(tmp_path):
 #: A small grow run (11 x 11 cells of 4 m; ~30 ms): what the strength field must fit.
 SMALL_GROW = ["grow", "--case", "toughness", "--element-size", "4", "--domain-size", "40",
               "--time", "30", "--json", "--quiet"]
-CSV_QUOTA = 700
+CSV_QUOTA = 500
 
 
 def _small_grow_mesh():

@@ -204,7 +204,7 @@ def test_interrupted_calibration_keeps_finished_points_and_resumes(tmp_path, sig
 
 
 # --------------------------------------------------------------------------------------------
-# toughcal study: slot (the study command is written on branch `study`)
+# toughcal study (written on branch `study`; skipped where it is not merged)
 
 
 def _study_available() -> bool:
@@ -213,13 +213,12 @@ def _study_available() -> bool:
     return importlib.util.find_spec("toughcal.cli.study") is not None
 
 
-@pytest.mark.slow
 @pytest.mark.skipif(not _study_available(), reason="toughcal study is not on this branch yet")
 def test_interrupted_and_killed_study_resume_from_finished_pieces(tmp_path):
-    """SLOT for `toughcal study` (quick plan, about a minute): SIGINT once two pieces are on
+    """`toughcal study --quick` as a user runs it (about 30 s): SIGINT once two pieces are on
     disk, exit 130, every finished piece's record loads; SIGKILL of the re-run, the same; the
-    third run re-uses the finished pieces and completes. (The study's own tests interrupt
-    run_study in-process with a tiny plan: tests/test_study.py on branch study.)"""
+    third run re-uses the finished pieces and completes. (tests/test_study.py interrupts
+    run_study itself with a tiny plan and checks the resumed results against a fresh run.)"""
     output = tmp_path / "report"
     pieces = output / "pieces"
     arguments = ["study", "--quick", "--output", str(output), "--workers", "1", "--quiet"]
