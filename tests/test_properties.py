@@ -436,7 +436,7 @@ def mesh_files(draw, points: np.ndarray, faces: list[list[int]]) -> tuple[str, b
     as OBJ or by meshio as VTU/VTK with some cells of other types; or garbage bytes."""
     kind = draw(st.sampled_from(["obj", "obj", "obj", "meshio", "garbage", "text"]))
     if kind == "garbage":
-        return draw(st.sampled_from([".obj", ".vtu", ".vtk", ".msh", ".stl", ".xyz"])), draw(
+        return draw(st.sampled_from([".obj", ".vtu", ".vtk", ".msh", ".stl", ".csv"])), draw(
             garbage_bytes)
     points = points.copy()
     faces = [list(face) for face in faces]
@@ -463,7 +463,8 @@ def mesh_files(draw, points: np.ndarray, faces: list[list[int]]) -> tuple[str, b
             index = draw(st.integers(0, len(faces) - 1))
             faces[index] = faces[index][: draw(st.integers(1, 3))]
         elif operation == "scale":
-            points = points * draw(st.sampled_from([1e-60, 1e-3, 1e3, 1e60, -1.0]))
+            with np.errstate(over="ignore"):  # 1e300 * 1e60 -> inf: refused by the reader
+                points = points * draw(st.sampled_from([1e-60, 1e-3, 1e3, 1e60, -1.0]))
         else:
             points = np.vstack([points, [draw(_coordinates), draw(_coordinates), 0.0]])
     if kind == "obj":
@@ -491,18 +492,43 @@ def mesh_files(draw, points: np.ndarray, faces: list[list[int]]) -> tuple[str, b
     return suffix, buffer.getvalue()
 
 
+def _csv_mesh_text(points: np.ndarray, faces: list[list[int]]) -> str:
+    """The element-table CSV layout of toughcal.export.fracture_mesh (2-D corners)."""
+    lines = ["element_id,x,y,area," + ",".join(f"x{k},y{k}" for k in range(1, 5))]
+    for index, face in enumerate(faces):
+        corners = points[face, :2]
+        x, y = corners[:, 0], corners[:, 1]
+        cross = x * np.roll(y, -1) - np.roll(x, -1) * y
+        area = 0.5 * cross.sum()
+        cx = ((x + np.roll(x, -1)) * cross).sum() / (6 * area)
+        cy = ((y + np.roll(y, -1)) * cross).sum() / (6 * area)
+        values = [index, cx, cy, area, *corners.ravel()]
+        lines.append(",".join(repr(float(v)) if i else str(v) for i, v in enumerate(values)))
+    return "\n".join(lines) + "\n"
+
+
 def test_generated_mesh_files_never_give_a_traceback(tmp_path):
-    """Mesh files edited from a valid grid (OBJ, VTU, VTK) and garbage: `toughcal grow --mesh
-    FILE` runs (valid mesh) or exits 2 naming the mesh file, cell or vertex."""
+    """Mesh files edited from a valid grid (OBJ, VTU, VTK, toughcal's element-table CSV) and
+    garbage: `toughcal grow --mesh FILE` runs (valid mesh) or exits 2 naming the mesh file,
+    cell or vertex; one in four goes through `toughcal strength --mesh FILE` (the export)."""
     points, faces = _valid_mesh_arrays()
+    csv_text = _csv_mesh_text(points, faces)
     outcomes = {"accepted": 0, "rejected": 0}
+    files = st.one_of(
+        mesh_files(points, faces), mesh_files(points, faces),
+        strength_csv_texts(csv_text).map(lambda text: (".csv", text.encode())),
+    )
+    export = ["strength", "--case", "toughness", "--strength", "calibrated", "--json",
+              "--output", str(tmp_path / "out" / "strength.csv")]
 
     @settings(max_examples=examples(MESH_QUOTA))
-    @given(file=mesh_files(points, faces))
-    def check(file):
+    @given(file=files, through_export=st.integers(0, 3).map(lambda draw: draw == 0))
+    def check(file, through_export):
         suffix, content = file
         path = _write(tmp_path, f"mesh{suffix}", content)
-        code, out, err = run_cli([*MESH_GROW, "--mesh", str(path)])
+        command = [*export, "--mesh", str(path)] if through_export else [
+            *MESH_GROW, "--mesh", str(path)]
+        code, out, err = run_cli(command)
         outcomes[assert_clean_outcome(code, out, err, json_output=True)] += 1
 
     check()

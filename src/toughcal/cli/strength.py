@@ -254,7 +254,5 @@ def _run_mesh(args: argparse.Namespace) -> int:
             "per-element strengths for a mesh file are not "
             "available in this version: give a mesh family",
         ) from None
-    if not Path(args.mesh).is_file():
-        raise InputError("mesh", args.mesh, "must be a mesh family or an existing mesh file")
     # The injection point is parsed against the mesh (X,Y in its plane, or X,Y,Z in 3-D).
     return mesh_strengths.run(args)

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..mesh.core import Mesh
+from ..mesh.core import LENGTH_RANGE, Mesh
 from ..mesh.io import mesh_from_points_and_cells, read_mesh
 from ..validation import InputError
 
@@ -122,7 +122,10 @@ def read_csv_mesh(path, *, planarity_tolerance: float = 1e-6) -> tuple[Mesh, np.
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as error:
         raise InputError("mesh", str(path), "must be a readable CSV file", str(error)) from None
-    rows = list(csv.reader(io.StringIO(text)))
+    try:
+        rows = list(csv.reader(io.StringIO(text)))
+    except csv.Error as error:  # e.g. an unclosed quote running past the field size limit
+        raise InputError("mesh", str(path), "must be a CSV file of elements", str(error)) from None
     column, corner_columns, three_d = _header(rows, path)
     dimension = 3 if three_d else 2
     ids, centroids, areas, polygons, lines = [], [], [], [], []
@@ -136,9 +139,10 @@ def read_csv_mesh(path, *, planarity_tolerance: float = 1e-6) -> tuple[Mesh, np.
                 f"has {len(row)}",
             )
         element = _number(row[column["element_id"]], path, line, "element_id")
-        if element != int(element):
+        if element != int(element) or not -(2.0**63) <= element < 2.0**63:
             raise InputError(
-                "mesh", f"{path}: line {line}, element_id", "must be an integer", repr(element)
+                "mesh", f"{path}: line {line}, element_id", "must be a (64-bit) integer",
+                repr(element),
             )
         names = ("x", "y", "z")[:dimension]
         centroid = [_number(row[column[name]], path, line, name) for name in names]
@@ -167,6 +171,12 @@ def read_csv_mesh(path, *, planarity_tolerance: float = 1e-6) -> tuple[Mesh, np.
             raise InputError(
                 "mesh", f"{path}: line {line}", "an element needs at least 3 corners",
                 f"has {len(corners)}",
+            )
+        if np.abs(np.asarray(corners, dtype=float)).max() > LENGTH_RANGE[1]:
+            raise InputError(
+                "mesh", f"{path}: line {line}",
+                f"corner coordinates must be within +-{LENGTH_RANGE[1]:g} m "
+                "(the range meshes support)",
             )
         ids.append(int(element))
         centroids.append(centroid)

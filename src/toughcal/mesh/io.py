@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -168,7 +169,9 @@ def read_mesh(path, *, planarity_tolerance: float = 1e-6, file_format: str | Non
     # failure into an InputError.
     chatter = io.StringIO()
     try:
-        with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
+        with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter), \
+                warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # e.g. numpy overflow while sniffing a binary STL
             mesh_in = meshio.read(path, file_format=file_format)
     except (Exception, SystemExit) as error:  # meshio raises many types for unreadable files
         said = " ".join(chatter.getvalue().split())
