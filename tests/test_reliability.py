@@ -69,6 +69,19 @@ def _assert_consistent(history: GrowthHistory) -> None:
     assert history.non_finite_field() is None
 
 
+def _wait_for_group_exit(group: int) -> None:
+    """A worker may outlive its coordinator by a moment while the kernel tears it down (and
+    hold the store's lock until then): wait until the whole process group is gone."""
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(group, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"process group {group} still alive 30 s after the signal")
+
+
 def _no_temporary_files(directory: Path) -> None:
     assert not [p.name for p in directory.iterdir() if p.name.startswith(".")]
 
@@ -189,6 +202,7 @@ def test_interrupted_calibration_keeps_finished_points_and_resumes(tmp_path, sig
             time.sleep(0.1)
         os.killpg(process.pid, number)
         _, error = process.communicate(timeout=PROCESS_TIMEOUT)
+        _wait_for_group_exit(process.pid)
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
@@ -232,6 +246,7 @@ def test_interrupted_and_killed_study_resume_from_finished_pieces(tmp_path):
                 time.sleep(0.1)
             os.killpg(process.pid, number)
             process.communicate(timeout=PROCESS_TIMEOUT)
+            _wait_for_group_exit(process.pid)
         finally:
             if process.poll() is None:
                 os.killpg(process.pid, signal.SIGKILL)
