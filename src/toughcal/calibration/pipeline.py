@@ -232,7 +232,7 @@ def _ddm_verification_points(plan: CalibrationPlan, relation_path: str) -> list[
     common = {
         "strength": "calibrated",
         "final_radius_cells": plan.final_radius_cells,
-        "relation": relation,
+        "relation": relation_path,
     }
     for combination in plan.combinations:
         points.append({**common, **combination, "mesh": "square"})

@@ -239,6 +239,9 @@ def _atomic_file(target: Path) -> Iterator[Path]:
                                          dir=target.parent)
     os.close(handle)
     temporary_path = Path(temporary)
+    umask = os.umask(0)  # mkstemp makes the file private (0600); give it an ordinary file's mode
+    os.umask(umask)
+    os.chmod(temporary_path, 0o666 & ~umask)
     try:
         yield temporary_path
         with open(temporary_path, "rb+") as written:
@@ -286,7 +289,10 @@ class SweepStore:
             self._connection = sqlite3.connect(self.path, timeout=timeout, isolation_level=None)
         try:
             self._prepare()
-        except sqlite3.DatabaseError as error:
+        except InputError:
+            self._connection.close()
+            raise
+        except (sqlite3.DatabaseError, UnicodeDecodeError) as error:  # damaged text too
             self._connection.close()
             raise InputError("store", str(path), "must be a toughcal sweep store (SQLite) or a "
                              "path for a new one", detail=str(error)) from None
@@ -318,6 +324,11 @@ class SweepStore:
                 tables = {"meta", "points"}
         if not {"meta", "points"} <= tables:
             raise sqlite3.DatabaseError("no 'meta' and 'points' tables: not a sweep store")
+        # A damaged file (disk, copy, editing) is refused here, by name, rather than by a
+        # DatabaseError deep inside a sweep or a report (the check reads every page once).
+        verdict = connection.execute("PRAGMA quick_check").fetchone()[0]
+        if verdict != "ok":
+            raise sqlite3.DatabaseError(f"integrity check failed: {verdict}")
         version = self._meta("schema_version")
         if version != str(SCHEMA_VERSION):
             raise InputError("store", str(self.path), f"must have schema version "
@@ -476,8 +487,14 @@ class SweepStore:
 
     def _record_from_row(self, row: tuple) -> dict:
         record = dict(zip(self._COLUMNS, row, strict=True))
-        record["parameters"] = json.loads(record["parameters"])
-        record["results"] = None if record["results"] is None else json.loads(record["results"])
+        try:
+            record["parameters"] = json.loads(record["parameters"])
+            record["results"] = (
+                None if record["results"] is None else json.loads(record["results"])
+            )
+        except (TypeError, ValueError) as error:  # a damaged record (the file was edited?)
+            raise InputError("store", str(self.path), "must hold readable point records",
+                             detail=f"point {record.get('key')!r}: {error}") from None
         return record
 
     def get(self, key: str) -> dict | None:

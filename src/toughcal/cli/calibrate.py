@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import signal
 import sys
 from pathlib import Path
 
@@ -110,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
         )
     except SweepInterrupted as interrupted:
         print(f"toughcal: {interrupted}", file=sys.stderr)
-        return 130
+        return 128 + int(getattr(signal, interrupted.signal_name, signal.SIGINT))
     output = Path(args.output)
     for name, family in sorted(result.relation.families.items()):
         fit = family.fit
@@ -121,6 +122,8 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"wrote {output / 'relation.json'}, {output / 'verification.md'} and figures")
     if args.install_relation:
+        from ..results import atomic_write_bytes
+
         target = relation_data_path()
         merged = merge_relations(load_relation(target), load_relation(output / "relation.json"))
         text = json.dumps(to_jsonable(merged.as_dict()), indent=2)

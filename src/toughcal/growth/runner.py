@@ -20,7 +20,7 @@ from ..materials import Case, plane_strain_modulus, scaled_toughness
 from ..mesh.factory import MeshSpec, build_mesh
 from ..reference.radial import KVertex
 from ..results import GrowthHistory
-from ..validation import InputError, check_positive
+from ..validation import InputError, check_choice, check_float_array, check_positive
 from .grid_response import GridResponse
 from .response import DirectResponse, IterativeResponse
 from .toughness import AHEAD_PRESSURE_CONVENTIONS, ToughnessGrowthSettings, grow_toughness_dominated
@@ -75,11 +75,13 @@ class StrengthSpec:
     convention: str | None = None
 
     def __post_init__(self) -> None:
-        if self.rule not in STRENGTH_RULES:
-            raise InputError("strength", self.rule, f"must be one of {', '.join(STRENGTH_RULES)}")
+        check_choice("strength", self.rule, STRENGTH_RULES)
         check_positive("strength_factor", self.factor)
-        if self.convention not in (None, "fracture", "pore"):
-            raise InputError("convention", self.convention, "must be 'fracture' or 'pore'")
+        if self.convention is not None:
+            check_choice("convention", self.convention, ("fracture", "pore"))
+        for name in ("field_path", "relation_path"):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), str):
+                raise InputError(name, getattr(self, name), "must be a file path (text) or None")
         if (self.rule == "field") != (self.field_path is not None):
             raise InputError(
                 "strength_field", self.field_path, "is given with --strength-field only"
@@ -110,12 +112,17 @@ class ToughnessRunSpec:
             check_positive("block_size", self.block_size, "m")
         if self.joint_stiffness is not None:
             check_positive("joint_stiffness", self.joint_stiffness, "Pa/m")
-        if self.ahead_pressure not in AHEAD_PRESSURE_CONVENTIONS:
-            raise InputError("ahead_pressure", self.ahead_pressure, "must be 'fracture' or 'pore'")
-        if self.response not in RESPONSE_KINDS:
-            raise InputError(
-                "response", self.response, f"must be one of {', '.join(RESPONSE_KINDS)}"
-            )
+        check_choice("ahead_pressure", self.ahead_pressure, AHEAD_PRESSURE_CONVENTIONS)
+        check_choice("response", self.response, RESPONSE_KINDS)
+        for name, kind in (("mesh", MeshSpec), ("strength", StrengthSpec)):
+            if not isinstance(getattr(self, name), kind):
+                raise InputError(name, getattr(self, name), f"must be a {kind.__name__}")
+        point = check_float_array("injection_point", self.injection_point, (2,))
+        object.__setattr__(self, "injection_point", (float(point[0]), float(point[1])))
+        if isinstance(self.snapshot_times, str | bytes) or not np.iterable(self.snapshot_times):
+            raise InputError("snapshot_times", self.snapshot_times, "must be a sequence of times")
+        for time in self.snapshot_times:
+            check_positive("snapshot_times", time, "s")
         if self.final_radius is not None:
             check_positive("final_radius", self.final_radius, "m")
         if not 0.0 <= self.batch_tolerance <= 0.05:
@@ -125,7 +132,15 @@ class ToughnessRunSpec:
 def _field_strength(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
     from ..strength import read_strength_field
 
-    return read_strength_field(spec.field_path, mesh)
+    strength = read_strength_field(spec.field_path, mesh)
+    if run.ahead_pressure == "fracture" and np.any(strength <= 0.0):
+        bad = int(np.flatnonzero(strength <= 0.0)[0])
+        raise InputError(
+            "strength_field", f"{spec.field_path}: element {bad}",
+            "tensile_strength must be > 0 Pa in the fracture convention (a strength <= 0 breaks "
+            "at zero injected volume)", repr(float(strength[bad])),
+        )
+    return strength
 
 
 def _uniform(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
@@ -307,8 +322,15 @@ def run_toughness(
     case: Case,
     spec: ToughnessRunSpec,
     progress: Callable[[float, dict[str, float]], None] | None = None,
+    checkpoint: Callable[[GrowthHistory], None] | None = None,
+    checkpoint_interval: float = 20.0,
 ) -> GrowthHistory:
-    """Run the uniform-pressure tensile-strength model; the history carries its inputs."""
+    """Run the uniform-pressure tensile-strength model; the history carries its inputs.
+
+    ``checkpoint(history)`` receives the partial history (status ``running``) every
+    ``checkpoint_interval`` seconds of wall time (see ``grow_toughness_dominated``).
+    """
+    checkpoint_interval = check_positive("checkpoint_interval", checkpoint_interval, "s")
     mesh, response, strength, settings, spec = prepare_toughness_run(case, spec)
     metadata: dict[str, Any] = {
         "model": "toughness",
@@ -328,7 +350,8 @@ def run_toughness(
         "elasticity_model": spec.model,
     }
     return grow_toughness_dominated(
-        mesh, response, strength, settings, metadata=metadata, progress=progress
+        mesh, response, strength, settings, metadata=metadata, progress=progress,
+        checkpoint=checkpoint, checkpoint_interval=checkpoint_interval,
     )
 
 
@@ -337,6 +360,12 @@ def toughness_summary(history: GrowthHistory, case: Case) -> dict[str, Any]:
     vertex = KVertex(case)
     summary = history.summary()
     time = history.final_time
+    if not time > 0.0:
+        raise InputError(
+            "tensile_strength", f"{history.n_events} events at zero injected volume",
+            "must exceed -(confining_stress - pore_pressure) on the front in the pore convention "
+            "(else the fracture breaks through without any fluid)",
+        )
     reference = float(vertex.radius(time))
     radius = summary["equivalent_radius"]
     reference_pressure = float(vertex.net_pressure_at_injection(time))

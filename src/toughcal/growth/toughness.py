@@ -32,7 +32,16 @@ import numpy as np
 
 from ..results import GrowthHistory, equivalent_radius
 from ..threads import single_threaded
-from ..validation import InputError, SolverError, check_nonnegative, check_positive
+from ..validation import (
+    InputError,
+    SolverError,
+    check_choice,
+    check_float_array,
+    check_in_range,
+    check_integer,
+    check_nonnegative,
+    check_positive,
+)
 from .response import ElasticResponse
 
 __all__ = [
@@ -83,21 +92,20 @@ class ToughnessGrowthSettings:
             object.__setattr__(
                 self, "final_radius", check_positive("final_radius", self.final_radius, "m")
             )
-        if self.ahead_pressure not in AHEAD_PRESSURE_CONVENTIONS:
-            raise InputError("ahead_pressure", self.ahead_pressure, "must be 'fracture' or 'pore'")
+        check_choice("ahead_pressure", self.ahead_pressure, AHEAD_PRESSURE_CONVENTIONS)
         check_nonnegative("confining_stress", self.confining_stress, "Pa")
         check_nonnegative("pore_pressure", self.pore_pressure, "Pa")
         if self.initial_radius is not None:
             check_positive("initial_radius", self.initial_radius, "m")
-        for time in self.snapshot_times:
-            check_positive("snapshot_times", time, "s")
-        object.__setattr__(
-            self, "snapshot_times", tuple(sorted(float(t) for t in self.snapshot_times))
-        )
-        if not 0.0 <= self.tie_tolerance < 1e-3:
-            raise InputError("tie_tolerance", self.tie_tolerance, "must be in [0, 1e-3)")
-        if not 0.0 <= self.batch_tolerance <= 0.05:
-            raise InputError("batch_tolerance", self.batch_tolerance, "must be in [0, 0.05]")
+        point = check_float_array("injection_point", self.injection_point, (2,))
+        object.__setattr__(self, "injection_point", (float(point[0]), float(point[1])))
+        if isinstance(self.snapshot_times, str | bytes) or not np.iterable(self.snapshot_times):
+            raise InputError("snapshot_times", self.snapshot_times, "must be a sequence of times")
+        times = [check_positive("snapshot_times", time, "s") for time in self.snapshot_times]
+        object.__setattr__(self, "snapshot_times", tuple(sorted(times)))
+        check_in_range("tie_tolerance", self.tie_tolerance, 0.0, 1e-3, high_open=True)
+        check_in_range("batch_tolerance", self.batch_tolerance, 0.0, 0.05)
+        check_integer("max_events", self.max_events, 1)
 
 
 def initial_broken_disc(mesh, injection_point, radius: float) -> np.ndarray:
@@ -218,6 +226,14 @@ def _grow(
     if not np.all(np.isfinite(strength)):
         bad = int(np.flatnonzero(~np.isfinite(strength))[0])
         raise InputError("tensile_strength", f"cell {bad}", "must be finite for every cell")
+    if settings.ahead_pressure == "fracture" and np.any(strength <= 0.0):
+        # The element ahead carries the fracture's pressure: its effective stress p (s + 1) is
+        # never negative, and a strength <= 0 would break it at zero injected volume.
+        bad = int(np.flatnonzero(strength <= 0.0)[0])
+        raise InputError(
+            "tensile_strength", f"cell {bad}: {strength[bad]!r}",
+            "must be > 0 Pa in the fracture convention",
+        )
     element_size = float(mesh.element_size)
     injection_point = np.asarray(settings.injection_point, dtype=float)
     initial_radius = settings.initial_radius or 3.0 * element_size
@@ -240,6 +256,7 @@ def _grow(
         raise InputError("domain_size", "mesh", "must be larger than the initial broken disc")
     broken[initial] = True
     recorder.break_event[initial] = 0
+    recorder.events[0][4] = int(initial.size)  # event 0 is the initial disc
     response.add_broken(initial)
     broken_area = float(areas[initial].sum())
     front = _neighbours(mesh, initial)

@@ -21,9 +21,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..validation import InputError
+from ..validation import (
+    InputError,
+    check_choice,
+    check_finite,
+    check_float_array,
+    check_integer,
+    check_positive,
+)
 
-__all__ = ["Mesh", "GridInfo", "PlaneTransform", "MESH_KINDS"]
+__all__ = ["Mesh", "GridInfo", "PlaneTransform", "MESH_KINDS", "LENGTH_RANGE", "check_length"]
 
 #: The builders that can have made a mesh (``Mesh.kind``).
 MESH_KINDS = ("square", "rotated", "perturbed", "triangles", "polygons", "imported")
@@ -35,6 +42,23 @@ _AREA_TOLERANCE = 1e-10
 _TURN_TOLERANCE = 1e-10
 # Two used vertices closer than this fraction of the mesh extent are duplicates.
 _DUPLICATE_TOLERANCE = 1e-9
+#: Lengths a mesh may have (m): vertex coordinates up to 1e50 in magnitude and an element size of
+#: at least 1e-50. Within it every kernel term (up to the fifth power of a length) and every area
+#: stays a normal double; the growth model is checked over the whole range (its dimensionless
+#: result does not change) by tests/test_properties.py. Meshing and the kernels fail beyond
+#: about 1e75.
+LENGTH_RANGE = (1e-50, 1e50)
+
+
+def check_length(parameter: str, value, unit: str = "m") -> float:
+    """A length in :data:`LENGTH_RANGE` (finite, > 0)."""
+    number = check_positive(parameter, value, unit)
+    low, high = LENGTH_RANGE
+    if not low <= number <= high:
+        raise InputError(
+            parameter, value, f"must be in [{low:g}, {high:g}] {unit} (the range meshes support)"
+        )
+    return number
 
 
 @dataclass(frozen=True)
@@ -53,17 +77,18 @@ class GridInfo:
     rotation: float = 0.0
 
     def __post_init__(self):
-        nx, ny = (int(value) for value in self.shape)
-        if nx < 1 or ny < 1:
-            raise InputError("grid.shape", self.shape, "must be two integers >= 1")
-        if not (math.isfinite(self.spacing) and self.spacing > 0.0):
-            raise InputError("grid.spacing", self.spacing, "must be a finite number > 0 (m)")
-        if not math.isfinite(self.rotation):
-            raise InputError("grid.rotation", self.rotation, "must be a finite angle (radians)")
+        shape = self.shape
+        if not isinstance(shape, tuple | list) or len(shape) != 2:
+            if not (isinstance(shape, np.ndarray) and shape.shape == (2,)):
+                raise InputError("grid.shape", shape, "must be two integers >= 1")
+        nx, ny = (check_integer("grid.shape", value, 1) for value in shape)
+        spacing = check_positive("grid.spacing", self.spacing, "m")
+        rotation = check_finite("grid.rotation", self.rotation)
+        origin = check_float_array("grid.origin", self.origin, (2,))
         object.__setattr__(self, "shape", (nx, ny))
-        object.__setattr__(self, "origin", (float(self.origin[0]), float(self.origin[1])))
-        object.__setattr__(self, "spacing", float(self.spacing))
-        object.__setattr__(self, "rotation", float(self.rotation))
+        object.__setattr__(self, "origin", (float(origin[0]), float(origin[1])))
+        object.__setattr__(self, "spacing", spacing)
+        object.__setattr__(self, "rotation", rotation)
 
     @property
     def axes(self) -> np.ndarray:
@@ -99,8 +124,8 @@ class PlaneTransform:
     basis: np.ndarray
 
     def __post_init__(self):
-        origin = np.asarray(self.origin, dtype=np.float64).reshape(-1)
-        basis = np.asarray(self.basis, dtype=np.float64)
+        origin = check_float_array("transform.origin", self.origin, (None,))
+        basis = check_float_array("transform.basis", self.basis, (None, None))
         if origin.shape != (3,) or not np.all(np.isfinite(origin)):
             raise InputError("transform.origin", self.origin, "must be 3 finite coordinates (m)")
         if basis.shape != (3, 2) or not np.all(np.isfinite(basis)):
@@ -170,8 +195,7 @@ class Mesh:
 
     def __post_init__(self):
         vertices, cells = _check_arrays(self.vertices, self.cells)
-        if self.kind not in MESH_KINDS:
-            raise InputError("mesh.kind", self.kind, f"must be one of {', '.join(MESH_KINDS)}")
+        check_choice("mesh.kind", self.kind, MESH_KINDS)
         if self.grid is not None and not isinstance(self.grid, GridInfo):
             raise InputError("mesh.grid", type(self.grid).__name__, "must be a GridInfo or None")
         if self.transform is not None and not isinstance(self.transform, PlaneTransform):
@@ -181,7 +205,17 @@ class Mesh:
         corner_counts = _check_padding(cells, len(vertices))
         _check_duplicate_vertices(vertices, cells, corner_counts)
         areas, centroids = _check_geometry(vertices, cells, corner_counts)
+        size = math.sqrt(float(areas.mean()))
+        if size < LENGTH_RANGE[0]:
+            raise InputError(
+                "mesh element size",
+                size,
+                f"must be >= {LENGTH_RANGE[0]:g} m (the range meshes support)",
+                "d = sqrt(mean cell area)",
+            )
         faces, face_vertices = _faces(cells, corner_counts)
+        if self.grid is None:  # a grid's cells are checked against GridInfo instead
+            _check_overlaps(vertices, cells, corner_counts, centroids)
         face_lengths = np.linalg.norm(
             vertices[face_vertices[:, 1]] - vertices[face_vertices[:, 0]], axis=1
         )
@@ -278,6 +312,14 @@ def _check_arrays(vertices, cells) -> tuple[np.ndarray, np.ndarray]:
     bad = np.flatnonzero(~np.all(np.isfinite(vertices), axis=1))
     if bad.size:
         raise InputError("mesh.vertices", f"vertex {bad[0]}", "coordinates must be finite")
+    largest = float(np.abs(vertices).max())
+    if largest > LENGTH_RANGE[1]:
+        bad = int(np.flatnonzero(np.abs(vertices).max(axis=1) > LENGTH_RANGE[1])[0])
+        raise InputError(
+            "mesh.vertices",
+            f"vertex {bad} at {vertices[bad].tolist()}",
+            f"coordinates must be within +-{LENGTH_RANGE[1]:g} m (the range meshes support)",
+        )
     cells_in = np.asarray(cells)
     if cells_in.ndim != 2 or cells_in.shape[1] < 3:
         raise InputError(
@@ -409,6 +451,45 @@ def _check_geometry(vertices, cells, corner_counts):
     # Polygon centroid by the shoelace formula.
     centroid = ((a + b) * cross[..., None]).sum(axis=1) / (3.0 * doubled_area[:, None])
     return areas, centroid + anchor[:, 0, :]
+
+
+def _check_overlaps(vertices, cells, corner_counts, centroids):
+    """Refuse cells that overlap: no cell's centroid may lie inside or on another cell.
+
+    (Cells sharing an edge are not enough to catch this: a cell drawn over its neighbours with
+    its own vertices passes every other check, and a centroid on another cell's edge makes the
+    hypersingular influence infinite.) Candidates are the centroids within each cell's
+    circumradius about its centroid (a k-d tree); each is tested against the cell's edges.
+    """
+    starts, ends, valid = _cell_edges(vertices, cells, corner_counts)
+    radii = np.where(valid, np.linalg.norm(starts - centroids[:, None, :], axis=2), 0.0).max(1)
+    if len(cells) < 2:
+        return
+    pairs = cKDTree(centroids).query_pairs(float(radii.max()) * (1.0 + 1e-9),
+                                           output_type="ndarray")
+    if len(pairs) == 0:
+        return
+    owner = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    point = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    distance = np.linalg.norm(centroids[point] - centroids[owner], axis=1)
+    near = distance <= radii[owner] * (1.0 + 1e-9)
+    owner, point = owner[near], point[near]
+    # Point inside (or on) convex cell `owner`: on the left of (or on) every edge, within a
+    # relative tolerance of the edge length times the cell size.
+    edge = ends[owner] - starts[owner]
+    offset = centroids[point][:, None, :] - starts[owner]
+    cross = edge[..., 0] * offset[..., 1] - edge[..., 1] * offset[..., 0]
+    tolerance = 1e-9 * np.linalg.norm(edge, axis=2) * radii[owner][:, None]
+    inside = np.all(~valid[owner] | (cross >= -tolerance), axis=1)
+    if np.any(inside):
+        first = int(np.flatnonzero(inside)[0])
+        cell, other = int(owner[first]), int(point[first])
+        raise InputError(
+            f"mesh.cells[{cell}]",
+            cells[cell, : corner_counts[cell]].tolist(),
+            f"is overlapping cell {other} (whose centroid lies inside or on it): cells must "
+            "not overlap",
+        )
 
 
 def _faces(cells, corner_counts):
