@@ -33,7 +33,9 @@ def test_calibrate_on_a_dask_cluster_matches_the_local_run(tmp_path, dask_schedu
     local_results = _results(local / "store.sqlite")
     cluster_results = _results(cluster / "store.sqlite")
     assert local_results and local_results == cluster_results
-    assert len(local_results) == 8  # two fit points (square, triangles), six verification runs
+    # three fit points (square, triangles, the geometric factor on squares) and eight
+    # verification runs (six calibrated, two corrected)
+    assert len(local_results) == 11
     assert all(status == "finished" for _, status in cluster_results.values())
     relation = json.loads((local / "relation.json").read_text())["families"]
     assert json.loads((cluster / "relation.json").read_text())["families"] == relation

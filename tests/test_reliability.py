@@ -424,17 +424,16 @@ def test_incremental_lu_refuses_a_non_positive_pivot():
 
 def test_a_growth_solve_that_cannot_converge_is_exit_1_with_the_residual(monkeypatch, capsys):
     """`grow --response iterative` whose solves cannot reach their tolerance: exit code 1 and
-    the residual on stderr, no summary printed."""
-    from toughcal.elasticity.operators import GridOperator
-    from toughcal.growth import response
+    the residual on stderr, no summary printed. On square grids the iterative back end is
+    GridResponse (single-layer preconditioned CG on the grid's FFTs)."""
+    from toughcal.growth import grid_response
 
-    original = response.IterativeResponse.__init__
+    original = grid_response.GridResponse.__init__
 
-    def unreachable(self, operator, tolerance=1e-12):
-        original(self, operator, tolerance=1e-300)
+    def unreachable(self, operator, tolerance=1e-12, **options):
+        original(self, operator, tolerance=1e-300, **options)
 
-    monkeypatch.setattr(response.IterativeResponse, "__init__", unreachable)
-    monkeypatch.setattr(GridOperator, "direct_solve_limit", 0)  # CG even for small sets
+    monkeypatch.setattr(grid_response.GridResponse, "__init__", unreachable)
     code = main(["grow", "--case", "toughness", "--element-size", "4", "--time", "300",
                  "--response", "iterative", "--json", "--quiet"])
     captured = capsys.readouterr()

@@ -288,6 +288,10 @@ def _exit_when_orphaned(parent: int) -> None:
             os._exit(1)
 
 
+#: The signals the coordinator handles for its workers (see _initialise_worker_process).
+_COORDINATOR_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
 def _initialise_worker_process(coordinator: int) -> None:
     """Process-pool initializer: one BLAS thread; signals and lifetime owned by the coordinator.
 
@@ -301,6 +305,8 @@ def _initialise_worker_process(coordinator: int) -> None:
     _pin_thread_environment()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # Started with both blocked (_ProcessBackend): one that arrived meanwhile is discarded now.
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _COORDINATOR_SIGNALS)
     if os.getppid() != coordinator:  # the coordinator died while this process started
         os._exit(1)
     threading.Thread(target=_exit_when_orphaned, args=(coordinator,), daemon=True,
@@ -390,6 +396,16 @@ class _ProcessBackend(_Backend):
         self.executor = cf.ProcessPoolExecutor(
             max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
             initializer=_initialise_worker_process, initargs=(os.getpid(),))
+        # Start every worker now with SIGINT and SIGTERM blocked: a fresh interpreter inherits
+        # the mask, so a Ctrl-C while it imports (before its initializer ignores the signals)
+        # waits instead of printing a KeyboardInterrupt traceback from the worker. The
+        # coordinator gets any such signal as soon as the mask is restored.
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, _COORDINATOR_SIGNALS)
+        try:
+            for _ in range(workers):  # a spawn-context pool starts one process per submit
+                self.executor.submit(os.getpid)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
     def window(self) -> int:
         return 2 * self.workers  # keeps every worker busy while the coordinator writes

@@ -82,6 +82,12 @@ class HydraulicRunSpec:
             if name not in known:
                 raise InputError("numerics", name, f"must be one of {', '.join(sorted(known))}")
 
+    @property
+    def model(self) -> str:
+        """The elasticity model: the fluid-driven model runs on displacement discontinuities
+        (its strength rules use the relation's DDM families)."""
+        return "ddm"
+
 
 def _stop_radius(case: Case, spec: HydraulicRunSpec, reference) -> float:
     radius = float(reference.radius(case.time))
