@@ -165,6 +165,35 @@ def test_interrupted_grow_writes_complete_outputs(tmp_path, signal_name):
     _no_temporary_files(output)
 
 
+def test_sigterm_to_a_fluid_driven_grow_writes_its_history(tmp_path):
+    """`grow --fluid` shares the ending of `grow`: SIGTERM after a checkpoint stops the run
+    between time steps, exit 143, and the history so far (status interrupted, every step's mass
+    balance within the 1e-6 the model checks) and summary.json are written."""
+    from toughcal.hydraulic_results import HydraulicHistory
+
+    output = tmp_path / "fluid"
+    process = _start(["grow", "--fluid", "--case", "viscosity", "--element-size", "2",
+                      "--output", str(output), "--checkpoint-interval", "0.3", "--quiet"])
+    try:
+        deadline = time.monotonic() + PROCESS_TIMEOUT
+        while not (output / "history.npz").exists():
+            assert process.poll() is None, f"the run ended early: {process.stderr.read()}"
+            assert time.monotonic() < deadline, "no checkpoint"
+            time.sleep(0.02)
+        checkpoint = HydraulicHistory.load(output / "history.npz")
+        process.send_signal(signal.SIGTERM)
+        _, error = process.communicate(timeout=PROCESS_TIMEOUT)
+    finally:
+        _stop(process)
+    assert process.returncode == 128 + signal.SIGTERM, error
+    assert "Traceback" not in error and str(output / "history.npz") in error
+    history = HydraulicHistory.load(output / "history.npz")
+    assert history.status == "interrupted" and history.n_steps >= checkpoint.n_steps
+    assert np.max(np.abs(history.mass_balance_error())) < 1e-6
+    assert json.loads((output / "summary.json").read_text())["status"] == "interrupted"
+    _no_temporary_files(output)
+
+
 def test_checkpoint_interval_is_checked(capsys):
     assert main(["grow", "--case", "toughness", "--checkpoint-interval", "0"]) == 2
     assert "checkpoint_interval = 0.0" in capsys.readouterr().err

@@ -218,7 +218,7 @@ def _checkpoint_writer(directory: Path):
 
 
 @contextlib.contextmanager
-def _terminate_as_interrupt(received: list[int]):
+def terminate_as_interrupt(received: list[int]):
     """SIGTERM (batch schedulers, ``kill``) ends the run like Ctrl-C: the driver stops between
     events and the history so far is written. The signal number is appended to ``received``.
     Outside the main thread (no signal handlers there) this does nothing."""
@@ -305,7 +305,7 @@ def run(args: argparse.Namespace) -> int:
     reporter = ProgressReporter("growing", enabled=not args.quiet and not args.json)
     started = clock.perf_counter()
     received: list[int] = []
-    with reporter, _terminate_as_interrupt(received):
+    with reporter, terminate_as_interrupt(received):
         history = run_toughness(
             case, spec, progress=reporter.update,
             checkpoint=_checkpoint_writer(output) if output is not None else None,
@@ -313,20 +313,30 @@ def run(args: argparse.Namespace) -> int:
         )
     summary = toughness_summary(history, case)
     summary["wall_time"] = clock.perf_counter() - started
+    return finish_growth(args, output, history, summary, case, _write_outputs, _print_table,
+                         received)
+
+
+def finish_growth(args, output, history, summary, case, write_outputs, print_table,
+                  received: list[int]) -> int:
+    """The end of a grow run (both models): an interrupted run writes what it has (to
+    ``--output`` or ``toughcal-grow-interrupted``) and exits 128 + the signal; a finished one
+    writes its outputs, prints the summary (JSON or table) and warns if it reached the mesh
+    boundary."""
     if history.status == "interrupted":
         directory = output or Path("toughcal-grow-interrupted")
-        _write_outputs(directory, history, summary, case)
+        write_outputs(directory, history, summary, case)
         print(
             f"toughcal: interrupted; the history so far is in {directory / 'history.npz'}",
             file=sys.stderr,
         )
         return 128 + (received[0] if received else signal.SIGINT)
     if output is not None:
-        _write_outputs(output, history, summary, case)
+        write_outputs(output, history, summary, case)
     if args.json:
         print_json(summary)
     else:
-        _print_table(summary)
+        print_table(summary)
     if history.status == "boundary":
         print(
             "toughcal: warning: the fracture reached the mesh boundary; enlarge --domain-size",

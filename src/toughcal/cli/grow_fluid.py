@@ -11,15 +11,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time as clock
 from pathlib import Path
 
 from ..growth.hydraulic_runner import HydraulicRunSpec, hydraulic_summary, run_hydraulic
 from ..results import atomic_write_bytes
-from ..validation import InputError
-from .common import print_json, resolve_case, to_jsonable
-from .grow import run_spec_from_args
+from ..validation import InputError, check_positive
+from .common import resolve_case, to_jsonable
+from .grow import finish_growth, run_spec_from_args, terminate_as_interrupt
 from .progress import ProgressReporter
 
 __all__ = ["run_fluid", "hydraulic_spec_from_args", "SNAPSHOT_FRACTIONS"]
@@ -101,6 +100,7 @@ def run_fluid(args: argparse.Namespace) -> int:
     case = resolve_case(args)
     spec = hydraulic_spec_from_args(args, case.time)
     output = Path(args.output) if args.output else None
+    interval = check_positive("checkpoint_interval", args.checkpoint_interval, "s")
     reporter = ProgressReporter("fluid growth", enabled=not args.quiet and not args.json)
 
     def checkpoint(history) -> None:
@@ -109,27 +109,11 @@ def run_fluid(args: argparse.Namespace) -> int:
             history.save(output / "history.npz")
 
     started = clock.perf_counter()
-    with reporter:
-        history = run_hydraulic(case, spec, progress=reporter.update, checkpoint=checkpoint)
+    received: list[int] = []
+    with reporter, terminate_as_interrupt(received):
+        history = run_hydraulic(case, spec, progress=reporter.update, checkpoint=checkpoint,
+                                checkpoint_interval=interval)
     summary = hydraulic_summary(history, case)
     summary["wall_time"] = clock.perf_counter() - started
-    if history.status == "interrupted":
-        directory = output or Path("toughcal-grow-interrupted")
-        _write_outputs(directory, history, summary, case)
-        print(
-            f"toughcal: interrupted; the history so far is in {directory / 'history.npz'}",
-            file=sys.stderr,
-        )
-        return 130
-    if output is not None:
-        _write_outputs(output, history, summary, case)
-    if args.json:
-        print_json(summary)
-    else:
-        _print_table(summary)
-    if history.status == "boundary":
-        print(
-            "toughcal: warning: the fracture reached the mesh boundary; enlarge --domain-size",
-            file=sys.stderr,
-        )
-    return 0
+    return finish_growth(args, output, history, summary, case, _write_outputs, _print_table,
+                         received)

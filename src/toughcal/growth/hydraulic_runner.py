@@ -256,8 +256,10 @@ def run_hydraulic(
     spec: HydraulicRunSpec,
     progress: Callable[[float, dict[str, float]], None] | None = None,
     checkpoint: Callable[[HydraulicHistory], None] | None = None,
+    checkpoint_interval: float = 20.0,
 ) -> HydraulicHistory:
-    """Run the fluid-driven tensile-strength model; the history carries its inputs."""
+    """Run the fluid-driven tensile-strength model; the history carries its inputs.
+    ``checkpoint(history)`` receives the partial history every ``checkpoint_interval`` s."""
     mesh, operator, strength, settings, initial, spec = prepare_hydraulic_run(case, spec)
     metadata: dict[str, Any] = {
         "model": "hydraulic",
@@ -287,6 +289,7 @@ def run_hydraulic(
         metadata=metadata,
         progress=progress,
         checkpoint=checkpoint,
+        checkpoint_interval=checkpoint_interval,
     )
 
 
