@@ -51,7 +51,8 @@ class StudyPlan:
     width over R_K(T); snapshot_radii: openings are kept at the times the K-vertex radius is
     these fractions of R_K(T) (and at the end); calibration_cells, calibration_triangle_cells:
     R/d of the calibration runs; combinations, pore_groups: the verification points (see
-    :mod:`toughcal.calibration.pipeline`); fluid_cells: R_ref(T)/d of the fluid-driven runs.
+    :mod:`toughcal.calibration.pipeline`); fluid_cells: R_ref(T)/d of the fluid-driven runs,
+    fluid_case_cells: (case, R_ref(T)/d) pairs that override it for one case.
     """
 
     name: str
@@ -65,6 +66,11 @@ class StudyPlan:
     domain_factor: float = 2.5
     snapshot_radii: tuple[float, ...] = (0.4, 0.7)
     fluid_cases: tuple[str, ...] = CASES
+    fluid_case_cells: tuple[tuple[str, float], ...] = ()
+
+    def fluid_cells_for(self, case: str) -> float:
+        """R_ref(T)/d of the fluid-driven runs of ``case``."""
+        return dict(self.fluid_case_cells).get(case, self.fluid_cells)
 
     @classmethod
     def quick(cls) -> StudyPlan:
@@ -83,7 +89,11 @@ class StudyPlan:
     @classmethod
     def full(cls) -> StudyPlan:
         """What ``make demo`` runs: R/d 40 on squares (all four windows), 20 on triangles; the
-        relation verified for two parameter sets a decade or more apart in E', K_Ic and Q0."""
+        relation verified for two parameter sets a decade or more apart in E', K_Ic and Q0; the
+        fluid-driven cases at 25 elements across the Dontsov radius, the viscosity case at 36
+        (its radius error is the lubrication discretisation at the viscous tip, first order in
+        d/R: +3.25 % at 25 elements across with the calibrated strength, +2.9 % at 36; the
+        fluid-driven issue asks for 3 %)."""
         return cls(
             name="full",
             square_cells=40.0,
@@ -92,7 +102,8 @@ class StudyPlan:
             calibration_triangle_cells=20.0,
             combinations=COMBINATIONS[:2],
             pore_groups=(1.0,),
-            fluid_cells=20.0,
+            fluid_cells=25.0,
+            fluid_case_cells=(("viscosity", 36.0),),
         )
 
     def as_dict(self) -> dict[str, Any]:
@@ -108,6 +119,7 @@ class StudyPlan:
             "domain_factor": self.domain_factor,
             "snapshot_radii": list(self.snapshot_radii),
             "fluid_cases": list(self.fluid_cases),
+            "fluid_case_cells": {case: cells for case, cells in self.fluid_case_cells},
         }
 
 
@@ -284,7 +296,7 @@ def study_pieces(
                     parameters={
                         "case": case,
                         "mesh": "square",
-                        "cells": plan.fluid_cells,
+                        "cells": plan.fluid_cells_for(case),
                         "domain_factor": plan.domain_factor,
                         "strength": rule,
                         "strength_factor": 1.0,
@@ -292,7 +304,8 @@ def study_pieces(
                         "snapshot_radii": list(plan.snapshot_radii),
                     },
                     depends=relation_dependency if rule != "uniform" else (),
-                    estimate=4.0 * _toughness_estimate("square", plan.fluid_cells, 2.5),
+                    estimate=4.0
+                    * _toughness_estimate("square", plan.fluid_cells_for(case), 2.5),
                     available=available,
                     note=note,
                     short_note="" if available else "needs the fluid-driven model",
