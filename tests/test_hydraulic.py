@@ -525,7 +525,8 @@ def test_the_corrected_strength_makes_the_fluid_driven_front_round():
     """Calibrated strength with the per-element geometric correction (the lead's 'corrected'
     family), toughness case, 25 elements across: the radius within 2 % of Dontsov and a round
     front (circularity >= 0.98; the calibrated strength alone leaves the square grid's octagon,
-    0.93). Measured: +0.04 %, circularity 0.998."""
+    0.93). Measured: -0.37 %, circularity 0.990 (+0.04 %, 0.998 with the corrected family
+    before its refit)."""
     summary, _ = _acceptance("toughness", 25.0, strength=StrengthSpec(rule="corrected"))
     assert abs(summary["radius_error"]) < 0.02
     assert summary["circularity"] >= 0.98
