@@ -13,7 +13,24 @@ from functools import lru_cache
 import numpy as np
 import scipy.fft
 
-__all__ = ["ToeplitzConvolver"]
+__all__ = ["ToeplitzConvolver", "box_kernel_transform"]
+
+
+def box_kernel_transform(table: np.ndarray, box: tuple[int, int], workers: int | None = None):
+    """The real FFT of the kernel ``table`` (shape (2 nx - 1, 2 ny - 1)) embedded in the
+    circulant for a box of (bx, by) cells, and the circulant's shape (mx, my)."""
+    nx, ny = (table.shape[0] + 1) // 2, (table.shape[1] + 1) // 2
+    bx, by = box
+    mx = scipy.fft.next_fast_len(2 * bx - 1, real=True)
+    my = scipy.fft.next_fast_len(2 * by - 1, real=True)
+    local = table[nx - bx : nx + bx - 1, ny - by : ny + by - 1]
+    circulant = np.zeros((mx, my))
+    # Offsets 0..b-1 at the start, -(b-1)..-1 wrapped to the end.
+    circulant[:bx, :by] = local[bx - 1 :, by - 1 :]
+    circulant[:bx, my - by + 1 :] = local[bx - 1 :, : by - 1]
+    circulant[mx - bx + 1 :, :by] = local[: bx - 1, by - 1 :]
+    circulant[mx - bx + 1 :, my - by + 1 :] = local[: bx - 1, : by - 1]
+    return scipy.fft.rfft2(circulant, workers=workers), (mx, my)
 
 
 class ToeplitzConvolver:
@@ -29,18 +46,7 @@ class ToeplitzConvolver:
         self._transform = lru_cache(maxsize=8)(self._kernel_transform)
 
     def _kernel_transform(self, box: tuple[int, int]):
-        bx, by = box
-        nx, ny = self.shape
-        mx = scipy.fft.next_fast_len(2 * bx - 1, real=True)
-        my = scipy.fft.next_fast_len(2 * by - 1, real=True)
-        local = self.table[nx - bx : nx + bx - 1, ny - by : ny + by - 1]
-        circulant = np.zeros((mx, my))
-        # Offsets 0..b-1 at the start, -(b-1)..-1 wrapped to the end.
-        circulant[:bx, :by] = local[bx - 1 :, by - 1 :]
-        circulant[:bx, my - by + 1 :] = local[bx - 1 :, : by - 1]
-        circulant[mx - bx + 1 :, :by] = local[: bx - 1, by - 1 :]
-        circulant[mx - bx + 1 :, my - by + 1 :] = local[: bx - 1, : by - 1]
-        return scipy.fft.rfft2(circulant, workers=self.workers), (mx, my)
+        return box_kernel_transform(self.table, box, self.workers)
 
     def __call__(self, values: np.ndarray) -> np.ndarray:
         """Product on a (bx, by) box of lattice values (bx <= nx, by <= ny) -> same shape."""

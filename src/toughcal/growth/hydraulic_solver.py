@@ -18,6 +18,7 @@ import scipy.fft
 import scipy.linalg
 import scipy.sparse
 
+from ..elasticity.toeplitz import box_kernel_transform
 from ..validation import SolverError
 from .bordered_lu import BorderedLU
 from .krylov import right_preconditioned_gmres
@@ -88,17 +89,7 @@ class GridConvolution:
         i1 = min(int(i.max()) + self.margin + 1, nx)
         j1 = min(int(j.max()) + self.margin + 1, ny)
         self.origin, self.box = (i0, j0), (i1 - i0, j1 - j0)
-        bx, by = self.box
-        mx = scipy.fft.next_fast_len(2 * bx - 1, real=True)
-        my = scipy.fft.next_fast_len(2 * by - 1, real=True)
-        local = self.table[nx - bx : nx + bx - 1, ny - by : ny + by - 1]
-        circulant = np.zeros((mx, my))
-        circulant[:bx, :by] = local[bx - 1 :, by - 1 :]
-        circulant[:bx, my - by + 1 :] = local[bx - 1 :, : by - 1]
-        circulant[mx - bx + 1 :, :by] = local[: bx - 1, by - 1 :]
-        circulant[mx - bx + 1 :, my - by + 1 :] = local[: bx - 1, : by - 1]
-        self.transform = scipy.fft.rfft2(circulant)
-        self.fft_shape = (mx, my)
+        self.transform, self.fft_shape = box_kernel_transform(self.table, self.box)
         self.positions = self.position(self.cells)
 
     def position(self, cells) -> np.ndarray:
