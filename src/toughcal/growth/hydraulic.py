@@ -88,7 +88,7 @@ from ..hydraulic_results import HydraulicHistory
 from ..results import equivalent_radius
 from ..validation import InputError, SolverError, check_nonnegative, check_positive
 from .hydraulic_solver import BrokenSet, NewtonSolver, StepFailure
-from .toughness import AHEAD_PRESSURE_CONVENTIONS, boundary_cells
+from .toughness import boundary_cells, check_loading_and_stop
 
 __all__ = [
     "HydraulicGrowthSettings",
@@ -143,34 +143,13 @@ class HydraulicGrowthSettings:
     max_steps: int = 2_000_000
 
     def __post_init__(self) -> None:
-        object.__setattr__(
-            self, "injection_rate", check_positive("injection_rate", self.injection_rate, "m^3/s")
-        )
+        check_loading_and_stop(self)
         object.__setattr__(
             self,
             "scaled_viscosity",
             check_positive("scaled_viscosity", self.scaled_viscosity, "Pa s"),
         )
         check_nonnegative("scaled_leak_off", self.scaled_leak_off, "m/s^1/2")
-        if self.final_time is None and self.final_radius is None:
-            raise InputError("final_time", None, "give a final time or a final radius (or both)")
-        if self.final_time is not None:
-            object.__setattr__(
-                self, "final_time", check_positive("final_time", self.final_time, "s")
-            )
-        if self.final_radius is not None:
-            object.__setattr__(
-                self, "final_radius", check_positive("final_radius", self.final_radius, "m")
-            )
-        if self.ahead_pressure not in AHEAD_PRESSURE_CONVENTIONS:
-            raise InputError("ahead_pressure", self.ahead_pressure, "must be 'fracture' or 'pore'")
-        check_nonnegative("confining_stress", self.confining_stress, "Pa")
-        check_nonnegative("pore_pressure", self.pore_pressure, "Pa")
-        for time in self.snapshot_times:
-            check_positive("snapshot_times", time, "s")
-        object.__setattr__(
-            self, "snapshot_times", tuple(sorted(float(t) for t in self.snapshot_times))
-        )
         if not 0.0 < self.break_tolerance <= 0.05:
             raise InputError("break_tolerance", self.break_tolerance, "must be in (0, 0.05]")
         if not 0.0 < self.time_tolerance <= 1e-2:

@@ -55,6 +55,33 @@ __all__ = [
 AHEAD_PRESSURE_CONVENTIONS = ("fracture", "pore")
 
 
+def check_loading_and_stop(settings) -> None:
+    """Validation shared by the growth settings of both models (frozen dataclasses, fields set
+    in place): the injection rate, the stop (final time and/or radius), the pressure convention
+    ahead of the front, confining stress and pore pressure, the injection point and the
+    snapshot times (sorted)."""
+
+    def put(name, value):
+        object.__setattr__(settings, name, value)
+
+    put("injection_rate", check_positive("injection_rate", settings.injection_rate, "m^3/s"))
+    if settings.final_time is None and settings.final_radius is None:
+        raise InputError("final_time", None, "give a final time or a final radius (or both)")
+    if settings.final_time is not None:
+        put("final_time", check_positive("final_time", settings.final_time, "s"))
+    if settings.final_radius is not None:
+        put("final_radius", check_positive("final_radius", settings.final_radius, "m"))
+    check_choice("ahead_pressure", settings.ahead_pressure, AHEAD_PRESSURE_CONVENTIONS)
+    check_nonnegative("confining_stress", settings.confining_stress, "Pa")
+    check_nonnegative("pore_pressure", settings.pore_pressure, "Pa")
+    point = check_float_array("injection_point", settings.injection_point, (2,))
+    put("injection_point", (float(point[0]), float(point[1])))
+    times = settings.snapshot_times
+    if isinstance(times, str | bytes) or not np.iterable(times):
+        raise InputError("snapshot_times", times, "must be a sequence of times")
+    put("snapshot_times", tuple(sorted(check_positive("snapshot_times", t, "s") for t in times)))
+
+
 @dataclass(frozen=True)
 class ToughnessGrowthSettings:
     """Settings of a uniform-pressure growth run.
@@ -79,30 +106,9 @@ class ToughnessGrowthSettings:
     batch_tolerance: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(
-            self, "injection_rate", check_positive("injection_rate", self.injection_rate)
-        )
-        if self.final_time is None and self.final_radius is None:
-            raise InputError("final_time", None, "give a final time or a final radius (or both)")
-        if self.final_time is not None:
-            object.__setattr__(
-                self, "final_time", check_positive("final_time", self.final_time, "s")
-            )
-        if self.final_radius is not None:
-            object.__setattr__(
-                self, "final_radius", check_positive("final_radius", self.final_radius, "m")
-            )
-        check_choice("ahead_pressure", self.ahead_pressure, AHEAD_PRESSURE_CONVENTIONS)
-        check_nonnegative("confining_stress", self.confining_stress, "Pa")
-        check_nonnegative("pore_pressure", self.pore_pressure, "Pa")
+        check_loading_and_stop(self)
         if self.initial_radius is not None:
             check_positive("initial_radius", self.initial_radius, "m")
-        point = check_float_array("injection_point", self.injection_point, (2,))
-        object.__setattr__(self, "injection_point", (float(point[0]), float(point[1])))
-        if isinstance(self.snapshot_times, str | bytes) or not np.iterable(self.snapshot_times):
-            raise InputError("snapshot_times", self.snapshot_times, "must be a sequence of times")
-        times = [check_positive("snapshot_times", time, "s") for time in self.snapshot_times]
-        object.__setattr__(self, "snapshot_times", tuple(sorted(times)))
         check_in_range("tie_tolerance", self.tie_tolerance, 0.0, 1e-3, high_open=True)
         check_in_range("batch_tolerance", self.batch_tolerance, 0.0, 0.05)
         check_integer("max_events", self.max_events, 1)
