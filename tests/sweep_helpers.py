@@ -17,6 +17,8 @@ import json
 import os
 import signal
 import sys
+import time
+from pathlib import Path
 
 from toughcal.calibration.demo import demo_point
 from toughcal.calibration.sweep import ParameterGrid, SweepInterrupted, point_key, run_sweep
@@ -68,6 +70,23 @@ def picky_point(parameters: dict) -> dict:
     return {"value": 0.5 * parameters["seed"]}
 
 
+#: With this set to "DIRECTORY:COUNT", thread_point waits (up to a minute) until COUNT distinct
+#: processes have each started a point: a worker that starts first cannot run every point
+#: while the other is still importing.
+RENDEZVOUS_VARIABLE = "TOUGHCAL_TEST_RENDEZVOUS"
+
+
+def _rendezvous() -> None:
+    setting = os.environ.get(RENDEZVOUS_VARIABLE)
+    if not setting:
+        return
+    directory, count = setting.rsplit(":", 1)
+    Path(directory, str(os.getpid())).touch()
+    deadline = time.monotonic() + 60.0
+    while len(os.listdir(directory)) < int(count) and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
 def thread_point(parameters: dict) -> dict:
     """How many threads the BLAS libraries loaded here would use, and the pinning variables."""
     import numpy  # noqa: F401 - load BLAS if the worker has not yet
@@ -75,6 +94,7 @@ def thread_point(parameters: dict) -> dict:
 
     from toughcal.calibration.sweep import THREAD_LIMIT_VARIABLES
 
+    _rendezvous()
     return {"blas_threads": [pool["num_threads"] for pool in threadpool_info()],
             "environment": {name: os.environ.get(name) for name in THREAD_LIMIT_VARIABLES},
             "pid": os.getpid()}

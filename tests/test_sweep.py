@@ -205,10 +205,14 @@ def _assert_points_ran_pinned(table: list[dict], processes: int) -> None:
     assert len({row["result_pid"] for row in table}) == processes
 
 
-def test_local_worker_processes_run_with_one_blas_thread(tmp_path):
+def test_local_worker_processes_run_with_one_blas_thread(tmp_path, monkeypatch):
     # Without the pinning, OpenBLAS on this machine uses one thread per core, and demo_point's
     # results then differ in the last bits (checked by hand: 0.5000004623478183 against
     # ...184 for one point): the pinning is what the identical-tables test relies on.
+    # The points wait until both workers have started one (a loaded machine can otherwise let
+    # the first worker run all four while the second is still importing).
+    (tmp_path / "rendezvous").mkdir()
+    monkeypatch.setenv(sweep_helpers.RENDEZVOUS_VARIABLE, f"{tmp_path / 'rendezvous'}:2")
     grid = ParameterGrid({"seed": [0, 1, 2, 3]})
     table = run_sweep(grid, "sweep_helpers:thread_point", tmp_path / "threads.sqlite",
                       workers=2, progress=False)
