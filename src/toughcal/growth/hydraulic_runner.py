@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
 
-from ..cases import case_as_parameters
 from ..elasticity import make_operator
 from ..hydraulic_results import HydraulicHistory
 from ..materials import (
@@ -24,14 +23,13 @@ from ..materials import (
     dimensionless_time,
     plane_strain_modulus,
     scaled_leak_off,
-    scaled_toughness,
     scaled_viscosity,
 )
 from ..mesh.factory import MeshSpec, build_mesh
 from ..reference.radial import DontsovSolution, KVertex, MVertex
 from ..validation import InputError, check_positive
 from .hydraulic import HydraulicGrowthSettings, HydraulicInitialState, grow_hydraulic
-from .runner import _STRENGTH_BUILDERS, StrengthSpec
+from .runner import _STRENGTH_BUILDERS, StrengthSpec, run_metadata
 from .toughness import AHEAD_PRESSURE_CONVENTIONS, initial_broken_disc
 
 __all__ = [
@@ -261,21 +259,9 @@ def run_hydraulic(
     """Run the fluid-driven tensile-strength model; the history carries its inputs.
     ``checkpoint(history)`` receives the partial history every ``checkpoint_interval`` s."""
     mesh, operator, strength, settings, initial, spec = prepare_hydraulic_run(case, spec)
-    metadata: dict[str, Any] = {
-        "model": "hydraulic",
-        "case": case.name,
-        "case_parameters": case_as_parameters(case),
-        "plane_strain_modulus": plane_strain_modulus(case.rock),
-        "scaled_toughness": scaled_toughness(case.rock),
+    metadata = run_metadata("hydraulic", case, spec, mesh) | {
         "scaled_viscosity": scaled_viscosity(case.fluid),
         "tau": dimensionless_time(case),
-        "mesh": asdict(spec.mesh),
-        "mesh_kind": mesh.kind,
-        "n_cells": mesh.n_cells,
-        "strength": asdict(spec.strength),
-        "ahead_pressure": spec.ahead_pressure,
-        "injection_point": list(spec.injection_point),
-        "final_radius": spec.final_radius,
         "initial_time": initial.time,
         "initial_opening_scale": initial.opening_scale,
         "operator": type(operator).__name__,

@@ -318,6 +318,26 @@ def _ddm_builder(mesh, case: Case, spec: ToughnessRunSpec, symmetric: bool):
 _RESPONSE_BUILDERS: dict[str, Callable] = {"ddm": _ddm_builder, "blocks": _block_response}
 
 
+def run_metadata(model: str, case: Case, spec, mesh) -> dict[str, Any]:
+    """What a history records of its run, for both models: the case (parameters and scaled
+    moduli), the mesh spec and the mesh, the strength rule, the pressure convention, the
+    injection point and the stop radius (``spec``: a ToughnessRunSpec or a HydraulicRunSpec)."""
+    return {
+        "model": model,
+        "case": case.name,
+        "case_parameters": case_as_parameters(case),
+        "plane_strain_modulus": plane_strain_modulus(case.rock),
+        "scaled_toughness": scaled_toughness(case.rock),
+        "mesh": asdict(spec.mesh),
+        "mesh_kind": mesh.kind,
+        "n_cells": mesh.n_cells,
+        "strength": asdict(spec.strength),
+        "ahead_pressure": spec.ahead_pressure,
+        "injection_point": list(spec.injection_point),
+        "final_radius": spec.final_radius,
+    }
+
+
 def run_toughness(
     case: Case,
     spec: ToughnessRunSpec,
@@ -332,19 +352,7 @@ def run_toughness(
     """
     checkpoint_interval = check_positive("checkpoint_interval", checkpoint_interval, "s")
     mesh, response, strength, settings, spec = prepare_toughness_run(case, spec)
-    metadata: dict[str, Any] = {
-        "model": "toughness",
-        "case": case.name,
-        "case_parameters": case_as_parameters(case),
-        "plane_strain_modulus": plane_strain_modulus(case.rock),
-        "scaled_toughness": scaled_toughness(case.rock),
-        "mesh": asdict(spec.mesh),
-        "mesh_kind": mesh.kind,
-        "n_cells": mesh.n_cells,
-        "strength": asdict(spec.strength),
-        "ahead_pressure": spec.ahead_pressure,
-        "injection_point": list(spec.injection_point),
-        "final_radius": spec.final_radius,
+    metadata = run_metadata("toughness", case, spec, mesh) | {
         "response": type(response).__name__,
         "batch_tolerance": spec.batch_tolerance,
         "elasticity_model": spec.model,
