@@ -501,6 +501,19 @@ class _Report:
             "toughness-dominated cases. The reference is the Dontsov (2016) solution."
         )
         names = [name for name in self.order if name.startswith("fluid-")]
+        cells = {}
+        for name in names:
+            piece = self.state(name).piece
+            cells.setdefault(f"{piece.parameters['cells']:g}", []).append(piece.tags["case"])
+        if cells:
+            section.paragraph(
+                "Elements across the final Dontsov radius: "
+                + "; ".join(
+                    f"{count} ({', '.join(dict.fromkeys(cases))})" for count, cases in cells.items()
+                )
+                + ". The viscosity case's radius error is the lubrication discretisation at the "
+                "viscous tip, first order in d/R, so it gets the finest grid (docs/hydraulic.md)."
+            )
         digests = []
         unavailable = []
         for name in names:
