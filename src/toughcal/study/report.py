@@ -511,8 +511,14 @@ class _Report:
                 + "; ".join(
                     f"{count} ({', '.join(dict.fromkeys(cases))})" for count, cases in cells.items()
                 )
-                + ". The viscosity case's radius error is the lubrication discretisation at the "
-                "viscous tip, first order in d/R, so it gets the finest grid (docs/hydraulic.md)."
+                + "."
+                + (
+                    " The viscosity case's radius error is the lubrication discretisation at the "
+                    "viscous tip, first order in d/R, so it gets the finest grid "
+                    "(docs/hydraulic.md)."
+                    if len(cells) > 1
+                    else ""
+                )
             )
         digests = []
         unavailable = []
