@@ -545,3 +545,22 @@ def test_acceptance_viscosity_case_at_36_elements_across(rule):
     assert abs(summary["radius_error"]) < 0.03
     assert abs(summary["opening_error"]) < 0.05
     assert summary["max_mass_balance_error"] <= 1e-10
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["perturbed", "polygons"])
+def test_the_correction_is_round_on_distorted_meshes_in_the_fluid_driven_model(kind):
+    """Correction issue, in the fluid-driven model (the source anchors the fracture, so it does
+    not drift as the uniform-pressure one does): toughness case, 25 elements across the Dontsov
+    radius, corrected strength: radius within 1.5 % of the K vertex and circularity about the
+    injection point >= 0.95, the issue's bounds. Measured: perturbed -0.47 % and 0.972, Voronoi
+    -0.02 % and 0.965 (one strength per family: 0.696 and 0.640). Triangles need 36 elements
+    across (0.985; 0.945 at 25), a 28-minute run, not repeated here."""
+    case = _case("toughness")
+    radius = float(DontsovSolution(case).radius(case.time))
+    mesh = MeshSpec(kind=kind, element_size=radius / 25.0, domain_size=3.0 * radius)
+    history = run_hydraulic(case, HydraulicRunSpec(mesh=mesh,
+                                                   strength=StrengthSpec(rule="corrected")))
+    k_vertex = float(KVertex(case).radius(history.final_time))
+    assert abs(history.final_equivalent_radius / k_vertex - 1.0) < 0.015
+    assert history.circularity() >= 0.95
