@@ -88,7 +88,7 @@ from ..hydraulic_results import HydraulicHistory
 from ..results import equivalent_radius
 from ..validation import InputError, SolverError, check_nonnegative, check_positive
 from .hydraulic_solver import BrokenSet, NewtonSolver, StepFailure
-from .toughness import boundary_cells, check_loading_and_stop
+from .toughness import boundary_cells, check_loading_and_stop, check_strength_field
 
 __all__ = [
     "HydraulicGrowthSettings",
@@ -325,14 +325,7 @@ def grow_hydraulic(
 class _Run:
     def __init__(self, mesh, operator, strength, settings, initial, metadata):
         n_cells = mesh.n_cells
-        strength = np.asarray(strength, dtype=float)
-        if strength.shape != (n_cells,):
-            raise InputError(
-                "tensile_strength", strength.shape, f"must have one value per cell ({n_cells})"
-            )
-        if not np.all(np.isfinite(strength)):
-            bad = int(np.flatnonzero(~np.isfinite(strength))[0])
-            raise InputError("tensile_strength", f"cell {bad}", "must be finite for every cell")
+        strength = check_strength_field(strength, n_cells)
         if getattr(operator, "mesh", None) is not mesh:
             raise InputError("operator", type(operator).__name__, "must be the operator of mesh")
         if np.any(initial.cells >= n_cells) or np.any(initial.cells < 0):

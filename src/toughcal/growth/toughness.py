@@ -55,6 +55,19 @@ __all__ = [
 AHEAD_PRESSURE_CONVENTIONS = ("fracture", "pore")
 
 
+def check_strength_field(tensile_strength, n_cells: int) -> np.ndarray:
+    """The per-cell tensile strength as a float array: one finite value per cell."""
+    strength = np.asarray(tensile_strength, dtype=float)
+    if strength.shape != (n_cells,):
+        raise InputError(
+            "tensile_strength", strength.shape, f"must have one value per cell ({n_cells})"
+        )
+    if not np.all(np.isfinite(strength)):
+        bad = int(np.flatnonzero(~np.isfinite(strength))[0])
+        raise InputError("tensile_strength", f"cell {bad}", "must be finite for every cell")
+    return strength
+
+
 def check_loading_and_stop(settings) -> None:
     """Validation shared by the growth settings of both models (frozen dataclasses, fields set
     in place): the injection rate, the stop (final time and/or radius), the pressure convention
@@ -224,14 +237,7 @@ def _grow(
     mesh, response, tensile_strength, settings, metadata, progress, checkpoint, interval
 ) -> GrowthHistory:
     n_cells = mesh.n_cells
-    strength = np.asarray(tensile_strength, dtype=float)
-    if strength.shape != (n_cells,):
-        raise InputError(
-            "tensile_strength", strength.shape, f"must have one value per cell ({n_cells})"
-        )
-    if not np.all(np.isfinite(strength)):
-        bad = int(np.flatnonzero(~np.isfinite(strength))[0])
-        raise InputError("tensile_strength", f"cell {bad}", "must be finite for every cell")
+    strength = check_strength_field(tensile_strength, n_cells)
     if settings.ahead_pressure == "fracture" and np.any(strength <= 0.0):
         # The element ahead carries the fracture's pressure: its effective stress p (s + 1) is
         # never negative, and a strength <= 0 would break it at zero injected volume.

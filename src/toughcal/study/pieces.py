@@ -223,27 +223,37 @@ def _snapshot_times(reference, final_time: float, fractions) -> tuple[float, ...
     return tuple(float(t) for t in np.exp(np.interp(target, np.log(radii), np.log(times))))
 
 
+def _mesh_and_strength(parameters: dict[str, Any], radius: float, context: PieceContext) -> dict:
+    """The ``mesh`` and ``strength`` specs of a growth piece: ``cells`` elements across the
+    reference radius, the domain ``domain_factor`` radii wide, the piece's strength rule."""
+    from ..growth.runner import StrengthSpec
+    from ..mesh.factory import MeshSpec
+
+    return {
+        "mesh": MeshSpec(
+            kind=parameters["mesh"],
+            element_size=radius / parameters["cells"],
+            domain_size=parameters["domain_factor"] * radius,
+        ),
+        "strength": StrengthSpec(
+            rule=parameters["strength"],
+            factor=parameters["strength_factor"],
+            relation_path=_relation_path(parameters["relation"], context),
+        ),
+    }
+
+
 def toughness_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """The toughness-dominated model on a case (K vertex as the reference)."""
     from ..cli.common import to_jsonable
-    from ..growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness, toughness_summary
-    from ..mesh.factory import MeshSpec
+    from ..growth.runner import ToughnessRunSpec, run_toughness, toughness_summary
     from ..reference.radial import KVertex
 
     case = study_case(parameters["case"])
     vertex = KVertex(case)
     radius = float(vertex.radius(case.time))
     spec = ToughnessRunSpec(
-        mesh=MeshSpec(
-            kind=parameters["mesh"],
-            element_size=radius / parameters["cells"],
-            domain_size=parameters["domain_factor"] * radius,
-        ),
-        strength=StrengthSpec(
-            rule=parameters["strength"],
-            factor=parameters["strength_factor"],
-            relation_path=_relation_path(parameters["relation"], context),
-        ),
+        **_mesh_and_strength(parameters, radius, context),
         snapshot_times=_snapshot_times(vertex, case.time, parameters["snapshot_radii"]),
     )
 
@@ -308,8 +318,6 @@ def relation_piece(name: str, parameters: dict[str, Any], context: PieceContext)
 def fluid_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """The fluid-driven model on a case (Dontsov 2016 as the reference)."""
     from ..cli.common import to_jsonable
-    from ..growth.runner import StrengthSpec
-    from ..mesh.factory import MeshSpec
     from ..reference.radial import DontsovSolution
 
     model = fluid_model()
@@ -319,16 +327,7 @@ def fluid_piece(name: str, parameters: dict[str, Any], context: PieceContext) ->
     reference = DontsovSolution(case)
     radius = float(reference.radius(case.time))
     spec = model["HydraulicRunSpec"](
-        mesh=MeshSpec(
-            kind=parameters["mesh"],
-            element_size=radius / parameters["cells"],
-            domain_size=parameters["domain_factor"] * radius,
-        ),
-        strength=StrengthSpec(
-            rule=parameters["strength"],
-            factor=parameters["strength_factor"],
-            relation_path=_relation_path(parameters["relation"], context),
-        ),
+        **_mesh_and_strength(parameters, radius, context),
         snapshot_times=_snapshot_times(reference, case.time, parameters["snapshot_radii"]),
     )
 
