@@ -190,9 +190,7 @@ def _own_digital_strength(mesh, case, response, settings, k_vertex) -> tuple[np.
     own = block_digital_factor(mesh, response.joint)
     ring = np.isfinite(own) & (distance >= 4.0 * d)
     trend = np.polyfit(d / distance[ring], own[ring], 2)
-    g_own = np.where(
-        np.isfinite(own), own / np.polyval(trend, d / np.maximum(distance, d)), 1.0
-    )
+    g_own = np.where(np.isfinite(own), own / np.polyval(trend, d / np.maximum(distance, d)), 1.0)
     first = grow_toughness_dominated(
         mesh, BlockResponse(mesh, response.joint), g_own * toughness / math.sqrt(d), settings
     )
@@ -206,9 +204,7 @@ def _own_digital_strength(mesh, case, response, settings, k_vertex) -> tuple[np.
         "own_factor_scatter": float(np.std(g_own[inside])),
         "ddm_factor_scatter": float(np.std(g_ddm[inside])),
         "correlation_with_ddm": float(np.corrcoef(g_own[inside], g_ddm[inside])[0, 1]),
-        "log_slope_on_ddm": float(
-            np.polyfit(np.log(g_ddm[inside]), np.log(g_own[inside]), 1)[0]
-        ),
+        "log_slope_on_ddm": float(np.polyfit(np.log(g_ddm[inside]), np.log(g_own[inside]), 1)[0]),
         "fitted_A": [fit.limit, fit.slope],
         "first_pass_circularity": first.circularity(),
     }
@@ -235,9 +231,7 @@ def run_growth(
     own_digital = rule == "own-digital"
     if own_digital and model != "blocks":
         raise SystemExit("--strength-rule own-digital needs --models blocks")
-    strength = (
-        np.ones(mesh.n_cells) if own_digital else _strength(rule, factor, mesh, case, model)
-    )
+    strength = np.ones(mesh.n_cells) if own_digital else _strength(rule, factor, mesh, case, model)
     started = time.perf_counter()
     if model.startswith("blocks"):
         tetrahedra = "overlaid" if model == "blocks-overlaid" else "mirrored"
@@ -246,7 +240,9 @@ def run_growth(
         if symmetric is not None:
             strength = symmetric
         response = build_block_response(
-            mesh, case, tetrahedra=tetrahedra,
+            mesh,
+            case,
+            tetrahedra=tetrahedra,
             symmetry="quarter" if symmetric is not None else "none",
         )
         details = response.joint.statistics
@@ -274,8 +270,10 @@ def run_growth(
     events = history.n_events
     k_vertex = _k_vertex_function(case)
     windows = [
-        row for row in history.radius_errors(k_vertex, ((5.0, 10.0), (10.0, 15.0), (15.0, 20.0),
-                                                        (20.0, 30.0)))
+        row
+        for row in history.radius_errors(
+            k_vertex, ((5.0, 10.0), (10.0, 15.0), (15.0, 20.0), (20.0, 30.0))
+        )
         if row["count"]
     ]
     calibrated = None

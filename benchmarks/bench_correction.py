@@ -112,9 +112,7 @@ def grow(mesh, strength, radius_cells: float):
     d = mesh.element_size
     operator = make_operator(mesh, PLANE_STRAIN_MODULUS)
     capacity = int(1.3 * math.pi * radius_cells**2) + 64
-    settings = ToughnessGrowthSettings(
-        injection_rate=INJECTION_RATE, final_radius=radius_cells * d
-    )
+    settings = ToughnessGrowthSettings(injection_rate=INJECTION_RATE, final_radius=radius_cells * d)
     return grow_toughness_dominated(mesh, DirectResponse(operator, capacity), strength, settings)
 
 
@@ -254,7 +252,7 @@ def main(argv=None) -> int:
         "Toughness case (E' = 5e9 Pa, K' = 3e6 Pa m^1/2, Q0 = 0.01 m^3/s, fracture convention), "
         "injection at a cell centroid, domain 2.3 R. Radius error: mean of R_eq/R_K - 1 over the "
         "break levels in each window of R/d. Circularity: min/max of the farthest broken centroid "
-        "in 16 sectors about the injection point (\"own centre\": about the fracture's area "
+        'in 16 sectors about the injection point ("own centre": about the fracture\'s area '
         "centroid, final state). Drift: distance of that centroid from the injection point. "
         "K_app spread: (max - min)/mean of the sector means of 2 p_net,c (R_eq/pi)^(1/2) for "
         "breaks at R_eq >= 20 d (number of sectors reached).",

@@ -52,11 +52,17 @@ CASES = (
 def main() -> int:
     rows = []
     for kind, domain, radius, label, target in CASES:
-        output = subprocess.run(
-            [sys.executable, "-c", RUN, kind, str(domain), str(radius)],
-            capture_output=True, text=True, check=True,
-            env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
-        ).stdout.strip().splitlines()[-1]
+        output = (
+            subprocess.run(
+                [sys.executable, "-c", RUN, kind, str(domain), str(radius)],
+                capture_output=True,
+                text=True,
+                check=True,
+                env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
+            )
+            .stdout.strip()
+            .splitlines()[-1]
+        )
         row = json.loads(output)
         row.update(label=label, target=target)
         rows.append(row)

@@ -74,7 +74,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cells", type=float, default=25.0, help="elements across R (25)")
     parser.add_argument(
-        "--calibrated", action="store_true",
+        "--calibrated",
+        action="store_true",
         help="also the calibrated and the corrected (calibrated + geometric correction) rules",
     )
     args = parser.parse_args(argv)
@@ -83,19 +84,28 @@ def main(argv=None) -> int:
     load_before = _load_average()
     for rule in rules:
         for name in CASES:
-            output = subprocess.run(
-                [sys.executable, "-c", RUN, name, str(args.cells), rule],
-                capture_output=True, text=True, check=True,
-                env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
-            ).stdout.strip().splitlines()[-1]
+            output = (
+                subprocess.run(
+                    [sys.executable, "-c", RUN, name, str(args.cells), rule],
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                    env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
+                )
+                .stdout.strip()
+                .splitlines()[-1]
+            )
             row = json.loads(output)
             rows.append(row)
             print(row, flush=True)
     import numpy
 
-    command = "`.venv/bin/python benchmarks/bench_hydraulic.py" + (
-        f" --cells {args.cells:g}" if args.cells != 25.0 else ""
-    ) + (" --calibrated" if args.calibrated else "") + "`"
+    command = (
+        "`.venv/bin/python benchmarks/bench_hydraulic.py"
+        + (f" --cells {args.cells:g}" if args.cells != 25.0 else "")
+        + (" --calibrated" if args.calibrated else "")
+        + "`"
+    )
     lines = [
         "## Fluid-driven growth (lubrication + displacement discontinuities, tensile-strength "
         "rule)",

@@ -66,8 +66,14 @@ def task_fft(cells_per_side: int) -> dict:
     radius = 0.38 * cells_per_side
     centres = mesh.centroids
     disc = np.flatnonzero(np.hypot(centres[:, 0], centres[:, 1]) <= radius)
-    row = {"cells": mesh.n_cells, "mesh_s": meshed - start, "setup_s": built - meshed,
-           "matvec_s": matvec, "disc_cells": int(disc.size), "disc_radius": radius}
+    row = {
+        "cells": mesh.n_cells,
+        "mesh_s": meshed - start,
+        "setup_s": built - meshed,
+        "matvec_s": matvec,
+        "disc_cells": int(disc.size),
+        "disc_radius": radius,
+    }
     for name in ("calderon", "jacobi"):
         solver = CalderonGridSolver(operator, preconditioner=name)
         begin = time.perf_counter()
@@ -84,20 +90,30 @@ def task_pfft(cells: int) -> dict:
     from toughcal.mesh.factory import MeshSpec, build_mesh
 
     start = time.perf_counter()
-    mesh = build_mesh(MeshSpec(kind="triangles", element_size=1.0,
-                               domain_size=math.sqrt(cells)))
+    mesh = build_mesh(MeshSpec(kind="triangles", element_size=1.0, domain_size=math.sqrt(cells)))
     meshed = time.perf_counter()
     operator = make_operator(mesh, MODULUS, kind="pfft")
     built = time.perf_counter()
     openings = np.random.default_rng(0).random(mesh.n_cells)
     matvec = _best(lambda: operator.matvec(openings))
-    return {"cells": mesh.n_cells, "mesh_s": meshed - start, "setup_s": built - meshed,
-            "matvec_s": matvec, "operator_mib": operator.memory_bytes / 2**20,
-            "peak_mib": _peak_mib()}
+    return {
+        "cells": mesh.n_cells,
+        "mesh_s": meshed - start,
+        "setup_s": built - meshed,
+        "matvec_s": matvec,
+        "operator_mib": operator.memory_bytes / 2**20,
+        "peak_mib": _peak_mib(),
+    }
 
 
-def _growth(kind: str, radius: float, domain: float | None, mesh_kind: str = "square",
-            save: str | None = None, compare: str | None = None) -> dict:
+def _growth(
+    kind: str,
+    radius: float,
+    domain: float | None,
+    mesh_kind: str = "square",
+    save: str | None = None,
+    compare: str | None = None,
+) -> dict:
     from toughcal.elasticity import make_operator
     from toughcal.growth.grid_response import GridResponse
     from toughcal.growth.response import DirectResponse
@@ -122,18 +138,33 @@ def _growth(kind: str, radius: float, domain: float | None, mesh_kind: str = "sq
     d = mesh.element_size
     strength = np.full(mesh.n_cells, TOUGHNESS / math.sqrt(d))
     history = grow_toughness_dominated(
-        mesh, response, strength,
-        ToughnessGrowthSettings(injection_rate=RATE, final_radius=radius * d,
-                                batch_tolerance=batch))
+        mesh,
+        response,
+        strength,
+        ToughnessGrowthSettings(
+            injection_rate=RATE, final_radius=radius * d, batch_tolerance=batch
+        ),
+    )
     done = time.perf_counter()
-    row = {"kind": kind, "mesh": mesh_kind, "cells": mesh.n_cells, "radius_cells": radius,
-           "broken": int(np.count_nonzero(history.break_event >= 0)), "events": history.n_events,
-           "status": history.status, "setup_s": built - start, "growth_s": done - built,
-           "final_radius": history.final_equivalent_radius / d, "peak_mib": _peak_mib()}
+    row = {
+        "kind": kind,
+        "mesh": mesh_kind,
+        "cells": mesh.n_cells,
+        "radius_cells": radius,
+        "broken": int(np.count_nonzero(history.break_event >= 0)),
+        "events": history.n_events,
+        "status": history.status,
+        "setup_s": built - start,
+        "growth_s": done - built,
+        "final_radius": history.final_equivalent_radius / d,
+        "peak_mib": _peak_mib(),
+    }
     if isinstance(response, GridResponse):
-        row.update(global_solves=len(response.iterations),
-                   mean_iterations=float(np.mean(response.iterations)),
-                   local_updates=response.local_update_count)
+        row.update(
+            global_solves=len(response.iterations),
+            mean_iterations=float(np.mean(response.iterations)),
+            local_updates=response.local_update_count,
+        )
     if save:
         history.save(save)
     if compare and Path(compare).exists():
@@ -144,6 +175,7 @@ def _growth(kind: str, radius: float, domain: float | None, mesh_kind: str = "sq
 def radius_differences(history, exact) -> list[dict]:
     """Per window of R/d: the time-averaged staircase R_eq(t)/R_eq,exact(t) - 1 (log-spaced
     times) and the difference of the calibration's window mean of R_eq/R_K - 1."""
+
     def k_vertex(time):  # K-vertex radius 0.8546 (E' Q0 t / K')^(2/5) of the case
         return 0.8546 * (MODULUS * RATE * np.asarray(time) / 3e6) ** 0.4
 
@@ -159,8 +191,7 @@ def radius_differences(history, exact) -> list[dict]:
         times = np.geomspace(begin, min(end, history.final_time), 2000)
         staircase = float(np.mean(history.radius_at(times) / exact.radius_at(times) - 1.0))
         window = ours[low].get("mean", math.nan) - theirs[low].get("mean", math.nan)
-        rows.append({"low": low, "high": high, "time_averaged": staircase,
-                     "window_mean": window})
+        rows.append({"low": low, "high": high, "time_averaged": staircase, "window_mean": window})
     return rows
 
 
@@ -185,19 +216,31 @@ def task_warm_start(radius: float) -> dict:
     for tolerance in (1e-12, 1e-6):
         for label, build in (
             ("cold start (zero everywhere)", lambda t: ColdResponse(operator, t)),
-            ("previous openings, zero on new cells", lambda t: GridResponse(operator, t,
-                                                                             tip_fraction=0.0)),
-            ("previous openings, 0.6 x neighbours on new cells",
-             lambda t: GridResponse(operator, t)),
-            ("previous openings, 1.0 x neighbours on new cells",
-             lambda t: GridResponse(operator, t, tip_fraction=1.0)),
+            (
+                "previous openings, zero on new cells",
+                lambda t: GridResponse(operator, t, tip_fraction=0.0),
+            ),
+            (
+                "previous openings, 0.6 x neighbours on new cells",
+                lambda t: GridResponse(operator, t),
+            ),
+            (
+                "previous openings, 1.0 x neighbours on new cells",
+                lambda t: GridResponse(operator, t, tip_fraction=1.0),
+            ),
         ):
             response = build(tolerance)
             start = time.perf_counter()
             history = grow_toughness_dominated(mesh, response, strength, settings)
-            rows.append({"tolerance": tolerance, "warm_start": label, "events": history.n_events,
-                         "mean_iterations": float(np.mean(response.iterations[1:])),
-                         "growth_s": time.perf_counter() - start})
+            rows.append(
+                {
+                    "tolerance": tolerance,
+                    "warm_start": label,
+                    "events": history.n_events,
+                    "mean_iterations": float(np.mean(response.iterations[1:])),
+                    "growth_s": time.perf_counter() - start,
+                }
+            )
     return {"radius_cells": radius, "rows": rows, "peak_mib": _peak_mib()}
 
 
@@ -217,8 +260,11 @@ def task_tolerance(radius: float) -> dict:
     mesh = square_grid(1.0, 2.5 * radius)
     operator = make_operator(mesh, MODULUS)
     history = grow_toughness_dominated(
-        mesh, DirectResponse(operator), np.full(mesh.n_cells, TOUGHNESS),
-        ToughnessGrowthSettings(injection_rate=RATE, final_radius=radius))
+        mesh,
+        DirectResponse(operator),
+        np.full(mesh.n_cells, TOUGHNESS),
+        ToughnessGrowthSettings(injection_rate=RATE, final_radius=radius),
+    )
     broken = np.flatnonzero(history.broken_mask(history.n_events - 10))
     earlier = np.flatnonzero(history.broken_mask(history.n_events - 20))
     front = np.setdiff1d(_neighbours(mesh, broken), broken)
@@ -226,16 +272,21 @@ def task_tolerance(radius: float) -> dict:
     reference = solver.solve(broken, np.ones(broken.size), tolerance=1e-13)
     exact_pressure = 1.0 / (1.0 - reference.tractions_at(operator.grid, front))
     warm = np.zeros(broken.size)
-    warm[np.searchsorted(broken, earlier)] = solver.solve(earlier, np.ones(earlier.size),
-                                                          tolerance=1e-13).openings
+    warm[np.searchsorted(broken, earlier)] = solver.solve(
+        earlier, np.ones(earlier.size), tolerance=1e-13
+    ).openings
     rows = []
     for tolerance in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10, 1e-12):
         solution = solver.solve(broken, np.ones(broken.size), tolerance=tolerance, initial=warm)
         pressure = 1.0 / (1.0 - solution.tractions_at(operator.grid, front))
-        rows.append({"tolerance": tolerance, "iterations": solution.iterations,
-                     "pressure_error": float(np.max(np.abs(pressure / exact_pressure - 1))),
-                     "volume_error": float(abs(solution.openings.sum()
-                                               / reference.openings.sum() - 1))})
+        rows.append(
+            {
+                "tolerance": tolerance,
+                "iterations": solution.iterations,
+                "pressure_error": float(np.max(np.abs(pressure / exact_pressure - 1))),
+                "volume_error": float(abs(solution.openings.sum() / reference.openings.sum() - 1)),
+            }
+        )
     return {"radius_cells": radius, "broken": int(broken.size), "rows": rows}
 
 
@@ -252,14 +303,21 @@ def run_task(name: str, arguments: list[str]) -> dict:
         return TASKS[name](arguments[0])
     if name == "growth":
         kind, radius, domain, mesh_kind, save, compare = arguments
-        return _growth(kind, float(radius), None if domain == "-" else float(domain), mesh_kind,
-                       None if save == "-" else save, None if compare == "-" else compare)
+        return _growth(
+            kind,
+            float(radius),
+            None if domain == "-" else float(domain),
+            mesh_kind,
+            None if save == "-" else save,
+            None if compare == "-" else compare,
+        )
     raise SystemExit(f"unknown task {name}")
 
 
 # -- the plan -------------------------------------------------------------------------------------
 def plan(workdir: Path) -> list[tuple[str, str, list[str]]]:
     """(key, task, arguments) in run order (exact runs first: batched runs compare with them)."""
+
     def exact_file(radius):
         return str(workdir / f"exact-{radius:g}.npz")
 
@@ -269,34 +327,60 @@ def plan(workdir: Path) -> list[tuple[str, str, list[str]]]:
     for cells in (12_500, 25_000, 50_000, 100_000):
         steps.append((f"pfft-{cells}", "pfft", [str(cells)]))
     for radius in (10, 20, 30, 40, 50):
-        steps.append((f"exact_direct-{radius}", "growth",
-                      ["exact_direct", str(radius), "-", "square", "-", "-"]))
+        steps.append(
+            (
+                f"exact_direct-{radius}",
+                "growth",
+                ["exact_direct", str(radius), "-", "square", "-", "-"],
+            )
+        )
     for radius in (20, 40, 60, 80, 160):
-        steps.append((f"exact_iterative-{radius}", "growth",
-                      ["exact_iterative", str(radius), "-", "square", exact_file(radius), "-"]))
+        steps.append(
+            (
+                f"exact_iterative-{radius}",
+                "growth",
+                ["exact_iterative", str(radius), "-", "square", exact_file(radius), "-"],
+            )
+        )
     for radius in (20, 40, 80, 160):
         compare = exact_file(radius)
-        steps.append((f"batched-{radius}", "growth",
-                      ["batched", str(radius), "-", "square", "-", compare]))
+        steps.append(
+            (f"batched-{radius}", "growth", ["batched", str(radius), "-", "square", "-", compare])
+        )
     for radius in (20, 40, 80):
-        steps.append((f"batched_direct-{radius}", "growth",
-                      ["batched_direct", str(radius), "-", "square", "-", exact_file(radius)]))
+        steps.append(
+            (
+                f"batched_direct-{radius}",
+                "growth",
+                ["batched_direct", str(radius), "-", "square", "-", exact_file(radius)],
+            )
+        )
     steps.append(("warm_start-30", "warm_start", ["30"]))
     steps.append(("tolerance-60", "tolerance", ["60"]))
     steps.append(("million", "growth", ["batched", "300", "1025", "square", "-", "-"]))
     triangles = str(math.sqrt(100_000))
-    steps.append(("triangles-exact", "growth",
-                  ["exact_direct", "40", triangles, "triangles", str(workdir / "tri.npz"), "-"]))
-    steps.append(("triangles-batched", "growth",
-                  ["batched_direct", "40", triangles, "triangles", "-",
-                   str(workdir / "tri.npz")]))
+    steps.append(
+        (
+            "triangles-exact",
+            "growth",
+            ["exact_direct", "40", triangles, "triangles", str(workdir / "tri.npz"), "-"],
+        )
+    )
+    steps.append(
+        (
+            "triangles-batched",
+            "growth",
+            ["batched_direct", "40", triangles, "triangles", "-", str(workdir / "tri.npz")],
+        )
+    )
     return steps
 
 
 def fit_exponent(sizes, times) -> float:
     """Least-squares slope of log(time) against log(size)."""
-    return float(np.polyfit(np.log(np.asarray(sizes, float)), np.log(np.asarray(times, float)),
-                            1)[0])
+    return float(
+        np.polyfit(np.log(np.asarray(sizes, float)), np.log(np.asarray(times, float)), 1)[0]
+    )
 
 
 def cpu_model() -> str:
@@ -361,14 +445,18 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
                 f"| {side} x {side} | {row['cells']} | {row['setup_s']:.2f} | "
                 f"{row['matvec_s']:.4f} | {row['disc_cells']} | {row['calderon_iterations']}, "
                 f"{row['calderon_s']:.2f} | {row['jacobi_iterations']}, {row['jacobi_s']:.2f} | "
-                f"{row['peak_mib']:.0f} |")
+                f"{row['peak_mib']:.0f} |"
+            )
         if len(rows) >= 4:
             cells = [row["cells"] for row in rows]
-            lines += ["", f"Fitted exponents (time ~ N^p over {len(rows)} sizes): matvec "
-                      f"p = {fit_exponent(cells, [r['matvec_s'] for r in rows]):.2f}; "
-                      "single-layer solve "
-                      f"p = {fit_exponent(cells, [r['calderon_s'] for r in rows]):.2f}; "
-                      f"Jacobi solve p = {fit_exponent(cells, [r['jacobi_s'] for r in rows]):.2f}."]
+            lines += [
+                "",
+                f"Fitted exponents (time ~ N^p over {len(rows)} sizes): matvec "
+                f"p = {fit_exponent(cells, [r['matvec_s'] for r in rows]):.2f}; "
+                "single-layer solve "
+                f"p = {fit_exponent(cells, [r['calderon_s'] for r in rows]):.2f}; "
+                f"Jacobi solve p = {fit_exponent(cells, [r['jacobi_s'] for r in rows]):.2f}.",
+            ]
         lines.append("")
     rows = [get(f"pfft-{n}") for n in (12_500, 25_000, 50_000, 100_000)]
     rows = [row for row in rows if row]
@@ -380,29 +468,38 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
             "|---|---|---|---|---|---|",
         ]
         for row in rows:
-            lines.append(f"| {row['cells']} | {row['mesh_s']:.1f} | {row['setup_s']:.1f} | "
-                         f"{row['matvec_s']:.3f} | {row['operator_mib']:.0f} | "
-                         f"{row['peak_mib']:.0f} |")
+            lines.append(
+                f"| {row['cells']} | {row['mesh_s']:.1f} | {row['setup_s']:.1f} | "
+                f"{row['matvec_s']:.3f} | {row['operator_mib']:.0f} | "
+                f"{row['peak_mib']:.0f} |"
+            )
         if len(rows) >= 4:
             cells = [row["cells"] for row in rows]
-            lines += ["", f"Fitted exponents: build p = "
-                      f"{fit_exponent(cells, [r['setup_s'] for r in rows]):.2f}, matvec p = "
-                      f"{fit_exponent(cells, [r['matvec_s'] for r in rows]):.2f}, memory p = "
-                      f"{fit_exponent(cells, [r['operator_mib'] for r in rows]):.2f}."]
+            lines += [
+                "",
+                f"Fitted exponents: build p = "
+                f"{fit_exponent(cells, [r['setup_s'] for r in rows]):.2f}, matvec p = "
+                f"{fit_exponent(cells, [r['matvec_s'] for r in rows]):.2f}, memory p = "
+                f"{fit_exponent(cells, [r['operator_mib'] for r in rows]):.2f}.",
+            ]
         lines.append("")
 
     # Growth.
     series = {
-        ("exact, direct", "exact, incremental direct factor (`--response direct`)"):
-            [get(f"exact_direct-{r}") for r in (10, 20, 30, 40, 50)],
-        ("exact, iterative", "exact, single-layer CG every event (`--response iterative`)"):
-            [get(f"exact_iterative-{r}") for r in (20, 40, 60, 80, 160)],
-        ("batched, iterative", "batched, eps = 1e-3, local updates (`--response iterative "
-         "--batch-tolerance 1e-3`)"):
-            [get(f"batched-{r}") for r in (20, 40, 80, 160)] + [get("million")],
-        ("batched, direct", "batched, eps = 1e-3, direct factor (`--response direct "
-         "--batch-tolerance 1e-3`)"):
-            [get(f"batched_direct-{r}") for r in (20, 40, 80)],
+        ("exact, direct", "exact, incremental direct factor (`--response direct`)"): [
+            get(f"exact_direct-{r}") for r in (10, 20, 30, 40, 50)
+        ],
+        ("exact, iterative", "exact, single-layer CG every event (`--response iterative`)"): [
+            get(f"exact_iterative-{r}") for r in (20, 40, 60, 80, 160)
+        ],
+        (
+            "batched, iterative",
+            "batched, eps = 1e-3, local updates (`--response iterative --batch-tolerance 1e-3`)",
+        ): [get(f"batched-{r}") for r in (20, 40, 80, 160)] + [get("million")],
+        (
+            "batched, direct",
+            "batched, eps = 1e-3, direct factor (`--response direct --batch-tolerance 1e-3`)",
+        ): [get(f"batched_direct-{r}") for r in (20, 40, 80)],
     }
     lines += [
         "### Growth time and memory against N (square grid, to R = 10 ... 300 d)",
@@ -416,27 +513,37 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
         rows = [row for row in rows if row]
         for row in rows:
             side = int(round(math.sqrt(row["cells"])))
-            solves = (f"{row['global_solves']} ({row['mean_iterations']:.1f})"
-                      if "global_solves" in row else "-")
-            lines.append(f"| {short} | {row['radius_cells']:g} | {side}^2 | "
-                         f"{row['broken']} | {row['events']} | {solves} | "
-                         f"{row['growth_s']:.1f} | {row['setup_s']:.1f} | "
-                         f"{row['peak_mib']:.0f} |")
+            solves = (
+                f"{row['global_solves']} ({row['mean_iterations']:.1f})"
+                if "global_solves" in row
+                else "-"
+            )
+            lines.append(
+                f"| {short} | {row['radius_cells']:g} | {side}^2 | "
+                f"{row['broken']} | {row['events']} | {solves} | "
+                f"{row['growth_s']:.1f} | {row['setup_s']:.1f} | "
+                f"{row['peak_mib']:.0f} |"
+            )
         if len(rows) >= 4:
             exponent = fit_exponent([r["broken"] for r in rows], [r["growth_s"] for r in rows])
-            fits.append(f"- {label}: growth time ~ N^{exponent:.2f} ({len(rows)} sizes, "
-                        f"N = {rows[0]['broken']} ... {rows[-1]['broken']})")
+            fits.append(
+                f"- {label}: growth time ~ N^{exponent:.2f} ({len(rows)} sizes, "
+                f"N = {rows[0]['broken']} ... {rows[-1]['broken']})"
+            )
     lines += ["", "Fitted exponents (least squares of log time against log N):", "", *fits, ""]
     exact, batched = get("exact_iterative-160"), get("batched-160")
     if exact and batched:
-        lines += [f"At R = 160 d ({batched['broken']} broken cells) batched growth takes "
-                  f"{batched['growth_s']:.0f} s against {exact['growth_s']:.0f} s for exact "
-                  f"growth ({exact['growth_s'] / batched['growth_s']:.0f} times faster): "
-                  f"{batched['global_solves']} global solves instead of {exact['events']}, "
-                  "the cascades decided on local patch updates. The direct factor's memory "
-                  "grows as N^2 (the batched direct run at R = 80 d peaks at "
-                  f"{(get('batched_direct-80') or {}).get('peak_mib', float('nan')) / 1024:.1f} "
-                  "GiB).", ""]
+        lines += [
+            f"At R = 160 d ({batched['broken']} broken cells) batched growth takes "
+            f"{batched['growth_s']:.0f} s against {exact['growth_s']:.0f} s for exact "
+            f"growth ({exact['growth_s'] / batched['growth_s']:.0f} times faster): "
+            f"{batched['global_solves']} global solves instead of {exact['events']}, "
+            "the cascades decided on local patch updates. The direct factor's memory "
+            "grows as N^2 (the batched direct run at R = 80 d peaks at "
+            f"{(get('batched_direct-80') or {}).get('peak_mib', float('nan')) / 1024:.1f} "
+            "GiB).",
+            "",
+        ]
 
     lines += [
         "### Batched against exact growth",
@@ -448,8 +555,16 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
         "| mode | R/d | " + " | ".join(f"{lo}-{hi}" for lo, hi in WINDOWS) + " | max |",
         "|---|---|" + "---|" * (len(WINDOWS) + 1),
     ]
-    for key in ("batched-20", "batched-40", "batched-80", "batched-160", "batched_direct-20",
-                "batched_direct-40", "batched_direct-80", "triangles-batched"):
+    for key in (
+        "batched-20",
+        "batched-40",
+        "batched-80",
+        "batched-160",
+        "batched_direct-20",
+        "batched_direct-40",
+        "batched_direct-80",
+        "triangles-batched",
+    ):
         row = get(key)
         if not row or "difference" not in row:
             continue
@@ -457,13 +572,18 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
         values = []
         for low, _high in WINDOWS:
             entry = cells.get(low)
-            values.append("" if entry is None else f"{100 * entry['time_averaged']:+.3f} / "
-                          f"{100 * entry['window_mean']:+.3f}")
-        largest = max(max(abs(d["time_averaged"]), abs(d["window_mean"]))
-                      for d in row["difference"])
-        lines.append(f"| {row['kind'].replace('_', ', ')} ({row['mesh']}) | "
-                     f"{row['radius_cells']:g} | "
-                     + " | ".join(values) + f" | {100 * largest:.3f} |")
+            values.append(
+                ""
+                if entry is None
+                else f"{100 * entry['time_averaged']:+.3f} / {100 * entry['window_mean']:+.3f}"
+            )
+        largest = max(
+            max(abs(d["time_averaged"]), abs(d["window_mean"])) for d in row["difference"]
+        )
+        lines.append(
+            f"| {row['kind'].replace('_', ', ')} ({row['mesh']}) | "
+            f"{row['radius_cells']:g} | " + " | ".join(values) + f" | {100 * largest:.3f} |"
+        )
     lines.append("")
 
     warm = get("warm_start-30")
@@ -471,19 +591,24 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
         lines += [
             "### Warm starts (exact growth to R = 30 d, every event solved)",
             "",
-            "| solve tolerance | warm start | events | mean CG iterations per event | "
-            "growth (s) |",
+            "| solve tolerance | warm start | events | mean CG iterations per event | growth (s) |",
             "|---|---|---|---|---|",
         ]
         for row in warm["rows"]:
-            lines.append(f"| {row['tolerance']:g} | {row['warm_start']} | {row['events']} | "
-                         f"{row['mean_iterations']:.2f} | {row['growth_s']:.1f} |")
-        lines += ["", "Warm starts save little at 1e-12: the count is set by the ~0.25 "
-                  "convergence factor per iteration of the preconditioned system. At 1e-6 "
-                  "without a batch window the solve error (~2e-7 in critical pressures) exceeds "
-                  "the tie tolerance 1e-9, and the square's symmetric ties can split into "
-                  "separate events (more events than 320); batched growth's window (1e-3) "
-                  "absorbs that.", ""]
+            lines.append(
+                f"| {row['tolerance']:g} | {row['warm_start']} | {row['events']} | "
+                f"{row['mean_iterations']:.2f} | {row['growth_s']:.1f} |"
+            )
+        lines += [
+            "",
+            "Warm starts save little at 1e-12: the count is set by the ~0.25 "
+            "convergence factor per iteration of the preconditioned system. At 1e-6 "
+            "without a batch window the solve error (~2e-7 in critical pressures) exceeds "
+            "the tie tolerance 1e-9, and the square's symmetric ties can split into "
+            "separate events (more events than 320); batched growth's window (1e-3) "
+            "absorbs that.",
+            "",
+        ]
     accuracy = get("tolerance-60")
     if accuracy:
         lines += [
@@ -495,8 +620,10 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
             "|---|---|---|---|",
         ]
         for row in accuracy["rows"]:
-            lines.append(f"| {row['tolerance']:g} | {row['iterations']} | "
-                         f"{row['pressure_error']:.1e} | {row['volume_error']:.1e} |")
+            lines.append(
+                f"| {row['tolerance']:g} | {row['iterations']} | "
+                f"{row['pressure_error']:.1e} | {row['volume_error']:.1e} |"
+            )
         lines.append("")
     million = get("million")
     if million:
@@ -534,9 +661,11 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
         ]
         for row in rows:
             if row:
-                lines.append(f"| {row['kind']} | {row['cells']} | {row['broken']} | "
-                             f"{row['events']} | {row['setup_s']:.1f} | {row['growth_s']:.1f} | "
-                             f"{row['peak_mib']:.0f} |")
+                lines.append(
+                    f"| {row['kind']} | {row['cells']} | {row['broken']} | "
+                    f"{row['events']} | {row['setup_s']:.1f} | {row['growth_s']:.1f} | "
+                    f"{row['peak_mib']:.0f} |"
+                )
         lines.append("")
     if sweep:
         lines += [
@@ -546,9 +675,11 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
             "|---|---|---|---|---|---|",
         ]
         for row in sweep:
-            lines.append(f"| {row['workers']} | {row['points']} | {row['wall']:.2f} | "
-                         f"{row['rate']:.3f} | {row['mean_point']:.3f} | "
-                         f"{'yes' if row['identical'] else 'NO'} |")
+            lines.append(
+                f"| {row['workers']} | {row['points']} | {row['wall']:.2f} | "
+                f"{row['rate']:.3f} | {row['mean_point']:.3f} | "
+                f"{'yes' if row['identical'] else 'NO'} |"
+            )
         lines.append("")
     return "\n".join(lines) + "\n"
 
@@ -570,15 +701,23 @@ def main() -> int:
     workdir = Path(args.workdir or RESULTS / ".scale-work")
     workdir.mkdir(parents=True, exist_ok=True)
     load_before = os.getloadavg()[0]
-    environment = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
-                   "MKL_NUM_THREADS": "1"}
+    environment = {
+        **os.environ,
+        "OPENBLAS_NUM_THREADS": "1",
+        "OMP_NUM_THREADS": "1",
+        "MKL_NUM_THREADS": "1",
+    }
     for key, task, arguments in plan(workdir):
         selected = args.only is None or any(part in key for part in args.only)
         if not selected or (args.reuse and key in results and args.only is None):
             continue
         print(f"[bench_scale] {key} ...", flush=True)
-        output = subprocess.run([sys.executable, __file__, "--task", task, *arguments],
-                                capture_output=True, text=True, env=environment)
+        output = subprocess.run(
+            [sys.executable, __file__, "--task", task, *arguments],
+            capture_output=True,
+            text=True,
+            env=environment,
+        )
         if output.returncode != 0:
             print(output.stderr, file=sys.stderr)
             raise SystemExit(f"task {key} failed")

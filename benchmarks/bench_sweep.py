@@ -52,13 +52,18 @@ def bench_throughput(points: int, size: int, repeats: int, directory: Path) -> l
         durations = [row["duration"] for row in table]
         results = [{k: v for k, v in row.items() if k.startswith("result_")} for row in table]
         reference = reference or results
-        rows.append({
-            "workers": workers, "points": points, "wall": wall, "rate": points / wall,
-            "mean_point": statistics.fmean(durations),
-            # Busy fraction of the worker slots: compute time over (wall time x slots).
-            "efficiency": sum(durations) / (wall * max(workers, 1)),
-            "identical": results == reference,
-        })
+        rows.append(
+            {
+                "workers": workers,
+                "points": points,
+                "wall": wall,
+                "rate": points / wall,
+                "mean_point": statistics.fmean(durations),
+                # Busy fraction of the worker slots: compute time over (wall time x slots).
+                "efficiency": sum(durations) / (wall * max(workers, 1)),
+                "identical": results == reference,
+            }
+        )
         print(f"workers={workers}: {points / wall:.3f} points/s", file=sys.stderr)
     return rows
 
@@ -92,8 +97,9 @@ def main(argv: list[str] | None = None) -> int:
     arguments = parser.parse_args(argv)
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as directory:
-        throughput = bench_throughput(arguments.points, arguments.size, arguments.repeats,
-                                      Path(directory))
+        throughput = bench_throughput(
+            arguments.points, arguments.size, arguments.repeats, Path(directory)
+        )
         store = bench_store(arguments.store_points, Path(directory))
     load_after = os.getloadavg()
     command = " ".join([".venv/bin/python", "benchmarks/bench_sweep.py", *(argv or sys.argv[1:])])
@@ -117,9 +123,11 @@ def main(argv: list[str] | None = None) -> int:
     ]
     for row in throughput:
         label = "0 (in-process)" if row["workers"] == 0 else str(row["workers"])
-        lines.append(f"| {label} | {row['points']} | {row['wall']:.2f} | {row['rate']:.3f} | "
-                     f"{row['mean_point']:.3f} | {row['efficiency']:.2f} | "
-                     f"{'yes' if row['identical'] else 'NO'} |")
+        lines.append(
+            f"| {label} | {row['points']} | {row['wall']:.2f} | {row['rate']:.3f} | "
+            f"{row['mean_point']:.3f} | {row['efficiency']:.2f} | "
+            f"{'yes' if row['identical'] else 'NO'} |"
+        )
     speedup = throughput[2]["rate"] / throughput[1]["rate"]
     stretch = throughput[2]["mean_point"] / throughput[1]["mean_point"]
     lines += [

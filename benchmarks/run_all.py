@@ -49,8 +49,13 @@ def machine() -> list[str]:
     except OSError:
         pass
     try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True, cwd=ROOT, timeout=5).stdout.strip()
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=5,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         commit = ""
     return [
@@ -79,9 +84,11 @@ def assemble(outcomes: dict[str, str]) -> Path:
         path = RESULTS / f"{topic}.md"
         outcome = outcomes.get(topic)
         if outcome and outcome != "ok":
-            lines += [f"> `bench_{topic}.py` {outcome} in this run"
-                      + ("; the section below is from an earlier run." if path.exists() else "."),
-                      ""]
+            lines += [
+                f"> `bench_{topic}.py` {outcome} in this run"
+                + ("; the section below is from an earlier run." if path.exists() else "."),
+                "",
+            ]
         if path.exists():
             lines += [path.read_text().rstrip(), ""]
             seen.add(path.name)
@@ -97,23 +104,32 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="+", default=None, metavar="TOPIC")
     parser.add_argument("--skip", nargs="+", default=(), metavar="TOPIC")
-    parser.add_argument("--assemble-only", action="store_true",
-                        help="only assemble BENCHMARKS.md from the existing results")
+    parser.add_argument(
+        "--assemble-only",
+        action="store_true",
+        help="only assemble BENCHMARKS.md from the existing results",
+    )
     args = parser.parse_args()
     outcomes: dict[str, str] = {}
     if not args.assemble_only:
-        environment = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
-                       "MKL_NUM_THREADS": "1"}
+        environment = {
+            **os.environ,
+            "OPENBLAS_NUM_THREADS": "1",
+            "OMP_NUM_THREADS": "1",
+            "MKL_NUM_THREADS": "1",
+        }
         for topic in topics():
             if (args.only and topic not in args.only) or topic in args.skip:
                 continue
             print(f"[run_all] bench_{topic}.py ...", flush=True)
             started = time.perf_counter()
-            process = subprocess.run([sys.executable, str(HERE / f"bench_{topic}.py")],
-                                     cwd=ROOT, env=environment)
+            process = subprocess.run(
+                [sys.executable, str(HERE / f"bench_{topic}.py")], cwd=ROOT, env=environment
+            )
             elapsed = time.perf_counter() - started
-            outcomes[topic] = "ok" if process.returncode == 0 else (
-                f"failed (exit {process.returncode})")
+            outcomes[topic] = (
+                "ok" if process.returncode == 0 else (f"failed (exit {process.returncode})")
+            )
             print(f"[run_all] bench_{topic}.py {outcomes[topic]} in {elapsed:.0f} s", flush=True)
     print(f"[run_all] wrote {assemble(outcomes)}")
     return 0 if all(value == "ok" for value in outcomes.values()) else 1

@@ -18,11 +18,19 @@ from hypothesis import HealthCheck, settings
 # seeds and ten times the examples (TOUGHCAL_HYPOTHESIS_PROFILE=slow; see README, Reliability).
 _QUIET_CHECKS = [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much]
 settings.register_profile(
-    "ci", deadline=None, derandomize=True, database=None, print_blob=True,
+    "ci",
+    deadline=None,
+    derandomize=True,
+    database=None,
+    print_blob=True,
     suppress_health_check=_QUIET_CHECKS,
 )
 settings.register_profile(
-    "slow", deadline=None, derandomize=False, database=None, print_blob=True,
+    "slow",
+    deadline=None,
+    derandomize=False,
+    database=None,
+    print_blob=True,
     suppress_health_check=_QUIET_CHECKS,
 )
 HYPOTHESIS_PROFILE = os.environ.get("TOUGHCAL_HYPOTHESIS_PROFILE", "ci")
@@ -42,6 +50,7 @@ def pytest_terminal_summary(terminalreporter):
         terminalreporter.write_line(
             f"toughcal generated inputs ({HYPOTHESIS_PROFILE} profile): {parts}; total {total}"
         )
+
 
 #: Upper bounds (seconds) on starting the loopback dask cluster; far above the ~5 s it takes
 #: on a loaded 2-core machine, so that only a real failure trips them.
@@ -79,29 +88,47 @@ def dask_scheduler_address(tmp_path_factory):
     # The workers import point functions from toughcal and from tests/ (as a cluster's workers
     # must import the sweep's point function).
     tests = os.path.dirname(os.path.abspath(__file__))
-    environment = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        filter(None, [tests, os.environ.get("PYTHONPATH")])))
+    environment = dict(
+        os.environ, PYTHONPATH=os.pathsep.join(filter(None, [tests, os.environ.get("PYTHONPATH")]))
+    )
     processes: list[subprocess.Popen] = []
 
     def launch(name: str, *arguments: str) -> subprocess.Popen:
         log = open(directory / f"{name}.log", "wb")  # noqa: SIM115 - closed with the process
         process = subprocess.Popen(
-            [sys.executable, "-m", "dask", *arguments], stdout=log, stderr=subprocess.STDOUT,
-            env=environment, cwd=directory, start_new_session=True)
+            [sys.executable, "-m", "dask", *arguments],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=environment,
+            cwd=directory,
+            start_new_session=True,
+        )
         log.close()
         processes.append(process)
         return process
 
     try:
-        scheduler = launch("scheduler", "scheduler", "--host", "127.0.0.1", "--port", "0",
-                           "--no-dashboard", "--scheduler-file", str(scheduler_file),
-                           "--idle-timeout", "900s")
+        scheduler = launch(
+            "scheduler",
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(scheduler_file),
+            "--idle-timeout",
+            "900s",
+        )
         deadline = time.monotonic() + _DASK_START_TIMEOUT
         address = None
         while address is None:
             if scheduler.poll() is not None:
-                pytest.fail("dask scheduler exited: "
-                            + (directory / "scheduler.log").read_text(errors="replace"))
+                pytest.fail(
+                    "dask scheduler exited: "
+                    + (directory / "scheduler.log").read_text(errors="replace")
+                )
             if time.monotonic() > deadline:
                 pytest.fail(f"dask scheduler not up within {_DASK_START_TIMEOUT:g} s")
             try:
@@ -109,14 +136,26 @@ def dask_scheduler_address(tmp_path_factory):
             except (FileNotFoundError, json.JSONDecodeError, KeyError):
                 time.sleep(0.1)
         for index in range(2):
-            launch(f"worker-{index}", "worker", address, "--nthreads", "1", "--no-nanny",
-                   "--host", "127.0.0.1", "--no-dashboard", "--death-timeout", "60s",
-                   "--name", f"test-worker-{index}")
-        with distributed.Client(address, timeout=_DASK_START_TIMEOUT,
-                                set_as_default=False) as client:
+            launch(
+                f"worker-{index}",
+                "worker",
+                address,
+                "--nthreads",
+                "1",
+                "--no-nanny",
+                "--host",
+                "127.0.0.1",
+                "--no-dashboard",
+                "--death-timeout",
+                "60s",
+                "--name",
+                f"test-worker-{index}",
+            )
+        with distributed.Client(
+            address, timeout=_DASK_START_TIMEOUT, set_as_default=False
+        ) as client:
             client.wait_for_workers(2, timeout=_DASK_START_TIMEOUT)
         yield address
     finally:
         _stop(processes[1:])  # workers first: a worker whose scheduler vanishes mid-close hangs
         _stop(processes[:1])
-

@@ -28,16 +28,30 @@ def digest_point(parameters: dict) -> dict:
     from toughcal.growth.runner import ToughnessRunSpec, run_toughness
     from toughcal.mesh.factory import MeshSpec
 
-    values = {"plane_strain_modulus": 5e9, "toughness": 0.94e6, "injection_rate": 0.01,
-              "confining_stress": 0.0, "pore_pressure": 0.0, "element_size": 1.0,
-              "final_radius_cells": parameters["final_radius_cells"]}
+    values = {
+        "plane_strain_modulus": 5e9,
+        "toughness": 0.94e6,
+        "injection_rate": 0.01,
+        "confining_stress": 0.0,
+        "pore_pressure": 0.0,
+        "element_size": 1.0,
+        "final_radius_cells": parameters["final_radius_cells"],
+    }
     case = point_case(values)
     radius = values["final_radius_cells"] * values["element_size"]
     spec = ToughnessRunSpec(
-        mesh=MeshSpec(kind=parameters["mesh"], element_size=1.0, domain_size=2.4 * radius,
-                      seed=int(parameters["seed"])),
+        mesh=MeshSpec(
+            kind=parameters["mesh"],
+            element_size=1.0,
+            domain_size=2.4 * radius,
+            seed=int(parameters["seed"]),
+        ),
         final_radius=radius,
     )
     history = run_toughness(case, spec)
-    return {"digest": history_digest(history), "events": history.n_events,
-            "final_radius": history.final_equivalent_radius, "status": history.status}
+    return {
+        "digest": history_digest(history),
+        "events": history.n_events,
+        "final_radius": history.final_equivalent_radius,
+        "status": history.status,
+    }

@@ -24,8 +24,10 @@ from toughcal.calibration.demo import demo_point
 from toughcal.calibration.sweep import ParameterGrid, SweepInterrupted, point_key, run_sweep
 
 #: The sweep of the process tests: 12 points of ~0.1-0.3 s each (size 300, 6 draws).
-SWEEP_GRID = ParameterGrid({"seed": list(range(6)), "shift": [0.5, 2.0]},
-                           fixed={"size": 300, "repeats": 6, "label": "sweep test"})
+SWEEP_GRID = ParameterGrid(
+    {"seed": list(range(6)), "shift": [0.5, 2.0]},
+    fixed={"size": 300, "repeats": 6, "label": "sweep test"},
+)
 #: Environment variable naming a file to which counted_point appends one line per call.
 CALL_LOG_VARIABLE = "TOUGHCAL_TEST_CALL_LOG"
 
@@ -95,9 +97,11 @@ def thread_point(parameters: dict) -> dict:
     from toughcal.calibration.sweep import THREAD_LIMIT_VARIABLES
 
     _rendezvous()
-    return {"blas_threads": [pool["num_threads"] for pool in threadpool_info()],
-            "environment": {name: os.environ.get(name) for name in THREAD_LIMIT_VARIABLES},
-            "pid": os.getpid()}
+    return {
+        "blas_threads": [pool["num_threads"] for pool in threadpool_info()],
+        "environment": {name: os.environ.get(name) for name in THREAD_LIMIT_VARIABLES},
+        "pid": os.getpid(),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -106,8 +110,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     arguments = parser.parse_args(argv)
     try:
-        run_sweep(SWEEP_GRID, "sweep_helpers:counted_point", arguments.store,
-                  workers=arguments.workers, progress=False)
+        run_sweep(
+            SWEEP_GRID,
+            "sweep_helpers:counted_point",
+            arguments.store,
+            workers=arguments.workers,
+            progress=False,
+        )
     except SweepInterrupted as interruption:
         print(f"runner: {interruption}", file=sys.stderr)
         return 128 + getattr(signal, interruption.signal_name)

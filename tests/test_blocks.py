@@ -86,10 +86,16 @@ def test_mirrored_mesh_is_symmetric_and_on_the_lattice():
     # Every node's mirror images exist: the set of lattice points is symmetric.
     points = {(a, b, c) for a, b, c in zip(ix, iy, iz, strict=True)}
     assert all((-a, b, c) in points and (a, -b, c) in points for a, b, c in points)
-    volumes = np.abs(np.linalg.det(
-        np.stack([mesh.p[:, mesh.t[k]] - mesh.p[:, mesh.t[0]] for k in (1, 2, 3)], axis=1)
-        .transpose(2, 0, 1)
-    )) / 6.0
+    volumes = (
+        np.abs(
+            np.linalg.det(
+                np.stack(
+                    [mesh.p[:, mesh.t[k]] - mesh.p[:, mesh.t[0]] for k in (1, 2, 3)], axis=1
+                ).transpose(2, 0, 1)
+            )
+        )
+        / 6.0
+    )
     # The tetrahedra tile the box exactly (volume to round-off).
     assert volumes.sum() == pytest.approx(4 * x[-1] ** 2 * z[-1], rel=1e-12)
     order = nested_dissection_order(ix, iy, iz, leaf=8)
@@ -182,9 +188,10 @@ def test_woodbury_response_matches_the_direct_static_solve(small_joint):
         )
         intact = np.setdiff1d(np.arange(mesh.n_cells), response.broken_order)
         steps = np.abs(np.stack(mesh.grid.cell_ij(intact), axis=1) - 6)
-        stress = small_joint.settings.joint_stiffness * static.openings[
-            [node_of[tuple(step)] for step in steps]
-        ]
+        stress = (
+            small_joint.settings.joint_stiffness
+            * static.openings[[node_of[tuple(step)] for step in steps]]
+        )
         np.testing.assert_allclose(
             response.unit_stress(intact), stress, rtol=0, atol=1e-9 * np.abs(stress).max()
         )
@@ -251,9 +258,7 @@ def _penny_errors(radius_steps: int):
     """Centre-opening and volume errors against Sneddon at R_eq for a disc of radius N d + d/2,
     fracture region 1.25 N + 2 nodes, block 17 R_eq wide (far faces 8.5 R away)."""
     fine = math.ceil(1.25 * radius_steps) + 2
-    joint = build_block_joint(
-        _settings(fine=fine, block_size=17.0 * (radius_steps + 0.5))
-    )
+    joint = build_block_joint(_settings(fine=fine, block_size=17.0 * (radius_steps + 0.5)))
     result = pressurised_penny_openings(joint, radius_steps + 0.5)
     radius = result.equivalent_radius
     centre = 8.0 * radius / (math.pi * PLANE_STRAIN)
@@ -314,8 +319,9 @@ def test_growth_driver_runs_on_the_block_model(small_joint, small_full_joint):
         d = mesh.element_size
         strength = np.full(mesh.n_cells, 1.0 / math.sqrt(d))  # K_Ic = 1, a = 1
         settings = ToughnessGrowthSettings(injection_rate=1.0, final_radius=5.0)
-        histories.append(grow_toughness_dominated(mesh, BlockResponse(mesh, joint), strength,
-                                                  settings))
+        histories.append(
+            grow_toughness_dominated(mesh, BlockResponse(mesh, joint), strength, settings)
+        )
     quarter, full = histories
     assert quarter.status == full.status == "final_radius"
     assert np.array_equal(quarter.break_event, full.break_event)
@@ -340,5 +346,6 @@ def test_overlaid_split_is_uniform_and_softer():
     # (here: the quadrant's diagonal x <-> y) holds to round-off.
     node_of = {tuple(step): k for k, step in enumerate(overlaid.node_steps)}
     swap = [node_of[(b, a)] for a, b in overlaid.node_steps]
-    np.testing.assert_allclose(mean.openings[swap], mean.openings, rtol=0,
-                               atol=1e-10 * mean.openings.max())
+    np.testing.assert_allclose(
+        mean.openings[swap], mean.openings, rtol=0, atol=1e-10 * mean.openings.max()
+    )

@@ -107,15 +107,24 @@ def test_plan_models_select_the_points():
     # a = 1 at both radii (the smaller one checks self-similarity), the pure geometric factor at
     # the larger one (the corrected model's A).
     assert [(p["final_radius_cells"], p.get("strength", "uniform")) for p in blocks] == [
-        (12.0, "uniform"), (22.0, "uniform"), (22.0, "geometric")]
+        (12.0, "uniform"),
+        (22.0, "uniform"),
+        (22.0, "geometric"),
+    ]
     assert [point_family(point) for point in blocks] == ["blocks", "blocks", "blocks-corrected"]
     checks = [p for p in verification_points(both, "r.json") if p.get("model") == "blocks"]
     assert sorted((p["strength"], p.get("ahead_pressure", "fracture")) for p in checks) == [
-        ("calibrated", "fracture"), ("calibrated", "pore"), ("corrected", "fracture")]
+        ("calibrated", "fracture"),
+        ("calibrated", "pore"),
+        ("corrected", "fracture"),
+    ]
     assert all(p["final_radius_cells"] == 22.0 for p in checks)
     assert {point_family(p) for p in checks} == {"blocks", "blocks-corrected"}
-    for bad in ({"models": ("fem",)}, {"models": ()}, {"models": ("blocks",),
-                                                       "block_radius_cells": (40.0,)}):
+    for bad in (
+        {"models": ("fem",)},
+        {"models": ()},
+        {"models": ("blocks",), "block_radius_cells": (40.0,)},
+    ):
         with pytest.raises(InputError):
             CalibrationPlan(**bad)
 
@@ -193,9 +202,7 @@ def test_corrected_strength_of_the_block_model_uses_its_own_level():
         * 0.94e6
     )
     np.testing.assert_allclose(strength, expected, rtol=1e-13)
-    without = StrengthRelation(
-        {"blocks": relation.family("blocks")}, {"command": "test"}
-    )
+    without = StrengthRelation({"blocks": relation.family("blocks")}, {"command": "test"})
     with pytest.raises(InputError, match="blocks-corrected"):
         strength_field(grid, rock, (0.0, 0.0), "fracture", True, without, family="blocks")
 
@@ -269,8 +276,16 @@ def test_grow_cli_runs_the_block_model_with_its_calibrated_strength(capsys):
 
 
 def test_strength_cli_blocks_family(capsys):
-    arguments = ["strength", "--toughness", "0.94e6", "--element-size", "2",
-                 "--fracture-radius", "40", "--json"]
+    arguments = [
+        "strength",
+        "--toughness",
+        "0.94e6",
+        "--element-size",
+        "2",
+        "--fracture-radius",
+        "40",
+        "--json",
+    ]
     assert main([*arguments, "--model", "blocks"]) == 0
     document = json.loads(capsys.readouterr().out)
     expected = float(load_relation().strength_factor("blocks", 2.0, 40.0))
@@ -338,8 +353,19 @@ def test_calibrate_cli_fits_the_block_families(tmp_path, capsys):
     quick fit (levels 8-12 d only: 16 and 35 levels) agrees with the packaged families at
     r = 10 d within their rms level scatter (2 % and 0.8 %, rounded up; the mean of the levels
     scatters four to six times less; measured 0.5 % and 0.005 %)."""
-    arguments = ["calibrate", "--quick", "--models", "blocks", "--quiet", "--workers", "0",
-                 "--store", str(tmp_path / "store.sqlite"), "--output", str(tmp_path)]
+    arguments = [
+        "calibrate",
+        "--quick",
+        "--models",
+        "blocks",
+        "--quiet",
+        "--workers",
+        "0",
+        "--store",
+        str(tmp_path / "store.sqlite"),
+        "--output",
+        str(tmp_path),
+    ]
     assert main(arguments) == 0
     document = json.loads((tmp_path / "relation.json").read_text())
     assert set(document["families"]) == {"blocks", "blocks-corrected"}

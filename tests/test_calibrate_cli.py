@@ -53,8 +53,9 @@ def test_killed_calibration_resumes_without_losing_or_recomputing(tmp_path):
     killed = tmp_path / "killed"
     killed.mkdir()
     command = [sys.executable, "-m", "toughcal", *_calibrate(killed, "--workers", "1")]
-    process = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(
+        command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     store_path = killed / "store.sqlite"
     deadline = time.monotonic() + 240
     finished_before: dict[str, str] = {}
@@ -66,8 +67,9 @@ def test_killed_calibration_resumes_without_losing_or_recomputing(tmp_path):
                         records = store.records()
                 except InputError:  # the file exists but its tables are not created yet
                     records = []
-                finished_before = {r["key"]: r["finished"] for r in records
-                                   if r["status"] == "finished"}
+                finished_before = {
+                    r["key"]: r["finished"] for r in records if r["status"] == "finished"
+                }
                 if len(finished_before) >= 2:
                     break
             time.sleep(0.2)

@@ -24,11 +24,20 @@ def test_calibrate_on_a_dask_cluster_matches_the_local_run(tmp_path, dask_schedu
     thread on every worker and the grids are deterministic). A second cluster run resumes:
     nothing is recomputed."""
     local, cluster = tmp_path / "local", tmp_path / "cluster"
-    for directory, extra in ((local, ["--workers", "0"]),
-                             (cluster, ["--scheduler", dask_scheduler_address])):
+    for directory, extra in (
+        (local, ["--workers", "0"]),
+        (cluster, ["--scheduler", dask_scheduler_address]),
+    ):
         directory.mkdir()
-        arguments = ["calibrate", *TINY, "--store", str(directory / "store.sqlite"),
-                     "--output", str(directory), *extra]
+        arguments = [
+            "calibrate",
+            *TINY,
+            "--store",
+            str(directory / "store.sqlite"),
+            "--output",
+            str(directory),
+            *extra,
+        ]
         assert main(arguments) == 0
     local_results = _results(local / "store.sqlite")
     cluster_results = _results(cluster / "store.sqlite")
@@ -43,8 +52,21 @@ def test_calibrate_on_a_dask_cluster_matches_the_local_run(tmp_path, dask_schedu
     # Resume on the cluster: every point is already finished, none runs again.
     with SweepStore(cluster / "store.sqlite", readonly=True) as store:
         before = {row["key"]: (row["finished"], row["attempts"]) for row in store.records()}
-    assert main(["calibrate", *TINY, "--store", str(cluster / "store.sqlite"), "--output",
-                 str(cluster), "--scheduler", dask_scheduler_address]) == 0
+    assert (
+        main(
+            [
+                "calibrate",
+                *TINY,
+                "--store",
+                str(cluster / "store.sqlite"),
+                "--output",
+                str(cluster),
+                "--scheduler",
+                dask_scheduler_address,
+            ]
+        )
+        == 0
+    )
     with SweepStore(cluster / "store.sqlite", readonly=True) as store:
         after = {row["key"]: (row["finished"], row["attempts"]) for row in store.records()}
     assert after == before
@@ -62,5 +84,4 @@ def test_sweep_points_carry_the_relation_itself():
     inline = load_relation(text)
     assert inline.families.keys() == shipped.families.keys()
     for name in shipped.families:
-        assert (inline.strength_factor(name, 1.0, 30.0)
-                == shipped.strength_factor(name, 1.0, 30.0))
+        assert inline.strength_factor(name, 1.0, 30.0) == shipped.strength_factor(name, 1.0, 30.0)

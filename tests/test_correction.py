@@ -125,10 +125,15 @@ def test_factor_is_invariant_under_rotation_and_translation_of_mesh_and_injectio
 
     grid, turned = square_grid(1.0, 21.0), rotated_grid(1.0, 21.0, math.radians(30.0))
     a, b = geometric_factor(grid), geometric_factor(turned)
-    mapped = grid.centroids @ np.array(
-        [[math.cos(math.radians(30)), -math.sin(math.radians(30))],
-         [math.sin(math.radians(30)), math.cos(math.radians(30))]]
-    ).T
+    mapped = (
+        grid.centroids
+        @ np.array(
+            [
+                [math.cos(math.radians(30)), -math.sin(math.radians(30))],
+                [math.sin(math.radians(30)), math.cos(math.radians(30))],
+            ]
+        ).T
+    )
     from scipy.spatial import cKDTree
 
     distance, index = cKDTree(turned.centroids).query(mapped)
@@ -215,9 +220,23 @@ def test_corrected_run_is_rounder_than_uniform_on_a_grid():
 
 def test_grow_with_corrected_strength_through_the_cli(tmp_path):
     code = main(
-        ["grow", "--case", "toughness", "--strength", "corrected", "--element-size", "1",
-         "--domain-size", "23", "--final-radius", "8", "--quiet", "--json",
-         "--output", str(tmp_path / "run")]
+        [
+            "grow",
+            "--case",
+            "toughness",
+            "--strength",
+            "corrected",
+            "--element-size",
+            "1",
+            "--domain-size",
+            "23",
+            "--final-radius",
+            "8",
+            "--quiet",
+            "--json",
+            "--output",
+            str(tmp_path / "run"),
+        ]
     )
     assert code == 0
     from toughcal.results import GrowthHistory
@@ -252,8 +271,12 @@ def test_golden_csv_and_3dec_script(tmp_path):
     mesh = mesh_from_points_and_cells(points, list(quads))
     strength = 1e6 * (1.0 + 0.1 * np.arange(mesh.n_cells))
     paths = write_strength_outputs(
-        mesh, strength, tmp_path / "golden.csv", element_ids=100 + np.arange(mesh.n_cells),
-        injection_point=mesh.centroids[2], toughness=TOUGHNESS,
+        mesh,
+        strength,
+        tmp_path / "golden.csv",
+        element_ids=100 + np.arange(mesh.n_cells),
+        injection_point=mesh.centroids[2],
+        toughness=TOUGHNESS,
     )
     produced = paths["script"].read_text()
     expected = (DATA / "golden_3dec.py.txt").read_text().replace("{version}", _version())
@@ -263,12 +286,16 @@ def test_golden_csv_and_3dec_script(tmp_path):
     # a least-squares plane fit and are written in full precision, so compare numerically).
     produced = paths["csv"].read_text().splitlines()
     expected = (DATA / "golden.csv").read_text().splitlines()
-    assert produced[0] == expected[0] == (
-        "element_id,x,y,area,tensile_strength,x_global,y_global,z_global"
+    assert (
+        produced[0]
+        == expected[0]
+        == ("element_id,x,y,area,tensile_strength,x_global,y_global,z_global")
     )
     np.testing.assert_allclose(
-        np.loadtxt(produced[1:], delimiter=","), np.loadtxt(expected[1:], delimiter=","),
-        rtol=1e-12, atol=1e-12,
+        np.loadtxt(produced[1:], delimiter=","),
+        np.loadtxt(expected[1:], delimiter=","),
+        rtol=1e-12,
+        atol=1e-12,
     )
 
 
@@ -283,8 +310,18 @@ def test_vtu_holds_global_coordinates_and_the_cell_data(tmp_path):
     path = tmp_path / "plane.vtu"
     meshio.write(path, meshio.Mesh(points, [("quad", quads)]))
     code = main(
-        ["strength", "--mesh", str(path), "--injection-point", "1.5,1.0,2.75", "--toughness",
-         "1e6", "--output", str(tmp_path / "out" / "s.csv"), "--json"]
+        [
+            "strength",
+            "--mesh",
+            str(path),
+            "--injection-point",
+            "1.5,1.0,2.75",
+            "--toughness",
+            "1e6",
+            "--output",
+            str(tmp_path / "out" / "s.csv"),
+            "--json",
+        ]
     )
     assert code == 0
     written = meshio.read(tmp_path / "out" / "s.vtu")
@@ -342,10 +379,14 @@ def _write_csv_mesh(path, mesh, *, drop=None, replace=None):
     lines = [",".join(header)]
     for cell in range(mesh.n_cells):
         polygon = mesh.cell_polygon(cell)
-        values = [str(7 * cell + 1)] + [
-            repr(float(v))
-            for v in (mesh.centroids[cell, 0], mesh.centroids[cell, 1], mesh.areas[cell])
-        ] + [repr(float(v)) for v in polygon.ravel()]
+        values = (
+            [str(7 * cell + 1)]
+            + [
+                repr(float(v))
+                for v in (mesh.centroids[cell, 0], mesh.centroids[cell, 1], mesh.areas[cell])
+            ]
+            + [repr(float(v)) for v in polygon.ravel()]
+        )
         values += [""] * (len(header) - len(values))
         lines.append(",".join(values))
     if replace:
@@ -365,11 +406,40 @@ def test_csv_mesh_round_trip_and_grow_reads_the_strengths_back(tmp_path):
     assert np.array_equal(ids, 7 * np.arange(mesh.n_cells) + 1)
     assert read.faces.shape == mesh.faces.shape  # connectivity recovered from shared corners
     output = tmp_path / "out.csv"
-    assert main(["strength", "--mesh", str(tmp_path / "mesh.csv"), "--injection-point", "0,0",
-                 "--toughness", "1e6", "--output", str(output)]) == 0
-    assert main(["grow", "--case", "toughness", "--mesh", str(tmp_path / "mesh.csv"),
-                 "--strength-field", str(output), "--final-radius", "4", "--quiet",
-                 "--json"]) == 0
+    assert (
+        main(
+            [
+                "strength",
+                "--mesh",
+                str(tmp_path / "mesh.csv"),
+                "--injection-point",
+                "0,0",
+                "--toughness",
+                "1e6",
+                "--output",
+                str(output),
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "grow",
+                "--case",
+                "toughness",
+                "--mesh",
+                str(tmp_path / "mesh.csv"),
+                "--strength-field",
+                str(output),
+                "--final-radius",
+                "4",
+                "--quiet",
+                "--json",
+            ]
+        )
+        == 0
+    )
 
 
 def _no_outputs(directory: Path) -> bool:
@@ -395,8 +465,19 @@ def test_bad_csv_is_refused_naming_the_line_and_nothing_is_written(
     with pytest.raises(InputError, match=message):
         read_fracture_mesh(tmp_path / "mesh.csv")
     out = tmp_path / "out"
-    code = main(["strength", "--mesh", str(tmp_path / "mesh.csv"), "--injection-point", "0,0",
-                 "--toughness", "1e6", "--output", str(out / "s.csv")])
+    code = main(
+        [
+            "strength",
+            "--mesh",
+            str(tmp_path / "mesh.csv"),
+            "--injection-point",
+            "0,0",
+            "--toughness",
+            "1e6",
+            "--output",
+            str(out / "s.csv"),
+        ]
+    )
     assert code == 2
     assert "line" in capsys.readouterr().err
     assert _no_outputs(out)
@@ -408,8 +489,19 @@ def test_mesh_file_with_bad_cells_is_refused_naming_the_cell(tmp_path, capsys):
     bad[4] = [bad[4][0], bad[4][0] + 1, bad[4][0] + 2, bad[4][3]]  # a self-crossing quad
     path = tmp_path / "bad.vtu"
     meshio.write(path, meshio.Mesh(points, [("quad", bad)]))
-    code = main(["strength", "--mesh", str(path), "--injection-point", "1.5,1.0",
-                 "--toughness", "1e6", "--output", str(tmp_path / "out" / "s.csv")])
+    code = main(
+        [
+            "strength",
+            "--mesh",
+            str(path),
+            "--injection-point",
+            "1.5,1.0",
+            "--toughness",
+            "1e6",
+            "--output",
+            str(tmp_path / "out" / "s.csv"),
+        ]
+    )
     assert code == 2
     assert "mesh.cells[" in capsys.readouterr().err
     assert _no_outputs(tmp_path / "out")
@@ -420,8 +512,19 @@ def test_injection_point_outside_the_mesh_writes_nothing(tmp_path, capsys):
     path = tmp_path / "plane.vtu"
     meshio.write(path, meshio.Mesh(points, [("quad", quads)]))
     for point in ("40,1", "1.5,1.0,9.0"):  # outside the cells; off the plane
-        code = main(["strength", "--mesh", str(path), "--injection-point", point,
-                     "--toughness", "1e6", "--output", str(tmp_path / "out" / "s.csv")])
+        code = main(
+            [
+                "strength",
+                "--mesh",
+                str(path),
+                "--injection-point",
+                point,
+                "--toughness",
+                "1e6",
+                "--output",
+                str(tmp_path / "out" / "s.csv"),
+            ]
+        )
         assert code == 2
         assert "injection_point" in capsys.readouterr().err
     assert _no_outputs(tmp_path / "out")
@@ -454,11 +557,31 @@ def test_negative_pore_convention_strength_is_refused_and_nothing_written(tmp_pa
     # the honest strength is about -9 MPa; the mesh mode says so, exits 2 and writes nothing.
     mesh = triangle_mesh(2.0, 30.0)
     path = tmp_path / "plane.vtu"
-    meshio.write(path, meshio.Mesh(np.column_stack([mesh.vertices, np.zeros(mesh.n_vertices)]),
-                                   [("triangle", mesh.cells)]))
-    code = main(["strength", "--mesh", str(path), "--injection-point", "0,0", "--toughness",
-                 "0.94e6", "--ahead-pressure", "pore", "--confining-stress", "20e6",
-                 "--pore-pressure", "10e6", "--output", str(tmp_path / "out" / "s.csv")])
+    meshio.write(
+        path,
+        meshio.Mesh(
+            np.column_stack([mesh.vertices, np.zeros(mesh.n_vertices)]), [("triangle", mesh.cells)]
+        ),
+    )
+    code = main(
+        [
+            "strength",
+            "--mesh",
+            str(path),
+            "--injection-point",
+            "0,0",
+            "--toughness",
+            "0.94e6",
+            "--ahead-pressure",
+            "pore",
+            "--confining-stress",
+            "20e6",
+            "--pore-pressure",
+            "10e6",
+            "--output",
+            str(tmp_path / "out" / "s.csv"),
+        ]
+    )
     assert code == 2
     assert "negative" in capsys.readouterr().err
     assert _no_outputs(tmp_path / "out")

@@ -100,8 +100,10 @@ def test_square_self_term_and_rectangle_corner_form():
     lower, upper = np.array([-0.3, -0.5]), np.array([0.4, 0.2])
     edge_form = kernels.rectangle_factor(targets, lower, upper)
     corner_form = kernels.rectangle_factor_by_corners(
-        lower[0] - targets[:, 0], upper[0] - targets[:, 0],
-        lower[1] - targets[:, 1], upper[1] - targets[:, 1],
+        lower[0] - targets[:, 0],
+        upper[0] - targets[:, 0],
+        lower[1] - targets[:, 1],
+        upper[1] - targets[:, 1],
     )
     # Within a few sizes of the rectangle the corner form loses at most (4/0.7)^2 ~ 30 ulps.
     np.testing.assert_allclose(edge_form, corner_form, rtol=1e-12)
@@ -288,8 +290,13 @@ def test_iterative_solver_failure_raises_with_residual():
     with pytest.raises(SolverError, match="residual"):
         solvers.conjugate_gradient(lambda v: matrix @ v, np.ones(200), max_iterations=3)
     with pytest.raises(SolverError, match="residual"):
-        solvers.gmres(lambda v: matrix @ v + 1e-3 * v[::-1], np.ones(200), restart=2,
-                      max_iterations=4, inverse_diagonal=np.ones(200))
+        solvers.gmres(
+            lambda v: matrix @ v + 1e-3 * v[::-1],
+            np.ones(200),
+            restart=2,
+            max_iterations=4,
+            inverse_diagonal=np.ones(200),
+        )
 
 
 # -- Sneddon's pressurised disc -----------------------------------------------------------------
@@ -313,8 +320,10 @@ def _pressurised_disc(radius_in_cells):
     return {
         "d_over_R": spacing / equivalent,
         "centre": full[centre] / (8 * pressure * equivalent / (math.pi * YOUNGS_PLANE_STRAIN)) - 1,
-        "volume": openings.sum() * spacing**2
-        / (16 * pressure * equivalent**3 / (3 * YOUNGS_PLANE_STRAIN)) - 1,
+        "volume": openings.sum()
+        * spacing**2
+        / (16 * pressure * equivalent**3 / (3 * YOUNGS_PLANE_STRAIN))
+        - 1,
         "stress": np.max(np.abs(stress[ahead] - sneddon_stress) / sneddon_stress),
     }
 
@@ -415,7 +424,8 @@ def _triangle_disc(radius_in_cells):
         "centre": openings[centre] / (8 * pressure * equivalent / (math.pi * YOUNGS_PLANE_STRAIN))
         - 1,
         "volume": (openings * mesh.areas[broken]).sum()
-        / (16 * pressure * equivalent**3 / (3 * YOUNGS_PLANE_STRAIN)) - 1,
+        / (16 * pressure * equivalent**3 / (3 * YOUNGS_PLANE_STRAIN))
+        - 1,
     }
 
 

@@ -116,7 +116,10 @@ def test_right_preconditioned_gmres_reaches_the_true_residual():
     assert converged and 1 < iterations < 200
     assert np.linalg.norm(rhs - matrix @ solution) <= 1.5e-10 * np.linalg.norm(rhs)
     _, iterations, converged = right_preconditioned_gmres(
-        lambda v: matrix @ v, lambda v: np.linalg.solve(matrix, v), rhs, rtol=1e-10,
+        lambda v: matrix @ v,
+        lambda v: np.linalg.solve(matrix, v),
+        rhs,
+        rtol=1e-10,
         max_iterations=5,
     )
     assert converged and iterations == 1
@@ -203,8 +206,9 @@ def test_initial_state_is_the_reference_at_three_elements():
     assert np.all(state.openings >= 0.0)
     source = state.cells[np.argmin(np.hypot(*mesh.centroids[state.cells].T))]
     source_opening = state.openings[np.flatnonzero(state.cells == source)[0]]
-    assert source_opening == pytest.approx(float(reference.opening_at_injection(state.time)),
-                                           rel=0.01)
+    assert source_opening == pytest.approx(
+        float(reference.opening_at_injection(state.time)), rel=0.01
+    )
 
 
 # ----------------------------------------------------------------------------- physics
@@ -311,8 +315,7 @@ def test_leak_off_keeps_the_ledger_and_dries_the_tip():
     assert history.step_leaked_volume[-1] > 0.8 * history.step_injected_volume[-1]
     assert np.min(history.snapshot_openings) >= -1e-9 * np.max(history.snapshot_openings)
     efficiency = history.step_stored_volume[-1] / history.step_injected_volume[-1]
-    assert efficiency == pytest.approx(float(DontsovSolution(case).efficiency(case.time)),
-                                       rel=0.25)
+    assert efficiency == pytest.approx(float(DontsovSolution(case).efficiency(case.time)), rel=0.25)
 
 
 def test_pore_convention_breaks_at_the_pore_criterion():
@@ -372,8 +375,13 @@ def test_checkpoint_receives_running_histories():
     mesh, operator, strength, settings, initial, _ = prepare_hydraulic_run(case, spec)
     seen = []
     final = grow_hydraulic(
-        mesh, operator, strength, settings, initial,
-        checkpoint=lambda history: seen.append(history), checkpoint_interval=0.0,
+        mesh,
+        operator,
+        strength,
+        settings,
+        initial,
+        checkpoint=lambda history: seen.append(history),
+        checkpoint_interval=0.0,
     )
     assert len(seen) >= final.n_steps - 1 > 10
     assert all(item.status == "running" for item in seen)
@@ -383,8 +391,14 @@ def test_checkpoint_receives_running_histories():
 def test_history_round_trip_and_reads_as_a_growth_history(viscous, tmp_path):
     path = viscous.save(tmp_path / "history.npz")
     loaded = HydraulicHistory.load(path)
-    for name in ("break_event", "break_effective_stress", "step_time", "step_source_opening",
-                 "snapshot_net_pressures", "event_time"):
+    for name in (
+        "break_event",
+        "break_effective_stress",
+        "step_time",
+        "step_source_opening",
+        "snapshot_net_pressures",
+        "event_time",
+    ):
         np.testing.assert_array_equal(getattr(loaded, name), getattr(viscous, name))
     assert loaded.source_cell == viscous.source_cell
     assert loaded.summary()["opening_at_injection"] == viscous.summary()["opening_at_injection"]
@@ -404,13 +418,16 @@ def test_bad_input_raises_input_errors():
             injection_rate=0.01, scaled_viscosity=0.1, final_time=10.0, break_tolerance=0.5
         )
     with pytest.raises(InputError):
-        HydraulicInitialState(cells=[0, 1], openings=[1e-3, -1e-3], time=1.0,
-                              exposure_times=[0.0, 0.0])
+        HydraulicInitialState(
+            cells=[0, 1], openings=[1e-3, -1e-3], time=1.0, exposure_times=[0.0, 0.0]
+        )
     mesh = square_grid(1.0, 21.0)
     operator = make_operator(mesh, 1e10)
     settings = HydraulicGrowthSettings(injection_rate=0.01, scaled_viscosity=0.1, final_time=0.5)
     initial = HydraulicInitialState(
-        cells=initial_broken_disc(mesh, (0.0, 0.0), 3.0), openings=np.full(29, 1e-4), time=1.0,
+        cells=initial_broken_disc(mesh, (0.0, 0.0), 3.0),
+        openings=np.full(29, 1e-4),
+        time=1.0,
         exposure_times=np.zeros(29),
     )
     with pytest.raises(InputError):  # final time before the initial state
@@ -420,14 +437,36 @@ def test_bad_input_raises_input_errors():
 # ----------------------------------------------------------------------------- CLI
 def test_cli_grow_fluid_prints_json_and_writes_outputs(tmp_path, capsys):
     output = tmp_path / "run"
-    code = main(["grow", "--fluid", "--case", "viscosity", "--element-size", "9",
-                 "--json", "--quiet", "--output", str(output)])
+    code = main(
+        [
+            "grow",
+            "--fluid",
+            "--case",
+            "viscosity",
+            "--element-size",
+            "9",
+            "--json",
+            "--quiet",
+            "--output",
+            str(output),
+        ]
+    )
     assert code == 0
     document = json.loads(capsys.readouterr().out)
-    for key in ("time", "equivalent_radius", "reference_radius", "k_vertex_radius",
-                "radius_error", "circularity", "net_pressure", "broken_elements",
-                "element_size", "opening_at_injection", "net_pressure_at_injection",
-                "reference_opening_at_injection"):
+    for key in (
+        "time",
+        "equivalent_radius",
+        "reference_radius",
+        "k_vertex_radius",
+        "radius_error",
+        "circularity",
+        "net_pressure",
+        "broken_elements",
+        "element_size",
+        "opening_at_injection",
+        "net_pressure_at_injection",
+        "reference_opening_at_injection",
+    ):
         assert key in document
     case = _case("viscosity")
     assert document["reference_radius"] == pytest.approx(float(DontsovSolution(case).radius(1e3)))
@@ -442,8 +481,7 @@ def test_cli_grow_fluid_prints_json_and_writes_outputs(tmp_path, capsys):
 
 def test_cli_grow_fluid_refuses_the_block_model_and_bad_numbers(capsys):
     assert main(["grow", "--fluid", "--case", "viscosity", "--model", "blocks", "--quiet"]) == 2
-    assert main(["grow", "--fluid", "--case", "viscosity", "--element-size", "-1",
-                 "--quiet"]) == 2
+    assert main(["grow", "--fluid", "--case", "viscosity", "--element-size", "-1", "--quiet"]) == 2
     assert "error" in capsys.readouterr().err
 
 
@@ -477,8 +515,7 @@ def test_acceptance_toughness_case_with_a_equal_one_is_off_as_the_uniform_model(
     uniform = run_toughness(case, ToughnessRunSpec(mesh=mesh))
     fluid = run_hydraulic(case, HydraulicRunSpec(mesh=mesh))
     summary = hydraulic_summary(fluid, case)
-    assert fluid.final_equivalent_radius == pytest.approx(uniform.final_equivalent_radius,
-                                                          rel=0.01)
+    assert fluid.final_equivalent_radius == pytest.approx(uniform.final_equivalent_radius, rel=0.01)
     assert summary["radius_error"] < -0.03
 
 
@@ -559,8 +596,9 @@ def test_the_correction_is_round_on_distorted_meshes_in_the_fluid_driven_model(k
     case = _case("toughness")
     radius = float(DontsovSolution(case).radius(case.time))
     mesh = MeshSpec(kind=kind, element_size=radius / 25.0, domain_size=3.0 * radius)
-    history = run_hydraulic(case, HydraulicRunSpec(mesh=mesh,
-                                                   strength=StrengthSpec(rule="corrected")))
+    history = run_hydraulic(
+        case, HydraulicRunSpec(mesh=mesh, strength=StrengthSpec(rule="corrected"))
+    )
     k_vertex = float(KVertex(case).radius(history.final_time))
     assert abs(history.final_equivalent_radius / k_vertex - 1.0) < 0.015
     assert history.circularity() >= 0.95

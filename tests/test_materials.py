@@ -49,8 +49,10 @@ def test_log_transition_time_equals_direct_power_form(name):
     # For these ordinary inputs the direct power form still fits in doubles (E'^13 ~ 1e134):
     # the log form must reproduce it to rounding (1e-12 relative).
     case = paper_case(name)
-    e, mu, k = plane_strain_modulus(case.rock), scaled_viscosity(case.fluid), scaled_toughness(
-        case.rock
+    e, mu, k = (
+        plane_strain_modulus(case.rock),
+        scaled_viscosity(case.fluid),
+        scaled_toughness(case.rock),
     )
     q = case.injection.injection_rate
     direct = math.sqrt(mu**5 * e**13 * q**3 / k**18)

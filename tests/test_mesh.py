@@ -221,10 +221,12 @@ def test_voronoi_polygons_cover_the_domain_with_a_regular_central_hexagon():
 
 # -- import -------------------------------------------------------------------------------------
 def _inclined(points2, angle=0.7, turn=0.3, offset=(100.0, 200.0, -50.0)):
-    tilt = np.array([[1, 0, 0], [0, math.cos(angle), -math.sin(angle)],
-                     [0, math.sin(angle), math.cos(angle)]])
-    spin = np.array([[math.cos(turn), -math.sin(turn), 0], [math.sin(turn), math.cos(turn), 0],
-                     [0, 0, 1]])
+    tilt = np.array(
+        [[1, 0, 0], [0, math.cos(angle), -math.sin(angle)], [0, math.sin(angle), math.cos(angle)]]
+    )
+    spin = np.array(
+        [[math.cos(turn), -math.sin(turn), 0], [math.sin(turn), math.cos(turn), 0], [0, 0, 1]]
+    )
     points3 = np.c_[points2, np.zeros(len(points2))]
     return points3 @ (spin @ tilt).T + np.asarray(offset)
 
@@ -239,8 +241,7 @@ def test_read_inclined_planar_mesh(tmp_path, suffix):
     cells[::2] = cells[::2, ::-1]
     path = tmp_path / f"fracture{suffix}"
     extra = {"file_format": "gmsh22"} if suffix == ".msh" else {}
-    meshio.write(path, meshio.Mesh(points, [("triangle", cells), ("line", cells[:3, :2])]),
-                 **extra)
+    meshio.write(path, meshio.Mesh(points, [("triangle", cells), ("line", cells[:3, :2])]), **extra)
     mesh = read_mesh(path)
     assert mesh.kind == "imported" and mesh.n_cells == original.n_cells
     # Rigid motion: areas, adjacency and edge lengths are preserved to round-off.
@@ -250,8 +251,9 @@ def test_read_inclined_planar_mesh(tmp_path, suffix):
     normal = mesh.transform.normal
     assert normal[2] >= 0  # the documented orientation of the local frame
     tilt = np.array([0.0, -math.sin(0.7), math.cos(0.7)])  # tilt @ e_z
-    spin = np.array([[math.cos(0.3), -math.sin(0.3), 0], [math.sin(0.3), math.cos(0.3), 0],
-                     [0, 0, 1]])
+    spin = np.array(
+        [[math.cos(0.3), -math.sin(0.3), 0], [math.sin(0.3), math.cos(0.3), 0], [0, 0, 1]]
+    )
     expected_normal = spin @ tilt
     np.testing.assert_allclose(abs(normal @ expected_normal), 1.0, atol=1e-12)
 
@@ -260,8 +262,12 @@ def test_read_flat_mesh_keeps_its_coordinates(tmp_path):
     meshio = pytest.importorskip("meshio")
     original = square_grid(1.0, 5.0, center=(10.0, 20.0))
     path = tmp_path / "flat.vtu"
-    meshio.write(path, meshio.Mesh(np.c_[original.vertices, np.zeros(original.n_vertices)],
-                                   [("quad", original.cells)]))
+    meshio.write(
+        path,
+        meshio.Mesh(
+            np.c_[original.vertices, np.zeros(original.n_vertices)], [("quad", original.cells)]
+        ),
+    )
     mesh = read_mesh(path)
     np.testing.assert_allclose(mesh.vertices, original.vertices, atol=1e-12)
     np.testing.assert_allclose(mesh.centroids, original.centroids, atol=1e-12)

@@ -70,6 +70,7 @@ def test_stress_ahead_from_the_opening_by_the_ring_kernel():
     # the elliptic opening must match Sneddon's closed form to quad's accuracy (1e-9).
     w0 = 8 * PRESSURE * RADIUS / (math.pi * MODULUS)
     for rho in (1.2, 1.5, 2.0, 3.0):
+
         def integrand(s, rho=rho):
             slope = -w0 * s / math.sqrt(1 - s * s)  # dw/ds for w = w0 (1 - s^2)^(1/2)
             return float(ring_kernel(rho, s, s - rho)) * slope

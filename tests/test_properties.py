@@ -112,8 +112,9 @@ def _toml_value(value) -> str:
 
 def toml_text(document: dict) -> str:
     """A TOML document: top-level scalars first, then one [table] per dictionary."""
-    lines = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in document.items()
-             if not isinstance(v, dict)]
+    lines = [
+        f"{_toml_key(k)} = {_toml_value(v)}" for k, v in document.items() if not isinstance(v, dict)
+    ]
     for name, table in document.items():
         if isinstance(table, dict):
             lines.append(f"[{_toml_key(name)}]")
@@ -124,14 +125,26 @@ def toml_text(document: dict) -> str:
 #: The paper's toughness case as a case file (PHYSICS.md section 1).
 VALID_CASE = {
     "name": "fuzz",
-    "rock": {"plane_strain_modulus": 5e9, "poisson_ratio": 0.3, "scaled_toughness": 3e6,
-             "confining_stress": 20e6, "pore_pressure": 10e6},
+    "rock": {
+        "plane_strain_modulus": 5e9,
+        "poisson_ratio": 0.3,
+        "scaled_toughness": 3e6,
+        "confining_stress": 20e6,
+        "pore_pressure": 10e6,
+    },
     "fluid": {"scaled_viscosity": 0.01, "leak_off": 0.0},
     "injection": {"injection_rate": 0.01, "time": 1000.0},
 }
 CASE_KEYS = {
-    "rock": ["youngs_modulus", "plane_strain_modulus", "poisson_ratio", "toughness",
-             "scaled_toughness", "confining_stress", "pore_pressure"],
+    "rock": [
+        "youngs_modulus",
+        "plane_strain_modulus",
+        "poisson_ratio",
+        "toughness",
+        "scaled_toughness",
+        "confining_stress",
+        "pore_pressure",
+    ],
     "fluid": ["viscosity", "scaled_viscosity", "leak_off"],
     "injection": ["injection_rate", "time"],
 }
@@ -168,9 +181,22 @@ def case_documents(draw) -> dict:
     sections renamed or replaced by scalars."""
     document = json.loads(json.dumps(VALID_CASE))
     for _ in range(draw(st.integers(0, 4))):
-        operation = draw(st.sampled_from(
-            ["replace", "replace", "replace", "drop", "move", "add", "section", "scalar",
-             "pair", "leak_off"]))
+        operation = draw(
+            st.sampled_from(
+                [
+                    "replace",
+                    "replace",
+                    "replace",
+                    "drop",
+                    "move",
+                    "add",
+                    "section",
+                    "scalar",
+                    "pair",
+                    "leak_off",
+                ]
+            )
+        )
         section = draw(st.sampled_from(["rock", "fluid", "injection"]))
         table = document.get(section)
         if not isinstance(table, dict):
@@ -195,9 +221,15 @@ def case_documents(draw) -> dict:
         elif operation == "scalar":
             document[draw(st.sampled_from(SECTION_NAMES))] = draw(_odd_scalars)
         elif operation == "pair":  # direct and scaled forms together, maybe inconsistent
-            direct, scaled = draw(st.sampled_from([
-                ("youngs_modulus", "plane_strain_modulus"), ("toughness", "scaled_toughness"),
-                ("viscosity", "scaled_viscosity")]))
+            direct, scaled = draw(
+                st.sampled_from(
+                    [
+                        ("youngs_modulus", "plane_strain_modulus"),
+                        ("toughness", "scaled_toughness"),
+                        ("viscosity", "scaled_viscosity"),
+                    ]
+                )
+            )
             home = "fluid" if direct == "viscosity" else "rock"
             document.setdefault(home, {})
             if isinstance(document[home], dict):
@@ -210,8 +242,9 @@ def case_documents(draw) -> dict:
     return document
 
 
-_TEXT_NOISE = st.text(alphabet=st.sampled_from(list("[]{}=\"'#.,\n\t :-+eE0123456789_xn\\")),
-                      min_size=1, max_size=6)
+_TEXT_NOISE = st.text(
+    alphabet=st.sampled_from(list("[]{}=\"'#.,\n\t :-+eE0123456789_xn\\")), min_size=1, max_size=6
+)
 
 
 @st.composite
@@ -226,7 +259,7 @@ def mutated_text(draw, text: str) -> str:
         if operation == "insert":
             text = text[:position] + draw(_TEXT_NOISE) + text[position:]
         elif operation == "delete":
-            text = text[:position] + text[position + draw(st.integers(1, 8)):]
+            text = text[:position] + text[position + draw(st.integers(1, 8)) :]
         elif operation == "truncate":
             text = text[:position]
         else:
@@ -239,16 +272,24 @@ def mutated_text(draw, text: str) -> str:
 garbage_bytes = st.one_of(
     st.binary(max_size=200),
     st.text(max_size=200).map(lambda text: text.encode("utf-8", "surrogatepass")),
-    st.sampled_from([b"", b"\x00\x00", b"\xff\xfe[rock]", b"[rock]\nyoungs_modulus = \x00",
-                     "[rock]\nyoungs_modulus = 5e9 # \u00e9\u6f22".encode(),
-                     b"element_id,x,y,area,tensile_strength\n\"" + b"9" * 200_000]),
+    st.sampled_from(
+        [
+            b"",
+            b"\x00\x00",
+            b"\xff\xfe[rock]",
+            b"[rock]\nyoungs_modulus = \x00",
+            "[rock]\nyoungs_modulus = 5e9 # \u00e9\u6f22".encode(),
+            b'element_id,x,y,area,tensile_strength\n"' + b"9" * 200_000,
+        ]
+    ),
 )
 
 
 def _write(directory: Path, name: str, content: bytes | str) -> Path:
     path = directory / name
-    path.write_bytes(content.encode("utf-8", "surrogatepass") if isinstance(content, str)
-                     else content)
+    path.write_bytes(
+        content.encode("utf-8", "surrogatepass") if isinstance(content, str) else content
+    )
     return path
 
 
@@ -274,8 +315,9 @@ def test_generated_case_files_never_give_a_traceback(tmp_path):
     @given(content=contents)
     def check(content):
         path = _write(tmp_path, "case.toml", content)
-        outcome = assert_clean_outcome(*run_cli(["radial", "--case", str(path), "--json"]),
-                                       json_output=True)
+        outcome = assert_clean_outcome(
+            *run_cli(["radial", "--case", str(path), "--json"]), json_output=True
+        )
         outcomes[outcome] += 1
 
     check()
@@ -290,8 +332,19 @@ def test_generated_case_files_never_give_a_traceback(tmp_path):
 # Fuzz: strength CSV files through `toughcal grow --strength-field FILE`
 
 #: A small grow run (11 x 11 cells of 4 m; ~30 ms): what the strength field must fit.
-SMALL_GROW = ["grow", "--case", "toughness", "--element-size", "4", "--domain-size", "40",
-              "--time", "30", "--json", "--quiet"]
+SMALL_GROW = [
+    "grow",
+    "--case",
+    "toughness",
+    "--element-size",
+    "4",
+    "--domain-size",
+    "40",
+    "--time",
+    "30",
+    "--json",
+    "--quiet",
+]
 CSV_QUOTA = 500
 
 
@@ -301,14 +354,34 @@ def _small_grow_mesh():
     from toughcal.mesh.factory import MeshSpec, build_mesh
 
     case = build_case({**builtin_case_parameters("toughness"), "time": 30.0})
-    spec = resolve_run_spec(case, ToughnessRunSpec(
-        mesh=MeshSpec(kind="square", element_size=4.0, domain_size=40.0)))
+    spec = resolve_run_spec(
+        case, ToughnessRunSpec(mesh=MeshSpec(kind="square", element_size=4.0, domain_size=40.0))
+    )
     return case, build_mesh(spec.mesh)
 
 
 _csv_tokens = st.one_of(
-    st.sampled_from(["", "nan", "inf", "-inf", "1e400", "-1", "0", "abc", "1,2", '"', "0x1f",
-                     "1e-400", "12.5", " 7 ", "1_0", "\x00", "\u00e9"]),
+    st.sampled_from(
+        [
+            "",
+            "nan",
+            "inf",
+            "-inf",
+            "1e400",
+            "-1",
+            "0",
+            "abc",
+            "1,2",
+            '"',
+            "0x1f",
+            "1e-400",
+            "12.5",
+            " 7 ",
+            "1_0",
+            "\x00",
+            "\u00e9",
+        ]
+    ),
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
     st.integers(-(10**20), 10**20).map(str),
     st.text(max_size=6),
@@ -321,9 +394,24 @@ def strength_csv_texts(draw, valid_text: str) -> str:
     duplicated or shuffled, columns dropped, swapped or added, the header edited)."""
     rows = [line.split(",") for line in valid_text.splitlines()]
     for _ in range(draw(st.integers(1, 4))):
-        operation = draw(st.sampled_from(
-            ["cell", "cell", "cell", "drop_row", "duplicate_row", "swap_rows", "drop_column",
-             "swap_columns", "add_column", "header", "blank", "shift"]))
+        operation = draw(
+            st.sampled_from(
+                [
+                    "cell",
+                    "cell",
+                    "cell",
+                    "drop_row",
+                    "duplicate_row",
+                    "swap_rows",
+                    "drop_column",
+                    "swap_columns",
+                    "add_column",
+                    "header",
+                    "blank",
+                    "shift",
+                ]
+            )
+        )
         row = draw(st.integers(0, len(rows) - 1)) if rows else 0
         if not rows:
             rows = [[draw(_csv_tokens)]]
@@ -349,9 +437,14 @@ def strength_csv_texts(draw, valid_text: str) -> str:
         elif operation == "add_column":
             rows = [r + [draw(_csv_tokens)] for r in rows]
         elif operation == "header":
-            rows[0] = draw(st.lists(st.sampled_from(
-                ["element_id", "x", "y", "area", "tensile_strength", "id", "", " x "]),
-                max_size=7))
+            rows[0] = draw(
+                st.lists(
+                    st.sampled_from(
+                        ["element_id", "x", "y", "area", "tensile_strength", "id", "", " x "]
+                    ),
+                    max_size=7,
+                )
+            )
         elif operation == "blank":
             rows.insert(row, [])
         elif operation == "shift":  # a small change of a position or an area
@@ -437,13 +530,27 @@ def mesh_files(draw, points: np.ndarray, faces: list[list[int]]) -> tuple[str, b
     kind = draw(st.sampled_from(["obj", "obj", "obj", "meshio", "garbage", "text"]))
     if kind == "garbage":
         return draw(st.sampled_from([".obj", ".vtu", ".vtk", ".msh", ".stl", ".csv"])), draw(
-            garbage_bytes)
+            garbage_bytes
+        )
     points = points.copy()
     faces = [list(face) for face in faces]
     for _ in range(draw(st.integers(0, 4))):
-        operation = draw(st.sampled_from(
-            ["move", "move", "lift", "drop", "duplicate", "reverse", "index", "shorten",
-             "scale", "add_point"]))
+        operation = draw(
+            st.sampled_from(
+                [
+                    "move",
+                    "move",
+                    "lift",
+                    "drop",
+                    "duplicate",
+                    "reverse",
+                    "index",
+                    "shorten",
+                    "scale",
+                    "add_point",
+                ]
+            )
+        )
         if operation == "move":
             index = draw(st.integers(0, len(points) - 1))
             points[index, draw(st.integers(0, 1))] = draw(_coordinates)
@@ -470,8 +577,7 @@ def mesh_files(draw, points: np.ndarray, faces: list[list[int]]) -> tuple[str, b
     if kind == "obj":
         return ".obj", _obj_text(points, faces).encode()
     if kind == "text":
-        return ".obj", draw(mutated_text(_obj_text(points, faces))).encode("utf-8",
-                                                                         "surrogatepass")
+        return ".obj", draw(mutated_text(_obj_text(points, faces))).encode("utf-8", "surrogatepass")
     import meshio
 
     blocks = []
@@ -515,19 +621,29 @@ def test_generated_mesh_files_never_give_a_traceback(tmp_path):
     csv_text = _csv_mesh_text(points, faces)
     outcomes = {"accepted": 0, "rejected": 0}
     files = st.one_of(
-        mesh_files(points, faces), mesh_files(points, faces),
+        mesh_files(points, faces),
+        mesh_files(points, faces),
         strength_csv_texts(csv_text).map(lambda text: (".csv", text.encode())),
     )
-    export = ["strength", "--case", "toughness", "--strength", "calibrated", "--json",
-              "--output", str(tmp_path / "out" / "strength.csv")]
+    export = [
+        "strength",
+        "--case",
+        "toughness",
+        "--strength",
+        "calibrated",
+        "--json",
+        "--output",
+        str(tmp_path / "out" / "strength.csv"),
+    ]
 
     @settings(max_examples=examples(MESH_QUOTA))
     @given(file=files, through_export=st.integers(0, 3).map(lambda draw: draw == 0))
     def check(file, through_export):
         suffix, content = file
         path = _write(tmp_path, f"mesh{suffix}", content)
-        command = [*export, "--mesh", str(path)] if through_export else [
-            *MESH_GROW, "--mesh", str(path)]
+        command = (
+            [*export, "--mesh", str(path)] if through_export else [*MESH_GROW, "--mesh", str(path)]
+        )
         code, out, err = run_cli(command)
         outcomes[assert_clean_outcome(code, out, err, json_output=True)] += 1
 
@@ -542,44 +658,71 @@ def test_generated_mesh_files_never_give_a_traceback(tmp_path):
 # Fuzz: command lines of radial, grow and strength
 
 COMMAND_LINE_QUOTA = 400
-_BAD_TOKENS = ["nan", "inf", "-inf", "-1", "0", "abc", "", "1e400", "1e-60", "1e60", "-0",
-               "1,2", "0x10", "--json"]
+_BAD_TOKENS = [
+    "nan",
+    "inf",
+    "-inf",
+    "-1",
+    "0",
+    "abc",
+    "",
+    "1e400",
+    "1e-60",
+    "1e60",
+    "-0",
+    "1,2",
+    "0x10",
+    "--json",
+]
 _CASE_TOKENS = {
     "--case": ["toughness", "viscosity", "transition", "paper", "/nonexistent.toml"],
-    "--youngs-modulus": ["5e9", "1e101"], "--plane-strain-modulus": ["5e9", "2e10"],
+    "--youngs-modulus": ["5e9", "1e101"],
+    "--plane-strain-modulus": ["5e9", "2e10"],
     "--poisson-ratio": ["0.3", "0.5", "-1", "0.4999", "-0.99"],
-    "--toughness": ["1e6", "1e-101"], "--scaled-toughness": ["3e6", "1e7"],
-    "--viscosity": ["1e-3", "1e3"], "--scaled-viscosity": ["0.01", "0.2"],
-    "--leak-off": ["0", "1e-5", "-1e-5"], "--injection-rate": ["0.01", "1e-5"],
+    "--toughness": ["1e6", "1e-101"],
+    "--scaled-toughness": ["3e6", "1e7"],
+    "--viscosity": ["1e-3", "1e3"],
+    "--scaled-viscosity": ["0.01", "0.2"],
+    "--leak-off": ["0", "1e-5", "-1e-5"],
+    "--injection-rate": ["0.01", "1e-5"],
     "--time": ["30", "10", "1e-30", "1e101"],
-    "--confining-stress": ["20e6", "0", "1e9"], "--pore-pressure": ["10e6", "0", "30e6"],
+    "--confining-stress": ["20e6", "0", "1e9"],
+    "--pore-pressure": ["10e6", "0", "30e6"],
 }
 _GROW_TOKENS = {
     **_CASE_TOKENS,
-    "--final-time": ["30", "5"], "--final-radius": ["10", "0.1", "1e60"],
+    "--final-time": ["30", "5"],
+    "--final-radius": ["10", "0.1", "1e60"],
     "--ahead-pressure": ["fracture", "pore", "both"],
     "--mesh": ["square", "rotated", "perturbed", "triangles", "polygons", "hexagons"],
-    "--element-size": ["4", "6"], "--domain-size": ["40", "60", "20"],
-    "--rotation": ["30", "720"], "--perturbation": ["0.1", "0.5"],
+    "--element-size": ["4", "6"],
+    "--domain-size": ["40", "60", "20"],
+    "--rotation": ["30", "720"],
+    "--perturbation": ["0.1", "0.5"],
     "--seed": ["0", "3", "-2", "1.5"],
     "--injection-point": ["0,0", "4,4", "1;2", "nan,0", "0,1e60", "100,100", "1,2,3"],
     "--strength": ["uniform", "calibrated", "corrected", "none"],
-    "--strength-factor": ["0.9", "1.2"], "--strength-field": ["/nonexistent.csv"],
+    "--strength-factor": ["0.9", "1.2"],
+    "--strength-field": ["/nonexistent.csv"],
     "--response": ["auto", "direct", "iterative", "sparse"],
 }
 _RADIAL_TOKENS = {**_CASE_TOKENS, "--times": ["10,100", "0,1", "a,b", "1e101", ",", "5,5"]}
 _STRENGTH_TOKENS = {
     **_CASE_TOKENS,
-    "--element-size": ["2", "0.5"], "--fracture-radius": ["40", "1", "1e60"],
+    "--element-size": ["2", "0.5"],
+    "--fracture-radius": ["40", "1", "1e60"],
     "--mesh": ["square", "triangles", "polygons", "perturbed", "hexagons"],
-    "--ahead-pressure": ["fracture", "pore"], "--strength": ["calibrated", "corrected"],
+    "--ahead-pressure": ["fracture", "pore"],
+    "--strength": ["calibrated", "corrected"],
     "--relation": ["/nonexistent.json"],
 }
 COMMANDS = {
     "radial": (["radial", "--case", "toughness", "--json"], _RADIAL_TOKENS),
     "grow": ([*SMALL_GROW], _GROW_TOKENS),
-    "strength": (["strength", "--case", "toughness", "--element-size", "2", "--json"],
-                 _STRENGTH_TOKENS),
+    "strength": (
+        ["strength", "--case", "toughness", "--element-size", "2", "--json"],
+        _STRENGTH_TOKENS,
+    ),
 }
 
 
@@ -617,8 +760,13 @@ def test_generated_command_lines_never_give_a_traceback():
 # Physics: the reference solutions over the parameter space
 
 #: The paper's toughness case (PHYSICS.md section 1): the centre of the eight decades.
-PAPER = {"plane_strain_modulus": 5e9, "scaled_toughness": 3e6, "scaled_viscosity": 0.01,
-         "injection_rate": 0.01, "time": 1000.0}
+PAPER = {
+    "plane_strain_modulus": 5e9,
+    "scaled_toughness": 3e6,
+    "scaled_viscosity": 0.01,
+    "injection_rate": 0.01,
+    "time": 1000.0,
+}
 
 
 def _decades(centre: float, half_width: float = 4.0):
@@ -628,8 +776,11 @@ def _decades(centre: float, half_width: float = 4.0):
 
 def _times(centre: float = 1000.0):
     """Three distinct increasing times within eight decades of ``centre``."""
-    return st.lists(_decades(centre), min_size=3, max_size=3, unique=True).map(sorted).filter(
-        lambda t: t[1] > t[0] * (1 + 1e-9) and t[2] > t[1] * (1 + 1e-9))
+    return (
+        st.lists(_decades(centre), min_size=3, max_size=3, unique=True)
+        .map(sorted)
+        .filter(lambda t: t[1] > t[0] * (1 + 1e-9) and t[2] > t[1] * (1 + 1e-9))
+    )
 
 
 def _case(parameters: dict):
@@ -653,13 +804,20 @@ def _stored_volume(solution, times: np.ndarray) -> np.ndarray:
     return 2.0 * math.pi * solution.radius(times) ** 2 * (profile @ (weights * rho))
 
 
-def _check_solution(solution, times: np.ndarray, *, efficiency_one: bool, alpha_range,
-                    volume_tolerance: float) -> None:
+def _check_solution(
+    solution, times: np.ndarray, *, efficiency_one: bool, alpha_range, volume_tolerance: float
+) -> None:
     """Finite, positive, increasing; opening profile >= 0, non-increasing, 0 at the front;
     volume balance V = eta Q0 t."""
     state = solution.state(times)
-    for name in ("radius", "opening_at_injection", "net_pressure_at_injection",
-                 "front_velocity", "efficiency", "alpha"):
+    for name in (
+        "radius",
+        "opening_at_injection",
+        "net_pressure_at_injection",
+        "front_velocity",
+        "efficiency",
+        "alpha",
+    ):
         values = getattr(state, name)
         assert np.all(np.isfinite(values)) and np.all(values > 0), (name, values)
     assert np.all(np.diff(state.radius) > 0)  # the fracture grows
@@ -690,7 +848,8 @@ def _check_solution(solution, times: np.ndarray, *, efficiency_one: bool, alpha_
     times=_times(),
 )
 def test_reference_solutions_are_finite_and_ordered_over_eight_decades(
-        modulus, toughness, viscosity, rate, times):
+    modulus, toughness, viscosity, rate, times
+):
     """K and M vertices and Dontsov (no leak-off), E', K', mu', Q0 and t each over eight decades
     around the paper's toughness case.
 
@@ -705,16 +864,26 @@ def test_reference_solutions_are_finite_and_ordered_over_eight_decades(
     from toughcal.materials import dimensionless_time
     from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
 
-    case = _case({"plane_strain_modulus": modulus, "scaled_toughness": toughness,
-                  "scaled_viscosity": viscosity, "injection_rate": rate, "time": times[-1]})
+    case = _case(
+        {
+            "plane_strain_modulus": modulus,
+            "scaled_toughness": toughness,
+            "scaled_viscosity": viscosity,
+            "injection_rate": rate,
+            "time": times[-1],
+        }
+    )
     t = np.asarray(times)
     k_vertex, m_vertex, dontsov = KVertex(case), MVertex(case), DontsovSolution(case)
-    _check_solution(k_vertex, t, efficiency_one=True, alpha_range=(0.4, 0.4),
-                    volume_tolerance=1e-10)
-    _check_solution(m_vertex, t, efficiency_one=True, alpha_range=(4 / 9, 4 / 9),
-                    volume_tolerance=5e-4)
-    _check_solution(dontsov, t, efficiency_one=True, alpha_range=(0.4, 4 / 9),
-                    volume_tolerance=1e-10)
+    _check_solution(
+        k_vertex, t, efficiency_one=True, alpha_range=(0.4, 0.4), volume_tolerance=1e-10
+    )
+    _check_solution(
+        m_vertex, t, efficiency_one=True, alpha_range=(4 / 9, 4 / 9), volume_tolerance=5e-4
+    )
+    _check_solution(
+        dontsov, t, efficiency_one=True, alpha_range=(0.4, 4 / 9), volume_tolerance=1e-10
+    )
     radius, r_k, r_m = dontsov.radius(t), k_vertex.radius(t), m_vertex.radius(t)
     smaller = np.minimum(r_k, r_m)
     assert np.all(radius <= smaller * (1 + 1e-9))
@@ -737,7 +906,8 @@ def test_reference_solutions_are_finite_and_ordered_over_eight_decades(
     times=_times(),
 )
 def test_dontsov_with_leak_off_is_finite_and_ordered_or_names_its_range(
-        modulus, toughness, viscosity, rate, leak_off, times):
+    modulus, toughness, viscosity, rate, leak_off, times
+):
     """Dontsov with Carter leak-off, every parameter (C' too) over eight decades: either an
     InputError naming leak_off and the phi range the solver supports, or a solution that is
     finite and ordered (efficiency in (0, 1], non-increasing; alpha in [1/4, 4/9]; volume
@@ -753,35 +923,46 @@ def test_dontsov_with_leak_off_is_finite_and_ordered_or_names_its_range(
     )
     from toughcal.validation import InputError
 
-    case = _case({"plane_strain_modulus": modulus, "scaled_toughness": toughness,
-                  "scaled_viscosity": viscosity, "injection_rate": rate, "time": times[-1],
-                  "leak_off": leak_off / 2})
+    case = _case(
+        {
+            "plane_strain_modulus": modulus,
+            "scaled_toughness": toughness,
+            "scaled_viscosity": viscosity,
+            "injection_rate": rate,
+            "time": times[-1],
+            "leak_off": leak_off / 2,
+        }
+    )
     try:
         dontsov = DontsovSolution(case)
     except InputError as error:
         assert error.parameter == "leak_off" and "1e-130..1e130" in str(error)
         return
     t = np.asarray(times)
-    _check_solution(dontsov, t, efficiency_one=False, alpha_range=(0.25, 4 / 9),
-                    volume_tolerance=1e-10)
-    smallest = np.minimum.reduce([KVertex(case).radius(t), MVertex(case).radius(t),
-                                  leak_off_vertex_radius(case, t)])
+    _check_solution(
+        dontsov, t, efficiency_one=False, alpha_range=(0.25, 4 / 9), volume_tolerance=1e-10
+    )
+    smallest = np.minimum.reduce(
+        [KVertex(case).radius(t), MVertex(case).radius(t), leak_off_vertex_radius(case, t)]
+    )
     radius = dontsov.radius(t)
     assert np.all(radius <= smallest * (1 + 1e-9)) and np.all(radius >= 0.5 * smallest)
 
 
 _inside = st.floats(-100.0, 100.0).map(lambda exponent: 10.0**exponent)
 _anywhere = st.one_of(  # three in four draws inside the supported range, the rest at its edges
-    _inside, _inside, _inside,
+    _inside,
+    _inside,
+    _inside,
     st.sampled_from([1e-100, 1e100, 9.99e-101, 1.01e100, 5e-324, 1.7e308, 1e-120, 1e120]),
 )
 
 
 @settings(max_examples=examples(300))
-@given(modulus=_anywhere, toughness=_anywhere, viscosity=_anywhere, rate=_anywhere,
-       time=_anywhere)
+@given(modulus=_anywhere, toughness=_anywhere, viscosity=_anywhere, rate=_anywhere, time=_anywhere)
 def test_reference_solutions_cover_the_supported_range_or_name_it(
-        modulus, toughness, viscosity, rate, time):
+    modulus, toughness, viscosity, rate, time
+):
     """Anywhere in (and just beyond) the supported 1e-100..1e100 of every parameter: the three
     solutions give finite positive radius, opening, pressure and velocity with R_D <=
     min(R_M, R_K), or an InputError naming the parameter and the range."""
@@ -789,28 +970,46 @@ def test_reference_solutions_cover_the_supported_range_or_name_it(
     from toughcal.validation import InputError
 
     try:
-        case = _case({"plane_strain_modulus": modulus, "scaled_toughness": toughness,
-                      "scaled_viscosity": viscosity, "injection_rate": rate, "time": time})
+        case = _case(
+            {
+                "plane_strain_modulus": modulus,
+                "scaled_toughness": toughness,
+                "scaled_viscosity": viscosity,
+                "injection_rate": rate,
+                "time": time,
+            }
+        )
         solutions = [KVertex(case), MVertex(case), DontsovSolution(case)]
     except InputError as error:
         text = str(error)
-        assert error.parameter in ("plane_strain_modulus", "scaled_toughness", "toughness",
-                                   "scaled_viscosity", "viscosity", "injection_rate", "time")
+        assert error.parameter in (
+            "plane_strain_modulus",
+            "scaled_toughness",
+            "toughness",
+            "scaled_viscosity",
+            "viscosity",
+            "injection_rate",
+            "time",
+        )
         assert "[1e-100, 1e+100]" in text or "finite" in text or "> 0" in text, text
-        supported = all(1e-100 <= value <= 1e100
-                        for value in (modulus, toughness, viscosity, rate, time))
+        supported = all(
+            1e-100 <= value <= 1e100 for value in (modulus, toughness, viscosity, rate, time)
+        )
         assert not supported or "finite" in text or "> 0" in text, text
         return
     times = np.array([time * 1e-3, time, time * 1e3])  # evaluation beyond the case's time too
     states = [solution.state(times) for solution in solutions]
     for state in states:
-        for name in ("radius", "opening_at_injection", "net_pressure_at_injection",
-                     "front_velocity"):
+        for name in (
+            "radius",
+            "opening_at_injection",
+            "net_pressure_at_injection",
+            "front_velocity",
+        ):
             value = getattr(state, name)
             assert np.all(np.isfinite(value)) and np.all(value > 0), (name, value)
     k_state, m_state, dontsov_state = states
-    assert np.all(dontsov_state.radius
-                  <= np.minimum(k_state.radius, m_state.radius) * (1 + 1e-9))
+    assert np.all(dontsov_state.radius <= np.minimum(k_state.radius, m_state.radius) * (1 + 1e-9))
     assert np.all(np.diff(dontsov_state.radius) > 0)
 
 
@@ -823,8 +1022,11 @@ def _dimensionless_growth(resolution: int) -> tuple[int, float, float]:
     """(broken cells, R_eq/R_K, p_net/p_K) of the paper's toughness case at t = 1000 s with
     d = R_K(t)/resolution: the numbers every scaled case must reproduce."""
     summary = _growth_summary(PAPER, resolution, "fracture")[1]
-    return (summary["broken_elements"], summary["equivalent_radius"] / summary["reference_radius"],
-            summary["net_pressure"] / summary["reference_net_pressure"])
+    return (
+        summary["broken_elements"],
+        summary["equivalent_radius"] / summary["reference_radius"],
+        summary["net_pressure"] / summary["reference_net_pressure"],
+    )
 
 
 def _growth_summary(parameters: dict, resolution: int, convention: str, **rock):
@@ -834,8 +1036,9 @@ def _growth_summary(parameters: dict, resolution: int, convention: str, **rock):
 
     case = _case({**parameters, **rock})
     element_size = float(KVertex(case).radius(case.time)) / resolution
-    spec = ToughnessRunSpec(mesh=MeshSpec(kind="square", element_size=element_size),
-                            ahead_pressure=convention)
+    spec = ToughnessRunSpec(
+        mesh=MeshSpec(kind="square", element_size=element_size), ahead_pressure=convention
+    )
     history = run_toughness(case, spec)
     return history, toughness_summary(history, case)
 
@@ -843,16 +1046,24 @@ def _growth_summary(parameters: dict, resolution: int, convention: str, **rock):
 def _check_history(history) -> None:
     """A growth history is finite and ordered: events in time, volume = Q0 t, the broken set
     only grows, breaks at positive net pressure, openings >= 0 and only where broken."""
-    for name in ("event_volume", "event_time", "event_net_pressure", "event_net_pressure_after",
-                 "break_net_pressure", "snapshot_openings", "tensile_strength"):
+    for name in (
+        "event_volume",
+        "event_time",
+        "event_net_pressure",
+        "event_net_pressure_after",
+        "break_net_pressure",
+        "snapshot_openings",
+        "tensile_strength",
+    ):
         assert np.all(np.isfinite(getattr(history, name))), name
     assert np.all(np.diff(history.event_time) >= 0.0)
     assert np.all(np.diff(history.event_broken_count) > 0)
     assert np.all(np.diff(history.event_equivalent_radius()) > 0)
     assert np.all(history.event_net_pressure[1:] > 0.0)
     # A break lowers the pressure at the same volume (the fracture got more compliant).
-    assert np.all(history.event_net_pressure_after[1:] <= history.event_net_pressure[1:]
-                  * (1 + 1e-9))
+    assert np.all(
+        history.event_net_pressure_after[1:] <= history.event_net_pressure[1:] * (1 + 1e-9)
+    )
     assert history.final_net_pressure > 0 and math.isfinite(history.final_equivalent_radius)
     openings = history.snapshot_openings[-1]
     broken = history.broken_mask()
@@ -868,23 +1079,31 @@ def _check_history(history) -> None:
     resolution=st.sampled_from([6, 8, 10]),
 )
 def test_growth_is_finite_ordered_and_scale_free_over_eight_decades(
-        modulus, toughness, rate, time, resolution):
+    modulus, toughness, rate, time, resolution
+):
     """The uniform-pressure tensile-strength model (a = 1, fracture convention), E', K', Q0 and t
     each over eight decades, d = R_K(t)/resolution: a finite, ordered history, and the same
     dimensionless result as the paper's case. The model has no length or pressure scale of its
     own (sigma_t = K_Ic/sqrt(d), C ~ E'/d), so the broken cell count must be equal and R/R_K and
     p/p_K agree to 1e-9 (round-off only; the 1e-9 tie tolerance keeps ties together)."""
-    parameters = {"plane_strain_modulus": modulus, "scaled_toughness": toughness,
-                  "scaled_viscosity": 0.01, "injection_rate": rate, "time": time}
+    parameters = {
+        "plane_strain_modulus": modulus,
+        "scaled_toughness": toughness,
+        "scaled_viscosity": 0.01,
+        "injection_rate": rate,
+        "time": time,
+    }
     history, summary = _growth_summary(parameters, resolution, "fracture")
     _check_history(history)
     assert history.status == "final_time"
     count, radius_ratio, pressure_ratio = _dimensionless_growth(resolution)
     assert summary["broken_elements"] == count
     assert summary["equivalent_radius"] / summary["reference_radius"] == pytest.approx(
-        radius_ratio, rel=1e-9)
+        radius_ratio, rel=1e-9
+    )
     assert summary["net_pressure"] / summary["reference_net_pressure"] == pytest.approx(
-        pressure_ratio, rel=1e-9)
+        pressure_ratio, rel=1e-9
+    )
 
 
 @settings(max_examples=examples(50))
@@ -897,13 +1116,19 @@ def test_growth_is_finite_ordered_and_scale_free_over_eight_decades(
     resolution=st.sampled_from([6, 8]),
 )
 def test_growth_in_the_pore_convention_is_finite_and_ordered(
-        modulus, toughness, rate, confining, pore_fraction, resolution):
+    modulus, toughness, rate, confining, pore_fraction, resolution
+):
     """The pore convention brings in sigma0 - p_pore (eight decades of sigma0, p_pore anywhere
     below it): the history stays finite and ordered, and the first break comes no earlier than
     in the fracture convention: from the same initial disc, cell j breaks at p = (sigma_t +
     sigma0 - p_pore)/s_j instead of sigma_t/(s_j + 1), never less (s_j > 0)."""
-    parameters = {"plane_strain_modulus": modulus, "scaled_toughness": toughness,
-                  "scaled_viscosity": 0.01, "injection_rate": rate, "time": 1000.0}
+    parameters = {
+        "plane_strain_modulus": modulus,
+        "scaled_toughness": toughness,
+        "scaled_viscosity": 0.01,
+        "injection_rate": rate,
+        "time": 1000.0,
+    }
     rock = {"confining_stress": confining, "pore_pressure": pore_fraction * confining}
     pore, pore_summary = _growth_summary(parameters, resolution, "pore", **rock)
     _check_history(pore)
@@ -916,19 +1141,29 @@ def test_growth_in_the_pore_convention_is_finite_and_ordered(
 @settings(max_examples=examples(60))
 @given(modulus=_inside, toughness=_inside, rate=_inside, time=_inside)
 def test_growth_over_the_supported_range_is_scale_free_or_names_the_length_range(
-        modulus, toughness, rate, time):
+    modulus, toughness, rate, time
+):
     """E', K', Q0 and t anywhere in the reference's 1e-100..1e100: the run reproduces the
     paper's dimensionless result, or the fracture is too large or too small for a mesh and an
     InputError names the length and the range meshes support (1e-50..1e50 m)."""
     from toughcal.validation import InputError
 
-    parameters = {"plane_strain_modulus": modulus, "scaled_toughness": toughness,
-                  "scaled_viscosity": 1.0, "injection_rate": rate, "time": time}
+    parameters = {
+        "plane_strain_modulus": modulus,
+        "scaled_toughness": toughness,
+        "scaled_viscosity": 1.0,
+        "injection_rate": rate,
+        "time": time,
+    }
     try:
         history, summary = _growth_summary(parameters, 8, "fracture")
     except InputError as error:
-        assert error.parameter in ("element_size", "domain_size", "mesh.vertices",
-                                   "mesh element size"), str(error)
+        assert error.parameter in (
+            "element_size",
+            "domain_size",
+            "mesh.vertices",
+            "mesh element size",
+        ), str(error)
         assert "1e-50, 1e+50" in str(error) or "1e+50" in str(error), str(error)
         return
     _check_history(history)
@@ -940,10 +1175,36 @@ def test_growth_over_the_supported_range_is_scale_free_or_names_the_length_range
 
 API_QUOTA = 1000
 _ODD_ARGUMENTS = st.one_of(
-    st.sampled_from([None, True, "abc", "1.5", [1, 2], (1,), {"a": 1}, float("nan"),
-                     float("inf"), -1, 0, 1e300, -1e-300, 2**70, np.float32(1.0),
-                     np.array([1.0, 2.0]), np.array(3.0), np.array(["a", "b"]), object(), 1j,
-                     b"x", (0.0, float("nan")), [[0.0, 1.0]], "", "square", "fracture"]),
+    st.sampled_from(
+        [
+            None,
+            True,
+            "abc",
+            "1.5",
+            [1, 2],
+            (1,),
+            {"a": 1},
+            float("nan"),
+            float("inf"),
+            -1,
+            0,
+            1e300,
+            -1e-300,
+            2**70,
+            np.float32(1.0),
+            np.array([1.0, 2.0]),
+            np.array(3.0),
+            np.array(["a", "b"]),
+            object(),
+            1j,
+            b"x",
+            (0.0, float("nan")),
+            [[0.0, 1.0]],
+            "",
+            "square",
+            "fracture",
+        ]
+    ),
     st.text(max_size=5),
     st.integers(-5, 5),
     st.floats(allow_nan=True, allow_infinity=True),
@@ -963,37 +1224,99 @@ def _api_calls():
 
     case, _ = _small_grow_mesh()
     return {
-        "Rock": (Rock, dict(youngs_modulus=5e9, toughness=1e6, poisson_ratio=0.3,
-                            confining_stress=1e6, pore_pressure=0.0)),
+        "Rock": (
+            Rock,
+            dict(
+                youngs_modulus=5e9,
+                toughness=1e6,
+                poisson_ratio=0.3,
+                confining_stress=1e6,
+                pore_pressure=0.0,
+            ),
+        ),
         "Fluid": (Fluid, dict(viscosity=1e-3, leak_off=0.0)),
         "Injection": (Injection, dict(injection_rate=0.01)),
-        "Case": (Case, dict(rock=case.rock, fluid=case.fluid, injection=case.injection,
-                            time=10.0, name="x")),
-        "MeshSpec": (MeshSpec, dict(kind="square", element_size=1.0, domain_size=10.0,
-                                    rotation=0.0, perturbation=0.1, seed=0)),
-        "StrengthSpec": (StrengthSpec, dict(rule="uniform", factor=1.0, field_path=None,
-                                            relation_path=None, convention=None)),
-        "ToughnessRunSpec": (ToughnessRunSpec, dict(
-            mesh=MeshSpec(), strength=StrengthSpec(), ahead_pressure="fracture",
-            injection_point=(0.0, 0.0), final_radius=None, snapshot_times=(), response="auto")),
-        "ToughnessGrowthSettings": (ToughnessGrowthSettings, dict(
-            injection_rate=0.01, final_time=10.0, final_radius=None, ahead_pressure="fracture",
-            confining_stress=0.0, pore_pressure=0.0, injection_point=(0.0, 0.0),
-            initial_radius=None, snapshot_times=(), tie_tolerance=1e-9, max_events=10)),
+        "Case": (
+            Case,
+            dict(rock=case.rock, fluid=case.fluid, injection=case.injection, time=10.0, name="x"),
+        ),
+        "MeshSpec": (
+            MeshSpec,
+            dict(
+                kind="square",
+                element_size=1.0,
+                domain_size=10.0,
+                rotation=0.0,
+                perturbation=0.1,
+                seed=0,
+            ),
+        ),
+        "StrengthSpec": (
+            StrengthSpec,
+            dict(rule="uniform", factor=1.0, field_path=None, relation_path=None, convention=None),
+        ),
+        "ToughnessRunSpec": (
+            ToughnessRunSpec,
+            dict(
+                mesh=MeshSpec(),
+                strength=StrengthSpec(),
+                ahead_pressure="fracture",
+                injection_point=(0.0, 0.0),
+                final_radius=None,
+                snapshot_times=(),
+                response="auto",
+            ),
+        ),
+        "ToughnessGrowthSettings": (
+            ToughnessGrowthSettings,
+            dict(
+                injection_rate=0.01,
+                final_time=10.0,
+                final_radius=None,
+                ahead_pressure="fracture",
+                confining_stress=0.0,
+                pore_pressure=0.0,
+                injection_point=(0.0, 0.0),
+                initial_radius=None,
+                snapshot_times=(),
+                tie_tolerance=1e-9,
+                max_events=10,
+            ),
+        ),
         "GridInfo": (GridInfo, dict(shape=(3, 3), spacing=1.0, origin=(0.0, 0.0), rotation=0.0)),
         "PlaneTransform": (PlaneTransform, dict(origin=np.zeros(3), basis=np.eye(3)[:, :2])),
         "square_grid": (square_grid, dict(element_size=1.0, domain_size=9.0, center=(0.0, 0.0))),
-        "rotated_grid": (rotated_grid, dict(element_size=1.0, domain_size=9.0, rotation=0.3,
-                                            center=(0.0, 0.0))),
-        "perturbed_grid": (perturbed_grid, dict(element_size=1.0, domain_size=9.0, fraction=0.1,
-                                                seed=0, center=(0.0, 0.0))),
-        "triangle_mesh": (triangle_mesh, dict(element_size=1.0, domain_size=9.0,
-                                              center=(0.0, 0.0), seed=0, jitter=0.1,
-                                              backend="delaunay")),
-        "voronoi_mesh": (voronoi_mesh, dict(element_size=1.0, domain_size=9.0,
-                                            center=(0.0, 0.0), seed=0, jitter=0.1)),
-        "Mesh": (Mesh, dict(vertices=np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]),
-                            cells=np.array([[0, 1, 2, 3]]), kind="imported")),
+        "rotated_grid": (
+            rotated_grid,
+            dict(element_size=1.0, domain_size=9.0, rotation=0.3, center=(0.0, 0.0)),
+        ),
+        "perturbed_grid": (
+            perturbed_grid,
+            dict(element_size=1.0, domain_size=9.0, fraction=0.1, seed=0, center=(0.0, 0.0)),
+        ),
+        "triangle_mesh": (
+            triangle_mesh,
+            dict(
+                element_size=1.0,
+                domain_size=9.0,
+                center=(0.0, 0.0),
+                seed=0,
+                jitter=0.1,
+                backend="delaunay",
+            ),
+        ),
+        "voronoi_mesh": (
+            voronoi_mesh,
+            dict(element_size=1.0, domain_size=9.0, center=(0.0, 0.0), seed=0, jitter=0.1),
+        ),
+        "Mesh": (
+            Mesh,
+            dict(
+                vertices=np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]),
+                cells=np.array([[0, 1, 2, 3]]),
+                kind="imported",
+            ),
+        ),
     }
 
 
@@ -1015,10 +1338,16 @@ def test_generated_api_arguments_give_input_errors_only():
         value = data.draw(_ODD_ARGUMENTS, label="value")
         if name == "reference":
             solution = data.draw(st.sampled_from(solutions), label="solution")
-            method = data.draw(st.sampled_from(["radius", "state", "efficiency", "opening",
-                                                "net_pressure", "front_velocity"]))
-            arguments = [value] if method not in ("opening", "net_pressure") else data.draw(
-                st.sampled_from([[value, 0.5], [10.0, value]]))
+            method = data.draw(
+                st.sampled_from(
+                    ["radius", "state", "efficiency", "opening", "net_pressure", "front_velocity"]
+                )
+            )
+            arguments = (
+                [value]
+                if method not in ("opening", "net_pressure")
+                else data.draw(st.sampled_from([[value, 0.5], [10.0, value]]))
+            )
             call = lambda: getattr(solution, method)(*arguments)  # noqa: E731
         else:
             function, keywords = calls[name]
@@ -1050,17 +1379,25 @@ def report_inputs(tmp_path_factory):
     from toughcal.calibration.sweep import ParameterGrid, run_sweep
 
     directory = tmp_path_factory.mktemp("report-inputs")
-    grid = ParameterGrid({"mesh": ["square"], "final_radius_cells": [12.0],
-                          "element_size": [1.0, 2.0]})
-    run_sweep(grid, "toughcal.calibration.points:growth_point", directory / "sweep.sqlite",
-              workers=0, progress=False)
+    grid = ParameterGrid(
+        {"mesh": ["square"], "final_radius_cells": [12.0], "element_size": [1.0, 2.0]}
+    )
+    run_sweep(
+        grid,
+        "toughcal.calibration.points:growth_point",
+        directory / "sweep.sqlite",
+        workers=0,
+        progress=False,
+    )
     with SweepStore(directory / "sweep.sqlite", readonly=True) as store:
         store.to_csv(directory / "sweep.csv")
     code, _, _ = run_cli([*SMALL_GROW, "--output", str(directory / "run")])
     assert code == 0
-    return {"csv": (directory / "sweep.csv").read_text(),
-            "sqlite": (directory / "sweep.sqlite").read_bytes(),
-            "npz": (directory / "run" / "history.npz").read_bytes()}
+    return {
+        "csv": (directory / "sweep.csv").read_text(),
+        "sqlite": (directory / "sweep.sqlite").read_bytes(),
+        "npz": (directory / "run" / "history.npz").read_bytes(),
+    }
 
 
 @st.composite
@@ -1077,7 +1414,7 @@ def damaged_bytes(draw, data: bytes) -> bytes:
         elif operation == "flip":
             data[position] ^= draw(st.integers(1, 255))
         else:
-            data[position: position + 64] = draw(st.binary(min_size=1, max_size=64))
+            data[position : position + 64] = draw(st.binary(min_size=1, max_size=64))
     return bytes(data)
 
 
@@ -1093,11 +1430,15 @@ def test_generated_report_inputs_give_records_or_input_errors(tmp_path, report_i
     inputs = st.one_of(
         strength_csv_texts(report_inputs["csv"]).map(lambda text: (".csv", text.encode())),
         mutated_text(report_inputs["csv"]).map(
-            lambda text: (".csv", text.encode("utf-8", "surrogatepass"))),
+            lambda text: (".csv", text.encode("utf-8", "surrogatepass"))
+        ),
         damaged_bytes(report_inputs["sqlite"]).map(lambda data: (".sqlite", data)),
         damaged_bytes(report_inputs["npz"]).map(lambda data: (".npz", data)),
-        garbage_bytes.flatmap(lambda data: st.sampled_from(
-            [(".csv", data), (".npz", data), (".sqlite", data), (".parquet", data)])),
+        garbage_bytes.flatmap(
+            lambda data: st.sampled_from(
+                [(".csv", data), (".npz", data), (".sqlite", data), (".parquet", data)]
+            )
+        ),
     )
 
     cases = itertools.count()

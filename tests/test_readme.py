@@ -64,8 +64,10 @@ def test_readme_examples_run(tmp_path, monkeypatch, capsys):
 @pytest.mark.parametrize(
     "code, expected",
     [
-        ("toughcal grow --case toughness \\\n  --json  # comment\nls\n",
-         [["grow", "--case", "toughness", "--json"]]),
+        (
+            "toughcal grow --case toughness \\\n  --json  # comment\nls\n",
+            [["grow", "--case", "toughness", "--json"]],
+        ),
         ("# only a comment\n", []),
     ],
 )

@@ -60,8 +60,10 @@ def time_at(case, tau):
 
 
 def groups(case):
-    e, mu, k = plane_strain_modulus(case.rock), scaled_viscosity(case.fluid), scaled_toughness(
-        case.rock
+    e, mu, k = (
+        plane_strain_modulus(case.rock),
+        scaled_viscosity(case.fluid),
+        scaled_toughness(case.rock),
     )
     return e, mu, k, case.injection.injection_rate
 
@@ -89,11 +91,13 @@ def test_vertex_classes_implement_the_scalings(name):
     kv, mv = KVertex(case), MVertex(case)
     np.testing.assert_allclose(kv.radius(t), 0.8546387 * (e * q * t / k) ** 0.4, rtol=1e-7)
     np.testing.assert_allclose(
-        kv.opening_at_injection(t), K_VERTEX_OPENING_COEFFICIENT * (k**4 * q * t / e**4) ** 0.2,
+        kv.opening_at_injection(t),
+        K_VERTEX_OPENING_COEFFICIENT * (k**4 * q * t / e**4) ** 0.2,
         rtol=1e-12,
     )
     np.testing.assert_allclose(
-        kv.net_pressure(t, 0.5), K_VERTEX_PRESSURE_COEFFICIENT * (k**6 / (e * q * t)) ** 0.2,
+        kv.net_pressure(t, 0.5),
+        K_VERTEX_PRESSURE_COEFFICIENT * (k**6 / (e * q * t)) ** 0.2,
         rtol=1e-12,
     )
     length = (e * q**3 * t**4 / mu) ** (1 / 9)
@@ -103,7 +107,8 @@ def test_vertex_classes_implement_the_scalings(name):
         math.sqrt(70) / 3 * 0.6846 - 6 * 4 * math.sqrt(5) / 9 * 0.07098 + 0.09269 * 8 / math.pi
     )
     np.testing.assert_allclose(
-        mv.opening_at_injection(t), 0.6955 * w_centre * (mu**2 * q**3 * t / e**2) ** (1 / 9),
+        mv.opening_at_injection(t),
+        0.6955 * w_centre * (mu**2 * q**3 * t / e**2) ** (1 / 9),
         rtol=1e-12,
     )
     np.testing.assert_allclose(kv.front_velocity(t), 0.4 * kv.radius(t) / t, rtol=1e-14)
@@ -163,12 +168,16 @@ def test_m_vertex_width_from_pressure():
         )[0]
 
     for rho in (0.1, 0.5, 0.7):
-        width = 8 / np.pi * integrate.quad(  # xi = (rho^2 + u^2)^(1/2)
-            lambda u, rho=rho: abel(math.hypot(rho, u)) / math.hypot(rho, u),
-            0.0,
-            math.sqrt(1 - rho**2),
-            limit=200,
-        )[0]
+        width = (
+            8
+            / np.pi
+            * integrate.quad(  # xi = (rho^2 + u^2)^(1/2)
+                lambda u, rho=rho: abel(math.hypot(rho, u)) / math.hypot(rho, u),
+                0.0,
+                math.sqrt(1 - rho**2),
+                limit=200,
+            )[0]
+        )
         assert width == pytest.approx(float(m_vertex_opening_shape(rho)), rel=2e-3)
 
 
@@ -239,9 +248,11 @@ def test_tip_volume_function_forms_agree():
     c = np.array([10.0, 15.0, 30.0])[None, :]
     k = np.exp(log_k)
     closed = (
-        1 - k**3 - 1.5 * c * (1 - k**2) + 3 * c**2 * (1 - k) - 6 * c**3 * np.arctanh(
-            (1 - k) / (2 * c + 1 + k)
-        )
+        1
+        - k**3
+        - 1.5 * c * (1 - k**2)
+        + 3 * c**2 * (1 - k)
+        - 6 * c**3 * np.arctanh((1 - k) / (2 * c + 1 + k))
     )
     series = tip_volume_function(log_k, c * (1 + 1e-12))  # just above the switch: the series
     np.testing.assert_allclose(series, closed, rtol=1e-9)
@@ -473,8 +484,11 @@ def test_leak_off_volume_balance():
     dontsov = DontsovSolution(case)
     t = np.array([1.0, 1e3, 1e6])
     grid = np.linspace(0.0, 1.0, 20001)
-    volume = 2 * np.pi * dontsov.radius(t) ** 2 * integrate.simpson(
-        grid * dontsov.opening(t, grid), x=grid, axis=1
+    volume = (
+        2
+        * np.pi
+        * dontsov.radius(t) ** 2
+        * integrate.simpson(grid * dontsov.opening(t, grid), x=grid, axis=1)
     )
     stored = dontsov.efficiency(t) * case.injection.injection_rate * t
     np.testing.assert_allclose(volume, stored, rtol=1e-5)

@@ -33,13 +33,19 @@ PROCESS_TIMEOUT = 120.0
 
 
 def _start(arguments: list[str], **options) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "toughcal", *arguments],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=default_sigint, **options)
+    return subprocess.Popen(
+        [sys.executable, "-m", "toughcal", *arguments],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=default_sigint,
+        **options,
+    )
 
 
-def _load_when_ready(path: Path, process: subprocess.Popen, minimum_events: int = 1,
-                     newer_than: float = 0.0) -> GrowthHistory:
+def _load_when_ready(
+    path: Path, process: subprocess.Popen, minimum_events: int = 1, newer_than: float = 0.0
+) -> GrowthHistory:
     """Wait for a checkpoint at ``path`` with at least ``minimum_events`` events, written after
     ``newer_than`` (mtime); every file seen on the way must load."""
     deadline = time.monotonic() + PROCESS_TIMEOUT
@@ -63,8 +69,9 @@ def _assert_consistent(history: GrowthHistory) -> None:
     """A partial history is a prefix of a run: ordered events and the cells they broke."""
     assert np.all(np.diff(history.event_time) >= 0)
     assert np.all(np.diff(history.event_broken_count) > 0)
-    counts = np.bincount(history.break_event[history.break_event >= 0],
-                         minlength=history.n_events + 1)
+    counts = np.bincount(
+        history.break_event[history.break_event >= 0], minlength=history.n_events + 1
+    )
     np.testing.assert_array_equal(np.cumsum(counts), history.event_broken_count)
     assert history.non_finite_field() is None
 
@@ -111,8 +118,21 @@ def test_killed_grow_leaves_its_last_checkpoint_and_a_rerun_starts_afresh(tmp_pa
     # The checkpoint is a prefix of the same run: its first events are those seen earlier.
     np.testing.assert_array_equal(kept.event_time[: first.n_events + 1], first.event_time)
     assert not (output / "summary.json").exists()  # only finished runs get a summary
-    code = main(["grow", "--case", "toughness", "--element-size", "4", "--time", "300",
-                 "--output", str(output), "--quiet", "--json"])
+    code = main(
+        [
+            "grow",
+            "--case",
+            "toughness",
+            "--element-size",
+            "4",
+            "--time",
+            "300",
+            "--output",
+            str(output),
+            "--quiet",
+            "--json",
+        ]
+    )
     assert code == 0
     rerun = GrowthHistory.load(output / "history.npz")
     assert rerun.status == "final_time" and rerun.element_size == 4.0
@@ -172,8 +192,21 @@ def test_sigterm_to_a_fluid_driven_grow_writes_its_history(tmp_path):
     from toughcal.hydraulic_results import HydraulicHistory
 
     output = tmp_path / "fluid"
-    process = _start(["grow", "--fluid", "--case", "viscosity", "--element-size", "2",
-                      "--output", str(output), "--checkpoint-interval", "0.3", "--quiet"])
+    process = _start(
+        [
+            "grow",
+            "--fluid",
+            "--case",
+            "viscosity",
+            "--element-size",
+            "2",
+            "--output",
+            str(output),
+            "--checkpoint-interval",
+            "0.3",
+            "--quiet",
+        ]
+    )
     try:
         deadline = time.monotonic() + PROCESS_TIMEOUT
         while not (output / "history.npz").exists():
@@ -224,8 +257,11 @@ def test_interrupted_calibration_keeps_finished_points_and_resumes(tmp_path, sig
             if store.exists():
                 try:
                     with SweepStore(store, readonly=True) as reader:
-                        finished = {r["key"]: r["finished"] for r in reader.records()
-                                    if r["status"] == "finished"}
+                        finished = {
+                            r["key"]: r["finished"]
+                            for r in reader.records()
+                            if r["status"] == "finished"
+                        }
                 except InputError:  # the store is being created
                     pass
             time.sleep(0.1)
@@ -283,8 +319,12 @@ def test_interrupted_and_killed_study_resume_from_finished_pieces(tmp_path):
         assert process.returncode == expected
         for record in pieces.glob("*.json"):
             json.loads(record.read_text())
-    result = subprocess.run([sys.executable, "-m", "toughcal", *arguments],
-                            capture_output=True, text=True, timeout=10 * PROCESS_TIMEOUT)
+    result = subprocess.run(
+        [sys.executable, "-m", "toughcal", *arguments],
+        capture_output=True,
+        text=True,
+        timeout=10 * PROCESS_TIMEOUT,
+    )
     assert result.returncode == 0, result.stderr
     assert "pieces re-used" in result.stdout and "(0 pieces re-used)" not in result.stdout
 
@@ -295,8 +335,23 @@ def test_interrupted_and_killed_study_resume_from_finished_pieces(tmp_path):
 
 def _grow_history(tmp_path: Path, name: str, *arguments: str) -> GrowthHistory:
     output = tmp_path / name
-    assert main(["grow", "--case", "toughness", "--time", "300", "--quiet", "--json",
-                 "--output", str(output), *arguments]) == 0
+    assert (
+        main(
+            [
+                "grow",
+                "--case",
+                "toughness",
+                "--time",
+                "300",
+                "--quiet",
+                "--json",
+                "--output",
+                str(output),
+                *arguments,
+            ]
+        )
+        == 0
+    )
     return GrowthHistory.load(output / "history.npz")
 
 
@@ -312,13 +367,37 @@ def test_the_same_run_twice_gives_bit_identical_histories(tmp_path, mesh, capsys
 
 def _grow_in_subprocess(output: Path, threads: int, mesh: str) -> GrowthHistory:
     environment = dict(os.environ)
-    for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
-                     "NUMBA_NUM_THREADS"):
+    for variable in (
+        "OMP_NUM_THREADS",
+        "OPENBLAS_NUM_THREADS",
+        "MKL_NUM_THREADS",
+        "NUMBA_NUM_THREADS",
+    ):
         environment[variable] = str(threads)
     result = subprocess.run(
-        [sys.executable, "-m", "toughcal", "grow", "--case", "toughness", "--time", "300",
-         "--element-size", "4", "--mesh", mesh, "--quiet", "--json", "--output", str(output)],
-        env=environment, capture_output=True, text=True, timeout=PROCESS_TIMEOUT)
+        [
+            sys.executable,
+            "-m",
+            "toughcal",
+            "grow",
+            "--case",
+            "toughness",
+            "--time",
+            "300",
+            "--element-size",
+            "4",
+            "--mesh",
+            mesh,
+            "--quiet",
+            "--json",
+            "--output",
+            str(output),
+        ],
+        env=environment,
+        capture_output=True,
+        text=True,
+        timeout=PROCESS_TIMEOUT,
+    )
     assert result.returncode == 0, result.stderr
     return GrowthHistory.load(output / "history.npz")
 
@@ -351,16 +430,25 @@ def test_calibration_sweep_histories_are_bit_identical_on_one_or_two_workers(tmp
     process, on two, and in this process: every point's history digest is the same."""
     from toughcal.calibration.sweep import ParameterGrid, run_sweep
 
-    grid = ParameterGrid([{"mesh": ["square"], "seed": [0], "final_radius_cells": [8.0]},
-                          {"mesh": ["perturbed", "triangles"], "seed": [0, 1],
-                           "final_radius_cells": [8.0]}])
+    grid = ParameterGrid(
+        [
+            {"mesh": ["square"], "seed": [0], "final_radius_cells": [8.0]},
+            {"mesh": ["perturbed", "triangles"], "seed": [0, 1], "final_radius_cells": [8.0]},
+        ]
+    )
     tables = {}
     for workers in (0, 1, 2):
-        table = run_sweep(grid, "reliability_helpers:digest_point",
-                          tmp_path / f"w{workers}.sqlite", workers=workers, progress=False)
+        table = run_sweep(
+            grid,
+            "reliability_helpers:digest_point",
+            tmp_path / f"w{workers}.sqlite",
+            workers=workers,
+            progress=False,
+        )
         assert {row["status"] for row in table} == {"finished"}, table[0]["error"]
-        tables[workers] = [(row["key"], row["result_digest"], row["result_events"])
-                           for row in table]
+        tables[workers] = [
+            (row["key"], row["result_digest"], row["result_events"]) for row in table
+        ]
     assert tables[0] == tables[1] == tables[2]
     assert len({digest for _, digest, _ in tables[1]}) == 5  # square ignores the seed
 
@@ -382,8 +470,11 @@ def test_conjugate_gradients_out_of_iterations_raise_with_the_residual():
     matrix, rhs = _spd_system()
     solution, _ = conjugate_gradient(lambda v: matrix @ v, rhs, tolerance=1e-10)
     assert np.linalg.norm(matrix @ solution - rhs) <= 1e-10 * np.linalg.norm(rhs)
-    with pytest.raises(SolverError, match=r"did not converge in 2 iterations: relative residual "
-                                          r"\d\.\d+e[-+]\d+ > tolerance"):
+    with pytest.raises(
+        SolverError,
+        match=r"did not converge in 2 iterations: relative residual "
+        r"\d\.\d+e[-+]\d+ > tolerance",
+    ):
         conjugate_gradient(lambda v: matrix @ v, rhs, tolerance=1e-10, max_iterations=2)
 
 
@@ -463,8 +554,21 @@ def test_a_growth_solve_that_cannot_converge_is_exit_1_with_the_residual(monkeyp
         original(self, operator, tolerance=1e-300, **options)
 
     monkeypatch.setattr(grid_response.GridResponse, "__init__", unreachable)
-    code = main(["grow", "--case", "toughness", "--element-size", "4", "--time", "300",
-                 "--response", "iterative", "--json", "--quiet"])
+    code = main(
+        [
+            "grow",
+            "--case",
+            "toughness",
+            "--element-size",
+            "4",
+            "--time",
+            "300",
+            "--response",
+            "iterative",
+            "--json",
+            "--quiet",
+        ]
+    )
     captured = capsys.readouterr()
     assert code == 1 and captured.out == ""
     assert "solver failed" in captured.err and "relative residual" in captured.err
@@ -483,10 +587,15 @@ def _small_history() -> GrowthHistory:
     return run_toughness(case, ToughnessRunSpec(mesh=MeshSpec(element_size=4.0)))
 
 
-@pytest.mark.parametrize("field, value", [("event_net_pressure", np.nan),
-                                          ("snapshot_openings", np.inf),
-                                          ("final_net_pressure", np.nan),
-                                          ("metadata", {"x": float("nan")})])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("event_net_pressure", np.nan),
+        ("snapshot_openings", np.inf),
+        ("final_net_pressure", np.nan),
+        ("metadata", {"x": float("nan")}),
+    ],
+)
 def test_a_history_with_nan_or_inf_is_not_saved_or_loaded(tmp_path, field, value):
     from dataclasses import replace
 
@@ -524,8 +633,9 @@ def test_cli_json_refuses_nan_instead_of_printing_null(monkeypatch, capsys):
         return summary
 
     monkeypatch.setattr(grow, "toughness_summary", poisoned)
-    code = main(["grow", "--case", "toughness", "--element-size", "4", "--time", "300",
-                 "--json", "--quiet"])
+    code = main(
+        ["grow", "--case", "toughness", "--element-size", "4", "--time", "300", "--json", "--quiet"]
+    )
     captured = capsys.readouterr()
     assert code == 1 and captured.out == ""
     assert "output.radius_error = nan" in captured.err
@@ -534,8 +644,22 @@ def test_cli_json_refuses_nan_instead_of_printing_null(monkeypatch, capsys):
 def test_radial_json_says_null_only_for_overflowing_groups(capsys):
     """tau and t_mk overflow doubles for extreme (valid) inputs: explicit nulls beside their
     always-finite log10 forms; every other number is finite."""
-    code = main(["radial", "--plane-strain-modulus", "1e90", "--scaled-toughness", "1e-90",
-                 "--scaled-viscosity", "1e90", "--injection-rate", "1", "--time", "1", "--json"])
+    code = main(
+        [
+            "radial",
+            "--plane-strain-modulus",
+            "1e90",
+            "--scaled-toughness",
+            "1e-90",
+            "--scaled-viscosity",
+            "1e90",
+            "--injection-rate",
+            "1",
+            "--time",
+            "1",
+            "--json",
+        ]
+    )
     document = json.loads(capsys.readouterr().out)
     assert code == 0
     assert document["transition_time"] is None and np.isfinite(document["log10_transition_time"])
@@ -604,12 +728,22 @@ def test_overlapping_cells_that_share_no_edge_are_refused():
 def test_oversized_csv_fields_and_non_positive_strengths_are_input_errors(tmp_path, capsys):
     from toughcal.strength import strength_csv_text, uniform_strength
 
-    small = ["grow", "--case", "toughness", "--element-size", "4", "--domain-size", "40",
-             "--time", "30"]
+    small = [
+        "grow",
+        "--case",
+        "toughness",
+        "--element-size",
+        "4",
+        "--domain-size",
+        "40",
+        "--time",
+        "30",
+    ]
     unclosed = tmp_path / "unclosed.csv"
-    unclosed.write_text("element_id,x,y,area,tensile_strength\n\"" + "9" * 200_000)
+    unclosed.write_text('element_id,x,y,area,tensile_strength\n"' + "9" * 200_000)
     assert "field larger than field limit" in _cli_error(
-        capsys, [*small, "--strength-field", str(unclosed)])
+        capsys, [*small, "--strength-field", str(unclosed)]
+    )
     from test_properties import _small_grow_mesh
 
     case, mesh = _small_grow_mesh()
@@ -626,31 +760,43 @@ def test_damaged_report_inputs_are_input_errors(tmp_path, capsys):
     CSV that is not a sweep export."""
     damaged = tmp_path / "history.npz"
     damaged.write_bytes(b"PK\x03\x04" + bytes(100))
-    assert "history = " in _cli_error(capsys, ["report", str(damaged), "--output",
-                                               str(tmp_path / "r")])
+    assert "history = " in _cli_error(
+        capsys, ["report", str(damaged), "--output", str(tmp_path / "r")]
+    )
     extra = tmp_path / "extra.csv"
     extra.write_text("key,status,param_a\nk,finished,1,surplus\n")
     assert "more fields than the header" in _cli_error(
-        capsys, ["report", str(extra), "--output", str(tmp_path / "r")])
+        capsys, ["report", str(extra), "--output", str(tmp_path / "r")]
+    )
     foreign = tmp_path / "foreign.csv"
     foreign.write_text("a,b\n")
     assert "param_* columns" in _cli_error(
-        capsys, ["report", str(foreign), "--output", str(tmp_path / "r")])
+        capsys, ["report", str(foreign), "--output", str(tmp_path / "r")]
+    )
 
 
-@pytest.mark.parametrize("arguments, expected", [
-    (["radial", "--case", "toughness", "--viscosity", "1e-300"], "scaled_viscosity = "),
-    (["radial", "--case", "toughness", "--time", "1e101"], "time = 1e+101: must be in"),
-    (["grow", "--case", "toughness", "--element-size", "abc"],
-     "element_size = 'abc': must be a number"),
-    (["grow", "--case", "toughness", "--seed", "1.5"], "seed = '1.5': must be an integer"),
-    (["grow", "--case", "toughness", "--ahead-pressure", "x"],
-     "ahead_pressure = 'x': must be one of 'fracture', 'pore'"),
-    (["grow", "--case", "toughness", "--time"], "time = None: needs a value"),
-    (["grow", "--case", "toughness", "--element-size", "1e-60"], "the range meshes support"),
-    (["strength", "--case", "toughness", "--element-size", "2", "--mesh", "hexagons"],
-     "mesh = 'hexagons': must be a mesh family or an existing mesh file"),
-])
+@pytest.mark.parametrize(
+    "arguments, expected",
+    [
+        (["radial", "--case", "toughness", "--viscosity", "1e-300"], "scaled_viscosity = "),
+        (["radial", "--case", "toughness", "--time", "1e101"], "time = 1e+101: must be in"),
+        (
+            ["grow", "--case", "toughness", "--element-size", "abc"],
+            "element_size = 'abc': must be a number",
+        ),
+        (["grow", "--case", "toughness", "--seed", "1.5"], "seed = '1.5': must be an integer"),
+        (
+            ["grow", "--case", "toughness", "--ahead-pressure", "x"],
+            "ahead_pressure = 'x': must be one of 'fracture', 'pore'",
+        ),
+        (["grow", "--case", "toughness", "--time"], "time = None: needs a value"),
+        (["grow", "--case", "toughness", "--element-size", "1e-60"], "the range meshes support"),
+        (
+            ["strength", "--case", "toughness", "--element-size", "2", "--mesh", "hexagons"],
+            "mesh = 'hexagons': must be a mesh family or an existing mesh file",
+        ),
+    ],
+)
 def test_command_line_messages_name_parameter_value_and_range(arguments, expected, capsys):
     assert expected in _cli_error(capsys, arguments)
 

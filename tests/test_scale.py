@@ -62,8 +62,7 @@ def test_single_layer_of_a_square_matches_quadrature(offset):
     total = 0.0
     for xa, xb in zip(cuts_x[:-1], cuts_x[1:], strict=True):
         for ya, yb in zip(cuts_y[:-1], cuts_y[1:], strict=True):
-            total += scipy.integrate.dblquad(integrand, xa, xb, ya, yb, epsabs=0,
-                                             epsrel=1e-13)[0]
+            total += scipy.integrate.dblquad(integrand, xa, xb, ya, yb, epsabs=0, epsrel=1e-13)[0]
     assert value == pytest.approx(total, rel=1e-10)
 
 
@@ -73,11 +72,13 @@ def test_single_layer_self_term_and_far_field():
     neglected O(d^8/r^7) term is ~1e-12 relative at r = 30 d: 1e-11."""
     side = 2.0
     assert single_layer_square_factor(np.zeros(2), side) == pytest.approx(
-        4 * side * math.log(1 + math.sqrt(2)), rel=1e-14)
+        4 * side * math.log(1 + math.sqrt(2)), rel=1e-14
+    )
     r = 30 * side
     expected = side**2 / r + side**4 / (24 * r**3) - 7 * side**6 / (1920 * r**5)
-    assert single_layer_square_factor(np.array([r, 0.0]), side) == pytest.approx(expected,
-                                                                                   rel=1e-11)
+    assert single_layer_square_factor(np.array([r, 0.0]), side) == pytest.approx(
+        expected, rel=1e-11
+    )
     table = single_layer_table((4, 3), side)
     assert table.shape == (7, 5)
     np.testing.assert_array_equal(table, table[::-1, ::-1])
@@ -91,8 +92,9 @@ def test_preconditioner_is_the_inverse_symbol_of_the_operator():
     solver = CalderonGridSolver(operator, preconditioner_precision="double")
     nx, ny = operator.grid.shape
     i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-    wave = np.cos(2 * math.pi * i / 16.0) * np.exp(-(((i - nx / 2) ** 2 + (j - ny / 2) ** 2)
-                                                   / (0.2 * nx) ** 2))
+    wave = np.cos(2 * math.pi * i / 16.0) * np.exp(
+        -(((i - nx / 2) ** 2 + (j - ny / 2) ** 2) / (0.2 * nx) ** 2)
+    )
     traction = solver._traction(wave)
     back = solver._single_layer(traction)
     centre = (slice(nx // 2 - 8, nx // 2 + 8), slice(ny // 2 - 8, ny // 2 + 8))
@@ -117,8 +119,11 @@ def test_preconditioned_solve_agrees_with_the_direct_solve():
         product = operator.matvec(full)
         box_cells = np.setdiff1d(_neighbours(operator.mesh, subset), subset)
         np.testing.assert_allclose(
-            solution.tractions_at(operator.grid, box_cells), product[box_cells],
-            rtol=0, atol=1e-12 * np.abs(product).max())
+            solution.tractions_at(operator.grid, box_cells),
+            product[box_cells],
+            rtol=0,
+            atol=1e-12 * np.abs(product).max(),
+        )
 
 
 def test_iteration_counts_stay_bounded_while_jacobi_grows():
@@ -132,7 +137,8 @@ def test_iteration_counts_stay_bounded_while_jacobi_grows():
         for name in counts:
             solver = CalderonGridSolver(operator, preconditioner=name)
             counts[name].append(
-                solver.solve(subset, np.ones(subset.size), tolerance=1e-10).iterations)
+                solver.solve(subset, np.ones(subset.size), tolerance=1e-10).iterations
+            )
     assert max(counts["calderon"]) <= 18
     assert counts["calderon"][-1] - counts["calderon"][0] <= 4
     assert counts["jacobi"][-1] >= 2 * counts["jacobi"][0]
@@ -158,9 +164,13 @@ def _grow(radius_cells, response_factory, batch=0.0):
     operator = make_operator(mesh, MODULUS)
     response = response_factory(operator)
     history = grow_toughness_dominated(
-        mesh, response, np.full(mesh.n_cells, TOUGHNESS),
-        ToughnessGrowthSettings(injection_rate=RATE, final_radius=float(radius_cells),
-                                batch_tolerance=batch))
+        mesh,
+        response,
+        np.full(mesh.n_cells, TOUGHNESS),
+        ToughnessGrowthSettings(
+            injection_rate=RATE, final_radius=float(radius_cells), batch_tolerance=batch
+        ),
+    )
     return history, response
 
 
@@ -201,12 +211,20 @@ def test_batched_growth_stays_within_two_per_mille_of_exact(exact_run, budget):
     0.10 % here, the last with local updates from the first event, which the runner does not
     do; <= 0.05 % up to R = 80 d), with fewer global solves than events for local updates."""
     if budget is None:
+
         def factory(operator):
             return make_response(operator, "iterative", 2000, 1e-3)
     else:
+
         def factory(operator):
-            return GridResponse(operator, tolerance=BATCHED_SOLVE_TOLERANCE, local_updates=True,
-                                local_threshold=0, level_budget=budget)
+            return GridResponse(
+                operator,
+                tolerance=BATCHED_SOLVE_TOLERANCE,
+                local_updates=True,
+                local_threshold=0,
+                level_budget=budget,
+            )
+
     history, response = _grow(24, factory, batch=1e-3)
     assert isinstance(response, GridResponse) and response.local_updates
     differences = _window_differences(history, exact_run)
@@ -217,7 +235,8 @@ def test_batched_growth_stays_within_two_per_mille_of_exact(exact_run, budget):
     assert history.status == "final_radius"
     # The final openings come from a global solve (refined): they carry the volume.
     assert float(history.areas @ history.snapshot_openings[-1]) == pytest.approx(
-        history.final_volume, rel=1e-5)
+        history.final_volume, rel=1e-5
+    )
 
 
 def test_batched_direct_growth_also_stays_close(exact_run):
@@ -266,9 +285,37 @@ def test_batch_tolerance_is_validated_and_the_exact_default_is_zero():
 
 
 def test_grow_cli_runs_batched_and_iterative(capsys):
-    code = main(["grow", "--case", "toughness", "--element-size", "4", "--time", "300", "--json",
-                 "--response", "iterative", "--batch-tolerance", "1e-3"])
+    code = main(
+        [
+            "grow",
+            "--case",
+            "toughness",
+            "--element-size",
+            "4",
+            "--time",
+            "300",
+            "--json",
+            "--response",
+            "iterative",
+            "--batch-tolerance",
+            "1e-3",
+        ]
+    )
     assert code == 0
-    assert main(["grow", "--case", "toughness", "--element-size", "4", "--time", "300",
-                 "--batch-tolerance", "0.5"]) == 2
+    assert (
+        main(
+            [
+                "grow",
+                "--case",
+                "toughness",
+                "--element-size",
+                "4",
+                "--time",
+                "300",
+                "--batch-tolerance",
+                "0.5",
+            ]
+        )
+        == 2
+    )
     assert "batch_tolerance" in capsys.readouterr().err

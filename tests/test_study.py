@@ -67,8 +67,14 @@ def test_quick_study_writes_the_report_directory(quick_report):
         assert marker not in page
     # Every figure listed in the summary exists, is a PNG, is shown on the page, and names where
     # its numbers are in summary.json.
-    assert {"reference", "fronts", "radius", "profiles", "calibration_factor",
-            "calibration_errors"} <= set(summary["figures"])
+    assert {
+        "reference",
+        "fronts",
+        "radius",
+        "profiles",
+        "calibration_factor",
+        "calibration_errors",
+    } <= set(summary["figures"])
     for key, figure in summary["figures"].items():
         path = output / figure["file"]
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", key
@@ -85,9 +91,11 @@ def test_quick_study_writes_the_report_directory(quick_report):
     assert all(math.isfinite(value) for _, value in _finite_numbers(summary))
     assert "NaN" not in (output / "summary.json").read_text()
     # One VTU per finished growth run.
-    finished = [name for name, piece in summary["pieces"].items()
-                if piece["status"] in ("finished", "cached") and piece["kind"] in
-                ("toughness", "fluid")]
+    finished = [
+        name
+        for name, piece in summary["pieces"].items()
+        if piece["status"] in ("finished", "cached") and piece["kind"] in ("toughness", "fluid")
+    ]
     assert finished and sorted(summary["vtu"]) == sorted(finished)
 
 
@@ -119,7 +127,8 @@ def test_quick_study_numbers(quick_report):
     # prefactor is given to 4 digits, hence 1e-4.
     closed_form = 0.8546 * (5e9 * 0.01 * 1000.0 / 3e6) ** 0.4
     assert summary["reference"]["toughness"]["solutions"]["K"]["radius"] == pytest.approx(
-        closed_form, rel=1e-4)
+        closed_form, rel=1e-4
+    )
     # Dontsov at tau = 1.8e6 is within 1 % of the K vertex (the paper's 'practical' toughness
     # regime; the README table gives 41.64 against 41.74 m).
     dontsov = summary["reference"]["toughness"]["solutions"]["dontsov"]["radius"]
@@ -153,8 +162,11 @@ def test_quick_study_numbers(quick_report):
     assert 0.95 / math.sqrt(2.0) < square["limit"] < 1.0
     # Verification rows: the relation within 1 % in each reached window on the square grid,
     # a = 1 off by more than 3 % in each (as above).
-    rows = [row for row in summary["calibration"]["verification"]
-            if row.get("mesh") == "square" and row.get("rule") == "relation"]
+    rows = [
+        row
+        for row in summary["calibration"]["verification"]
+        if row.get("mesh") == "square" and row.get("rule") == "relation"
+    ]
     assert rows
     for row in rows:
         for value in row["relation"]:
@@ -180,7 +192,8 @@ def test_summary_numbers_are_those_of_the_saved_runs(quick_report):
         again = growth_digest(load_history(output / "pieces" / f"{name}.npz"))
         assert digest["summary"]["equivalent_radius"] == again["summary"]["equivalent_radius"]
         assert digest["front"]["sector_radii"] == pytest.approx(
-            list(again["front"]["sector_radii"]), rel=1e-15)
+            list(again["front"]["sector_radii"]), rel=1e-15
+        )
         assert digest["windows"] == [
             {key: (float(v) if isinstance(v, float) else v) for key, v in w.items()}
             for w in again["windows"]
@@ -199,8 +212,10 @@ def test_models_not_yet_in_this_version_have_visible_slots(quick_report):
         group = "toughness" if name.startswith("toughness") else "fluid"
         entry = summary[group][name]
         if available:
-            assert "summary" in entry and summary["pieces"][name]["status"] in ("finished",
-                                                                                "cached")
+            assert "summary" in entry and summary["pieces"][name]["status"] in (
+                "finished",
+                "cached",
+            )
         else:
             assert set(entry) == {"status", "note"} and entry["status"] == "unavailable"
             assert any(p["piece"] == name for p in summary["pending"])
@@ -210,12 +225,20 @@ def test_models_not_yet_in_this_version_have_visible_slots(quick_report):
 # --------------------------------------------------------------------------- browser
 def _browser():
     """(chromium, chromedriver) paths, or the reason they cannot be had."""
-    chromium = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")
-                     if shutil.which(n)), None)
+    chromium = next(
+        (
+            shutil.which(n)
+            for n in ("chromium", "chromium-browser", "google-chrome")
+            if shutil.which(n)
+        ),
+        None,
+    )
     driver = shutil.which("chromedriver")
     if chromium is None or driver is None:
-        return None, ("headless Chromium is not installed (Debian packages chromium and "
-                      "chromium-driver; .ci/run installs them)")
+        return None, (
+            "headless Chromium is not installed (Debian packages chromium and "
+            "chromium-driver; .ci/run installs them)"
+        )
     try:
         import selenium  # noqa: F401
     except ImportError:
@@ -233,9 +256,16 @@ def _render(url: str) -> tuple[list, list]:
     options = webdriver.ChromeOptions()
     options.binary_location = chromium
     profile = tempfile.mkdtemp(prefix="toughcal-chromium-")
-    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run",
-                 f"--user-data-dir={profile}"):
+    for flag in (
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        f"--user-data-dir={profile}",
+    ):
         options.add_argument(flag)
     options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     driver = webdriver.Chrome(service=Service(driver_path), options=options)
@@ -251,7 +281,8 @@ def _render(url: str) -> tuple[list, list]:
             time.sleep(0.1)
         images = driver.execute_script(
             "return Array.from(document.images).map(i => [i.getAttribute('src'), i.complete, "
-            "i.naturalWidth])")
+            "i.naturalWidth])"
+        )
         console = driver.get_log("browser")
     finally:
         driver.quit()
@@ -272,8 +303,10 @@ def test_report_renders_in_headless_chromium(quick_report, tmp_path):
     # The check can fail: a page with a missing figure is caught (image of width 0 and a console
     # error for the failed load).
     broken = tmp_path / "broken.html"
-    broken.write_text('<!DOCTYPE html><html><head><link rel="icon" href="data:,"></head><body>'
-                      '<img src="missing.png"></body></html>')
+    broken.write_text(
+        '<!DOCTYPE html><html><head><link rel="icon" href="data:,"></head><body>'
+        '<img src="missing.png"></body></html>'
+    )
     images, console = _render(broken.as_uri())
     assert images[0][2] == 0
     assert any(entry["level"] == "SEVERE" for entry in console)
@@ -337,8 +370,9 @@ def _start_tiny_study(output: Path) -> subprocess.Popen:
             sys.exit(130)
         """
     )
-    return subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True,
-                            preexec_fn=default_sigint)
+    return subprocess.Popen(
+        [sys.executable, "-c", script], stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint
+    )
 
 
 def _wait_for_records(process: subprocess.Popen, pieces: Path, count: int) -> list[int]:
@@ -434,8 +468,9 @@ def test_interrupted_study_keeps_finished_pieces_and_resumes(tmp_path):
 def _without_clock(value):
     """A result without its wall times and provenance (date, commit)."""
     if isinstance(value, dict):
-        return {k: _without_clock(v) for k, v in value.items()
-                if k not in ("wall_time", "provenance")}
+        return {
+            k: _without_clock(v) for k, v in value.items() if k not in ("wall_time", "provenance")
+        }
     if isinstance(value, list):
         return [_without_clock(v) for v in value]
     return value
@@ -491,8 +526,10 @@ def test_report_command_on_histories_and_sweeps(quick_report, tmp_path):
     from toughcal.calibration.sweep import ParameterGrid, SweepStore, run_sweep
 
     output = quick_report["output"]
-    histories = [output / "pieces" / "toughness-square-uniform.npz",
-                 output / "pieces" / "toughness-triangles-uniform.npz"]
+    histories = [
+        output / "pieces" / "toughness-square-uniform.npz",
+        output / "pieces" / "toughness-triangles-uniform.npz",
+    ]
     target = tmp_path / "histories"
     assert main(["report", *map(str, histories), "--output", str(target)]) == 0
     summary = json.loads((target / "summary.json").read_text())
@@ -508,8 +545,9 @@ def test_report_command_on_histories_and_sweeps(quick_report, tmp_path):
     grid = ParameterGrid({"final_radius_cells": [12.0], "element_size": [1.0, 2.0]})
     store_path = tmp_path / "sweep.sqlite"
     with SweepStore(store_path) as store:
-        run_sweep(grid, "toughcal.calibration.points:growth_point", store, workers=0,
-                  progress=False)
+        run_sweep(
+            grid, "toughcal.calibration.points:growth_point", store, workers=0, progress=False
+        )
         store.to_parquet(tmp_path / "sweep.parquet")
         store.to_csv(tmp_path / "sweep.csv")
     fits = []
@@ -520,8 +558,9 @@ def test_report_command_on_histories_and_sweeps(quick_report, tmp_path):
         (entry,) = document["sweeps"].values()
         assert entry["points"] == 2 and entry["finished"] == 2
         fits.append(entry["fit"]["families"]["square"]["strength"])
-        assert (target / document["figures"][f"{Path(name).stem}_calibration_factor"]["file"]
-                ).is_file()
+        assert (
+            target / document["figures"][f"{Path(name).stem}_calibration_factor"]["file"]
+        ).is_file()
     # The dimensionless model is the same at d = 1 and 2 m: the fit is that of one run, and the
     # three files give it to round-off (floats are stored exactly in all three).
     assert fits[0] == fits[1] == fits[2]
@@ -582,8 +621,12 @@ def check_full_study(summary: dict) -> None:
     # ...and the relation matches or beats the best constant a in every window (0.1 % slack:
     # the best constant is optimal over all windows together, not in each).
     for row in summary["calibration"]["verification"]:
-        if row.get("mesh") == "square" and row.get("ahead_pressure") == "fracture" and \
-                row.get("rule") == "relation" and "best_constant" in row:
+        if (
+            row.get("mesh") == "square"
+            and row.get("ahead_pressure") == "fracture"
+            and row.get("rule") == "relation"
+            and "best_constant" in row
+        ):
             for relation, best in zip(row["relation"], row["best_constant"], strict=True):
                 if relation is not None:
                     assert abs(relation) < 0.01

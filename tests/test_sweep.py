@@ -46,8 +46,10 @@ PROCESS_TIMEOUT = 60.0
 
 
 def _without_bookkeeping(table: list[dict]) -> list[dict]:
-    return [{name: value for name, value in row.items() if name not in BOOKKEEPING_COLUMNS}
-            for row in table]
+    return [
+        {name: value for name, value in row.items() if name not in BOOKKEEPING_COLUMNS}
+        for row in table
+    ]
 
 
 # --------------------------------------------------------------------------------------------
@@ -73,10 +75,15 @@ def test_grids_concatenate_take_fixed_parameters_and_drop_duplicates():
     first = {"size": [1.0, 2.0]}
     second = {"size": [2.0, 4.0], "mesh": ["triangles"]}
     grid = ParameterGrid([first, second])
-    assert list(grid) == [{"size": 1.0}, {"size": 2.0}, {"mesh": "triangles", "size": 2.0},
-                          {"mesh": "triangles", "size": 4.0}]
-    with_fixed = ParameterGrid([{"size": [1.0, 2.0]}, {"size": [2.0, 3.0]}],
-                               fixed={"toughness": 1e6})
+    assert list(grid) == [
+        {"size": 1.0},
+        {"size": 2.0},
+        {"mesh": "triangles", "size": 2.0},
+        {"mesh": "triangles", "size": 4.0},
+    ]
+    with_fixed = ParameterGrid(
+        [{"size": [1.0, 2.0]}, {"size": [2.0, 3.0]}], fixed={"toughness": 1e6}
+    )
     # The repeated point (size 2.0) is kept once, at its first position.
     assert list(with_fixed) == [{"size": s, "toughness": 1e6} for s in (1.0, 2.0, 3.0)]
     added = ParameterGrid({"size": [1.0, 2.0]}) + ParameterGrid({"size": [2.0, 3.0]})
@@ -101,8 +108,10 @@ def test_equal_values_give_equal_keys_and_distinct_types_do_not():
 
 def test_grid_order_and_keys_are_the_same_in_another_process():
     spec = {"b": [0.1 + 0.2, 1e-300, 2.5], "a": ["x", "y"], "c": [7]}
-    here = [[point, key] for point, key in zip(ParameterGrid(spec), ParameterGrid(spec).point_keys,
-                                               strict=True)]
+    here = [
+        [point, key]
+        for point, key in zip(ParameterGrid(spec), ParameterGrid(spec).point_keys, strict=True)
+    ]
     code = (
         "import json, sys; from toughcal.calibration.sweep import ParameterGrid as G; "
         f"g = G({spec!r}); json.dump([[p, k] for p, k in zip(g, g.point_keys)], sys.stdout)"
@@ -110,8 +119,14 @@ def test_grid_order_and_keys_are_the_same_in_another_process():
     keys = set()
     for hash_seed in ("1", "2"):  # str hashing differs between these processes
         environment = dict(os.environ, PYTHONHASHSEED=hash_seed)
-        output = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                                check=True, env=environment, timeout=PROCESS_TIMEOUT).stdout
+        output = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            env=environment,
+            timeout=PROCESS_TIMEOUT,
+        ).stdout
         there = json.loads(output)
         assert there == here
         keys.update(key for _, key in there)
@@ -146,17 +161,34 @@ def test_bad_grids_raise_input_error_naming_the_parameter(spec, fixed, parameter
 
 
 def test_results_must_be_json_compatible_and_finite():
-    converted = json.loads(results_json({"x": np.float64(0.25), "n": np.int32(4),
-                                         "profile": np.array([1.5, 2.5]), "flag": np.bool_(1),
-                                         "note": None, "nested": {"k": [1, "a"]}}))
-    assert converted == {"x": 0.25, "n": 4, "profile": [1.5, 2.5], "flag": True, "note": None,
-                         "nested": {"k": [1, "a"]}}
-    for bad, parameter in [({"x": math.nan}, "results['x']"),
-                           ({"x": [1.0, -math.inf]}, "results['x'][1]"),
-                           ({"x": {"y": np.array([np.nan])}}, "results['x']['y'][0]"),
-                           ({"x": object()}, "results['x']"),
-                           ({1: 2.0}, "results name"),
-                           ([1.0], "results")]:
+    converted = json.loads(
+        results_json(
+            {
+                "x": np.float64(0.25),
+                "n": np.int32(4),
+                "profile": np.array([1.5, 2.5]),
+                "flag": np.bool_(1),
+                "note": None,
+                "nested": {"k": [1, "a"]},
+            }
+        )
+    )
+    assert converted == {
+        "x": 0.25,
+        "n": 4,
+        "profile": [1.5, 2.5],
+        "flag": True,
+        "note": None,
+        "nested": {"k": [1, "a"]},
+    }
+    for bad, parameter in [
+        ({"x": math.nan}, "results['x']"),
+        ({"x": [1.0, -math.inf]}, "results['x'][1]"),
+        ({"x": {"y": np.array([np.nan])}}, "results['x']['y'][0]"),
+        ({"x": object()}, "results['x']"),
+        ({1: 2.0}, "results name"),
+        ([1.0], "results"),
+    ]:
         with pytest.raises(InputError) as raised:
             results_json(bad)
         assert raised.value.parameter == parameter
@@ -173,8 +205,9 @@ def local_tables(tmp_path_factory):
     tables = {}
     for workers in (0, 1, 2):
         started = time.perf_counter()
-        tables[workers] = run_sweep(SWEEP_GRID, DEMO, directory / f"w{workers}.sqlite",
-                                    workers=workers, progress=False)
+        tables[workers] = run_sweep(
+            SWEEP_GRID, DEMO, directory / f"w{workers}.sqlite", workers=workers, progress=False
+        )
         tables[f"seconds {workers}"] = time.perf_counter() - started
     return tables
 
@@ -187,10 +220,12 @@ def test_one_and_two_workers_give_identical_tables(local_tables):
         direct = [demo_point(point) for point in SWEEP_GRID]
     for row, point, results in zip(one, SWEEP_GRID, direct, strict=True):
         assert row["status"] == "finished" and row["error"] is None
-        assert {name[6:]: value for name, value in row.items() if name.startswith("param_")} \
-            == point
-        assert {name[7:]: value for name, value in row.items() if name.startswith("result_")} \
-            == results
+        assert {
+            name[6:]: value for name, value in row.items() if name.startswith("param_")
+        } == point
+        assert {
+            name[7:]: value for name, value in row.items() if name.startswith("result_")
+        } == results
     # The two-worker run really used two processes, the one-worker run one (not this one).
     workers = {n: {row["worker"] for row in local_tables[n]} for n in (0, 1, 2)}
     assert len(workers[1]) == 1 and len(workers[2]) == 2
@@ -214,8 +249,9 @@ def test_local_worker_processes_run_with_one_blas_thread(tmp_path, monkeypatch):
     (tmp_path / "rendezvous").mkdir()
     monkeypatch.setenv(sweep_helpers.RENDEZVOUS_VARIABLE, f"{tmp_path / 'rendezvous'}:2")
     grid = ParameterGrid({"seed": [0, 1, 2, 3]})
-    table = run_sweep(grid, "sweep_helpers:thread_point", tmp_path / "threads.sqlite",
-                      workers=2, progress=False)
+    table = run_sweep(
+        grid, "sweep_helpers:thread_point", tmp_path / "threads.sqlite", workers=2, progress=False
+    )
     _assert_points_ran_pinned(table, processes=2)
 
 
@@ -234,22 +270,27 @@ def test_resume_skips_finished_points(tmp_path):
         assert again[key] == record and record["attempts"] == 1
     # Start event with the 3 done points, then one event per newly computed point.
     assert [(event.done, event.key) for event in events] == [(3, None)] + [
-        (4 + index, key) for index, key in enumerate(full.point_keys[3:])]
-    assert events[-1] == SweepProgress(6, 6, 0, full.point_keys[-1], "finished",
-                                       events[-1].duration)
+        (4 + index, key) for index, key in enumerate(full.point_keys[3:])
+    ]
+    assert events[-1] == SweepProgress(
+        6, 6, 0, full.point_keys[-1], "finished", events[-1].duration
+    )
 
 
 def test_failures_are_recorded_the_sweep_goes_on_and_retries_only_when_asked(tmp_path):
     path = tmp_path / "failures.sqlite"
     grid = ParameterGrid({"mode": ["ok", "raise", "nan", "infinite", "object"], "seed": [4]})
     function = "sweep_helpers:picky_point"
-    table = {row["param_mode"]: row for row in run_sweep(grid, function, path, workers=0,
-                                                          progress=False)}
+    table = {
+        row["param_mode"]: row for row in run_sweep(grid, function, path, workers=0, progress=False)
+    }
     assert table["ok"]["status"] == "finished" and table["ok"]["result_value"] == 2.0
-    expected_errors = {"raise": "ValueError: picky_point refuses seed 4",
-                       "nan": "results['value'] = nan: must be JSON-compatible and finite",
-                       "infinite": "results['nested']['values'][1] = inf",
-                       "object": "results['value'] = <object object"}
+    expected_errors = {
+        "raise": "ValueError: picky_point refuses seed 4",
+        "nan": "results['value'] = nan: must be JSON-compatible and finite",
+        "infinite": "results['nested']['values'][1] = inf",
+        "object": "results['value'] = <object object",
+    }
     for mode, text in expected_errors.items():
         assert table[mode]["status"] == "failed" and table[mode]["result_value"] is None
         assert text in table[mode]["error"] and "Traceback" in table[mode]["error"]
@@ -259,7 +300,12 @@ def test_failures_are_recorded_the_sweep_goes_on_and_retries_only_when_asked(tmp
     assert attempts == dict.fromkeys(table, 1)
     retried = run_sweep(grid, function, path, workers=0, progress=False, retry_failed=True)
     assert {row["param_mode"]: row["attempts"] for row in retried} == {
-        "ok": 1, "raise": 2, "nan": 2, "infinite": 2, "object": 2}
+        "ok": 1,
+        "raise": 2,
+        "nan": 2,
+        "infinite": 2,
+        "object": 2,
+    }
 
 
 def test_a_crashed_worker_fails_its_points_and_stops_the_sweep(tmp_path):
@@ -281,13 +327,23 @@ def test_bad_functions_stores_and_arguments_raise_input_error(tmp_path):
     def local_function(parameters):
         return {}
 
-    for function in (local_function, lambda parameters: {}, "toughcal.nothing:here",
-                     "toughcal.calibration.demo", "toughcal.calibration.demo:missing", 42):
+    for function in (
+        local_function,
+        lambda parameters: {},
+        "toughcal.nothing:here",
+        "toughcal.calibration.demo",
+        "toughcal.calibration.demo:missing",
+        42,
+    ):
         with pytest.raises(InputError) as raised:
             run_sweep(grid, function, path, workers=0, progress=False)
         assert raised.value.parameter == "function"
-    for keyword in ({"workers": -1}, {"workers": 1.5}, {"workers": True},
-                    {"scheduler": "127.0.0.1:8786"}):
+    for keyword in (
+        {"workers": -1},
+        {"workers": 1.5},
+        {"workers": True},
+        {"scheduler": "127.0.0.1:8786"},
+    ):
         with pytest.raises(InputError):
             run_sweep(grid, DEMO, path, progress=False, **keyword)
     run_sweep(grid, DEMO, path, workers=0, progress=False)
@@ -309,8 +365,9 @@ def test_a_second_coordinator_on_the_same_store_is_refused(tmp_path):
         with pytest.raises(InputError, match="another running sweep") as raised:
             run_sweep({"seed": [0]}, DEMO, path, workers=0, progress=False)
         assert f"pid {os.getpid()}" in str(raised.value)
-    assert run_sweep({"seed": [0]}, DEMO, path, workers=0, progress=False)[0]["status"] == \
-        "finished"  # the lock is released with its holder
+    assert (
+        run_sweep({"seed": [0]}, DEMO, path, workers=0, progress=False)[0]["status"] == "finished"
+    )  # the lock is released with its holder
 
 
 def test_exports_round_trip_and_are_atomic(tmp_path, monkeypatch):
@@ -321,8 +378,10 @@ def test_exports_round_trip_and_are_atomic(tmp_path, monkeypatch):
     table = store.table(grid)
     parquet = store.to_parquet(tmp_path / "out" / "table.parquet", grid)
     assert pq.read_table(parquet).to_pylist() == table
-    assert json.loads(pq.read_schema(parquet).metadata[b"toughcal"])["function"] == \
-        "sweep_helpers:picky_point"
+    assert (
+        json.loads(pq.read_schema(parquet).metadata[b"toughcal"])["function"]
+        == "sweep_helpers:picky_point"
+    )
     csv_path = store.to_csv(tmp_path / "table.csv", grid, bookkeeping=False)
     with open(csv_path, newline="") as stream:
         rows = list(csv.DictReader(stream))
@@ -350,12 +409,18 @@ def test_exports_round_trip_and_are_atomic(tmp_path, monkeypatch):
 
 def _start_runner(store: Path, call_log: Path) -> subprocess.Popen:
     environment = dict(os.environ, **{sweep_helpers.CALL_LOG_VARIABLE: str(call_log)})
-    environment["PYTHONPATH"] = os.pathsep.join(filter(None, [str(TESTS),
-                                                              os.environ.get("PYTHONPATH")]))
-    return subprocess.Popen([sys.executable, str(TESTS / "sweep_helpers.py"), str(store),
-                             "--workers", "2"], env=environment, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=default_sigint)
+    environment["PYTHONPATH"] = os.pathsep.join(
+        filter(None, [str(TESTS), os.environ.get("PYTHONPATH")])
+    )
+    return subprocess.Popen(
+        [sys.executable, str(TESTS / "sweep_helpers.py"), str(store), "--workers", "2"],
+        env=environment,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=default_sigint,
+    )
 
 
 def _wait_for_finished(store: Path, runner: subprocess.Popen, count: int) -> None:
@@ -382,7 +447,7 @@ def _live_processes_in_group(group: int) -> list[int]:
             stat = Path(f"/proc/{entry}/stat").read_text()
         except OSError:
             continue
-        state, _parent, process_group = stat[stat.rindex(")") + 2:].split()[:3]
+        state, _parent, process_group = stat[stat.rindex(")") + 2 :].split()[:3]
         if int(process_group) == group and state not in "ZX":
             alive.append(int(entry))
     return alive
@@ -404,15 +469,15 @@ def _wait_until_group_gone(group: int) -> None:
 
 def _finished_records(store: Path) -> dict[str, dict]:
     with SweepStore(store, readonly=True) as reader:
-        return {record["key"]: record for record in reader.records()
-                if record["status"] == "finished"}
+        return {
+            record["key"]: record for record in reader.records() if record["status"] == "finished"
+        }
 
 
 def _resume_and_check(store: Path, call_log: Path, before: dict[str, dict], reference):
     """Re-run to completion; nothing finished before is lost or recomputed; same table."""
     assert 2 <= len(before) < len(SWEEP_GRID), "the signal must land in the middle of the sweep"
-    table = run_sweep(SWEEP_GRID, "sweep_helpers:counted_point", store, workers=2,
-                      progress=False)
+    table = run_sweep(SWEEP_GRID, "sweep_helpers:counted_point", store, workers=2, progress=False)
     after = _finished_records(store)
     for key, record in before.items():
         assert after[key] == record  # same attempt: same started/finished stamps, worker, bits
@@ -423,8 +488,9 @@ def _resume_and_check(store: Path, call_log: Path, before: dict[str, dict], refe
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs Linux /proc to watch processes")
-def test_sigkill_of_the_runner_loses_and_recomputes_no_finished_point(tmp_path, local_tables,
-                                                                       monkeypatch):
+def test_sigkill_of_the_runner_loses_and_recomputes_no_finished_point(
+    tmp_path, local_tables, monkeypatch
+):
     store, call_log = tmp_path / "killed.sqlite", tmp_path / "calls.log"
     monkeypatch.setenv(sweep_helpers.CALL_LOG_VARIABLE, str(call_log))
     runner = _start_runner(store, call_log)
@@ -458,8 +524,9 @@ def test_sigkill_of_the_runner_alone_leaves_no_orphan_workers(tmp_path):
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs Linux /proc to watch processes")
 @pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
-def test_sigint_and_sigterm_stop_cleanly_and_keep_finished_points(tmp_path, local_tables,
-                                                                  monkeypatch, signal_name):
+def test_sigint_and_sigterm_stop_cleanly_and_keep_finished_points(
+    tmp_path, local_tables, monkeypatch, signal_name
+):
     store, call_log = tmp_path / "interrupted.sqlite", tmp_path / "calls.log"
     monkeypatch.setenv(sweep_helpers.CALL_LOG_VARIABLE, str(call_log))
     runner = _start_runner(store, call_log)
@@ -487,10 +554,10 @@ def test_sigint_and_sigterm_stop_cleanly_and_keep_finished_points(tmp_path, loca
 # dask.distributed
 
 
-def test_a_real_dask_cluster_gives_the_local_table(tmp_path, dask_scheduler_address,
-                                                   local_tables):
-    table = run_sweep(SWEEP_GRID, DEMO, tmp_path / "dask.sqlite",
-                      scheduler=dask_scheduler_address, progress=False)
+def test_a_real_dask_cluster_gives_the_local_table(tmp_path, dask_scheduler_address, local_tables):
+    table = run_sweep(
+        SWEEP_GRID, DEMO, tmp_path / "dask.sqlite", scheduler=dask_scheduler_address, progress=False
+    )
     assert _without_bookkeeping(table) == _without_bookkeeping(local_tables[1])
     # Both workers took part, and neither is this process.
     assert len({row["worker"] for row in table}) == 2
@@ -500,8 +567,13 @@ def test_a_real_dask_cluster_gives_the_local_table(tmp_path, dask_scheduler_addr
 def test_dask_workers_run_with_one_blas_thread(tmp_path, dask_scheduler_address):
     # The fixture's workers start without any pinning variable: the task wrapper pins.
     grid = ParameterGrid({"seed": [0, 1, 2, 3]})
-    table = run_sweep(grid, "sweep_helpers:thread_point", tmp_path / "threads.sqlite",
-                      scheduler=dask_scheduler_address, progress=False)
+    table = run_sweep(
+        grid,
+        "sweep_helpers:thread_point",
+        tmp_path / "threads.sqlite",
+        scheduler=dask_scheduler_address,
+        progress=False,
+    )
     _assert_points_ran_pinned(table, processes=2)
 
 
@@ -510,6 +582,11 @@ def test_an_unreachable_scheduler_is_an_input_error(tmp_path, monkeypatch):
 
     monkeypatch.setattr(sweep, "CONNECT_TIMEOUT", 1.0)
     with pytest.raises(InputError, match="running dask scheduler") as raised:
-        run_sweep(SWEEP_GRID, DEMO, tmp_path / "none.sqlite", scheduler="tcp://127.0.0.1:9",
-                  progress=False)
+        run_sweep(
+            SWEEP_GRID,
+            DEMO,
+            tmp_path / "none.sqlite",
+            scheduler="tcp://127.0.0.1:9",
+            progress=False,
+        )
     assert raised.value.parameter == "scheduler"

@@ -73,12 +73,8 @@ class HydraulicHistory(GrowthHistory):
     step_injected_volume: np.ndarray = field(default_factory=_empty)
     step_stored_volume: np.ndarray = field(default_factory=_empty)
     step_leaked_volume: np.ndarray = field(default_factory=_empty)
-    step_newton_iterations: np.ndarray = field(
-        default_factory=lambda: np.zeros(0, dtype=np.int64)
-    )
-    step_linear_iterations: np.ndarray = field(
-        default_factory=lambda: np.zeros(0, dtype=np.int64)
-    )
+    step_newton_iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    step_linear_iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     step_broken_count: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     snapshot_net_pressures: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     break_effective_stress: np.ndarray = field(default_factory=_empty)

@@ -385,9 +385,7 @@ class GrowthHistory:
         try:
             metadata = json.dumps(self.metadata, sort_keys=True, allow_nan=False)
         except ValueError:
-            raise SolverError(
-                "growth history not saved: its metadata holds NaN or inf"
-            ) from None
+            raise SolverError("growth history not saved: its metadata holds NaN or inf") from None
         arrays: dict[str, np.ndarray] = {}
         for item in fields(self):
             value = getattr(self, item.name)
@@ -412,14 +410,18 @@ class GrowthHistory:
             # (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError
             # for a flipped version byte, ...): all are a file that is not a history.
             raise InputError(
-                "history", str(path), "must be a toughcal history .npz file",
+                "history",
+                str(path),
+                "must be a toughcal history .npz file",
                 f"{type(error).__name__}: {error}",
             ) from None
         try:
             return cls._from_arrays(content, path)
         except (TypeError, ValueError) as error:  # arrays of the wrong shape or kind
             raise InputError(
-                "history", str(path), "must be a toughcal history .npz file",
+                "history",
+                str(path),
+                "must be a toughcal history .npz file",
                 f"{type(error).__name__}: {error}",
             ) from None
 

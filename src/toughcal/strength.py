@@ -127,7 +127,9 @@ def read_strength_field(path: str | Path, mesh, *, position_tolerance: float = 1
         rows = list(csv.reader(io.StringIO(text)))
     except csv.Error as error:  # e.g. an unclosed quote running past the field size limit
         raise InputError(
-            "strength_field", str(path), "must be a CSV file (plain comma-separated numbers)",
+            "strength_field",
+            str(path),
+            "must be a CSV file (plain comma-separated numbers)",
             str(error),
         ) from None
     if not rows:

@@ -106,8 +106,9 @@ def check_choice(parameter: str, value: object, choices) -> str:
 def check_integer(parameter: str, value: object, low: int | None = None) -> int:
     """An integer (numpy integers too; not a bool, not a float), optionally >= ``low``."""
     if isinstance(value, bool) or not isinstance(value, Integral):
-        raise InputError(parameter, value, "must be an integer" + (
-            f" >= {low}" if low is not None else ""))
+        raise InputError(
+            parameter, value, "must be an integer" + (f" >= {low}" if low is not None else "")
+        )
     if low is not None and value < low:
         raise InputError(parameter, value, f"must be an integer >= {low}")
     return int(value)

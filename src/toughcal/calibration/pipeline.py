@@ -183,8 +183,8 @@ def fit_points(plan: CalibrationPlan) -> list[dict[str, Any]]:
                     "model": "blocks",
                     "strength": "geometric",
                     "final_radius_cells": max(plan.block_radius_cells),
-            }
-        )
+                }
+            )
     return points
 
 

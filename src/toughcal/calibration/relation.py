@@ -251,8 +251,9 @@ def _load_inline(text: str) -> StrengthRelation:
     try:
         document = json.loads(text)
     except json.JSONDecodeError as error:
-        raise InputError("relation", text[:40], "must be a JSON relation document", str(error)
-                         ) from None
+        raise InputError(
+            "relation", text[:40], "must be a JSON relation document", str(error)
+        ) from None
     return StrengthRelation.from_dict(document)
 
 

@@ -144,8 +144,9 @@ def canonical_json(value: object) -> str:
 
     NaN and infinities are refused (``ValueError``); call it on validated values.
     """
-    return json.dumps(value, sort_keys=True, separators=(",", ":"), ensure_ascii=False,
-                      allow_nan=False)
+    return json.dumps(
+        value, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False
+    )
 
 
 def point_key(parameters: Mapping[str, object]) -> str:
@@ -235,8 +236,9 @@ def _atomic_target(path: str | os.PathLike) -> Path:
 @contextlib.contextmanager
 def _atomic_file(target: Path) -> Iterator[Path]:
     """Yield a temporary path beside ``target``; on success fsync it and rename it over target."""
-    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
-                                         dir=target.parent)
+    handle, temporary = tempfile.mkstemp(
+        prefix=f".{target.name}.", suffix=".tmp", dir=target.parent
+    )
     os.close(handle)
     temporary_path = Path(temporary)
     umask = os.umask(0)  # mkstemp makes the file private (0600); give it an ordinary file's mode
@@ -272,8 +274,7 @@ class SweepStore:
     Use as a context manager or call :meth:`close`.
     """
 
-    def __init__(self, path: str | os.PathLike, *, readonly: bool = False,
-                 timeout: float = 30.0):
+    def __init__(self, path: str | os.PathLike, *, readonly: bool = False, timeout: float = 30.0):
         self.path = Path(path)
         self.readonly = bool(readonly)
         if self.path.is_dir():
@@ -282,8 +283,7 @@ class SweepStore:
             if not self.path.is_file():
                 raise InputError("store", str(path), "must be an existing sweep store")
             uri = f"file:{quote(str(self.path.resolve()))}?mode=ro"
-            self._connection = sqlite3.connect(uri, uri=True, timeout=timeout,
-                                               isolation_level=None)
+            self._connection = sqlite3.connect(uri, uri=True, timeout=timeout, isolation_level=None)
         else:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._connection = sqlite3.connect(self.path, timeout=timeout, isolation_level=None)
@@ -294,8 +294,12 @@ class SweepStore:
             raise
         except (sqlite3.DatabaseError, UnicodeDecodeError) as error:  # damaged text too
             self._connection.close()
-            raise InputError("store", str(path), "must be a toughcal sweep store (SQLite) or a "
-                             "path for a new one", detail=str(error)) from None
+            raise InputError(
+                "store",
+                str(path),
+                "must be a toughcal sweep store (SQLite) or a path for a new one",
+                detail=str(error),
+            ) from None
         except BaseException:
             self._connection.close()
             raise
@@ -304,8 +308,10 @@ class SweepStore:
 
     def _prepare(self) -> None:
         connection = self._connection
-        tables = {row[0] for row in connection.execute(
-            "SELECT name FROM sqlite_master WHERE type = 'table'")}
+        tables = {
+            row[0]
+            for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+        }
         if not self.readonly:
             mode = connection.execute("PRAGMA journal_mode = WAL").fetchone()[0]
             if mode.lower() != "wal":
@@ -318,8 +324,7 @@ class SweepStore:
                             connection.execute(statement)
                     connection.executemany(
                         "INSERT INTO meta (name, value) VALUES (?, ?)",
-                        [("schema_version", str(SCHEMA_VERSION)),
-                         ("created", repr(time.time()))],
+                        [("schema_version", str(SCHEMA_VERSION)), ("created", repr(time.time()))],
                     )
                 tables = {"meta", "points"}
         if not {"meta", "points"} <= tables:
@@ -331,8 +336,12 @@ class SweepStore:
             raise sqlite3.DatabaseError(f"integrity check failed: {verdict}")
         version = self._meta("schema_version")
         if version != str(SCHEMA_VERSION):
-            raise InputError("store", str(self.path), f"must have schema version "
-                             f"{SCHEMA_VERSION}", detail=f"this file has version {version}")
+            raise InputError(
+                "store",
+                str(self.path),
+                f"must have schema version {SCHEMA_VERSION}",
+                detail=f"this file has version {version}",
+            )
 
     def close(self) -> None:
         """Close the connection (a WAL checkpoint folds the log into the main file)."""
@@ -355,8 +364,9 @@ class SweepStore:
 
     def _require_writable(self) -> None:
         if self.readonly:
-            raise InputError("store", str(self.path), "is open read-only; open it with "
-                             "readonly=False to write")
+            raise InputError(
+                "store", str(self.path), "is open read-only; open it with readonly=False to write"
+            )
 
     @contextlib.contextmanager
     def _transaction(self) -> Iterator[None]:
@@ -371,8 +381,7 @@ class SweepStore:
         self._connection.execute("COMMIT")
 
     def _meta(self, name: str) -> str | None:
-        row = self._connection.execute("SELECT value FROM meta WHERE name = ?",
-                                       (name,)).fetchone()
+        row = self._connection.execute("SELECT value FROM meta WHERE name = ?", (name,)).fetchone()
         return None if row is None else row[0]
 
     @contextlib.contextmanager
@@ -396,9 +405,13 @@ class SweepStore:
             except BlockingIOError:
                 lock_file.seek(0)
                 holder = lock_file.read().strip() or "another process"
-                raise InputError("store", str(self.path), "is being written by another "
-                                 "running sweep; wait for it to end or use another store",
-                                 detail=f"held by {holder}") from None
+                raise InputError(
+                    "store",
+                    str(self.path),
+                    "is being written by another "
+                    "running sweep; wait for it to end or use another store",
+                    detail=f"held by {holder}",
+                ) from None
             try:
                 lock_file.seek(0)
                 lock_file.truncate()
@@ -421,12 +434,17 @@ class SweepStore:
         existing = self.function
         if existing is None:
             with self._transaction():
-                self._connection.execute("INSERT INTO meta (name, value) VALUES (?, ?)",
-                                         ("function", function))
+                self._connection.execute(
+                    "INSERT INTO meta (name, value) VALUES (?, ?)", ("function", function)
+                )
         elif existing != function:
-            raise InputError("function", function, f"must be {existing!r}, the function this "
-                             "store's points were computed with; use another store for a "
-                             "different function")
+            raise InputError(
+                "function",
+                function,
+                f"must be {existing!r}, the function this "
+                "store's points were computed with; use another store for a "
+                "different function",
+            )
 
     def register(self, points: Iterable[Mapping[str, object]]) -> None:
         """Add the points not yet in the store as ``pending`` (one transaction).
@@ -443,29 +461,44 @@ class SweepStore:
         stored = dict(self._connection.execute("SELECT key, parameters FROM points"))
         for key, text in rows:
             if key in stored and stored[key] != text:
-                raise InputError("store", str(self.path), "holds different parameters under "
-                                 f"key {key}", detail=f"{stored[key]} vs {text}")
+                raise InputError(
+                    "store",
+                    str(self.path),
+                    f"holds different parameters under key {key}",
+                    detail=f"{stored[key]} vs {text}",
+                )
         new_rows = [row for row in dict(rows).items() if row[0] not in stored]
         if new_rows:
             with self._transaction():
                 self._connection.executemany(
                     "INSERT INTO points (key, parameters, status) VALUES (?, ?, 'pending')",
-                    new_rows)
+                    new_rows,
+                )
 
     def record(self, outcome: PointOutcome) -> None:
         """Write one attempt's outcome in its own transaction (``attempts`` += 1)."""
         if outcome.status == "finished":
             if outcome.results is None or not isinstance(json.loads(outcome.results), dict):
-                raise InputError("results", outcome.results, "a finished point needs a JSON "
-                                 "object of results")
+                raise InputError(
+                    "results", outcome.results, "a finished point needs a JSON object of results"
+                )
         elif outcome.status != "failed":
             raise InputError("status", outcome.status, "must be 'finished' or 'failed'")
         with self._transaction():
             cursor = self._connection.execute(
                 "UPDATE points SET status = ?, results = ?, error = ?, started = ?, "
                 "finished = ?, duration = ?, worker = ?, attempts = attempts + 1 WHERE key = ?",
-                (outcome.status, outcome.results, outcome.error, outcome.started,
-                 outcome.finished, outcome.duration, outcome.worker, outcome.key))
+                (
+                    outcome.status,
+                    outcome.results,
+                    outcome.error,
+                    outcome.started,
+                    outcome.finished,
+                    outcome.duration,
+                    outcome.worker,
+                    outcome.key,
+                ),
+            )
             if cursor.rowcount != 1:
                 raise InputError("key", outcome.key, "must be a point registered in this store")
 
@@ -478,29 +511,43 @@ class SweepStore:
     def counts(self) -> dict[str, int]:
         """Number of stored points in each status (every status present, maybe 0)."""
         counts = dict.fromkeys(STATUSES, 0)
-        counts.update(self._connection.execute(
-            "SELECT status, COUNT(*) FROM points GROUP BY status"))
+        counts.update(
+            self._connection.execute("SELECT status, COUNT(*) FROM points GROUP BY status")
+        )
         return counts
 
-    _COLUMNS = ("key", "parameters", "status", "results", "error", "attempts", "started",
-                "finished", "duration", "worker")
+    _COLUMNS = (
+        "key",
+        "parameters",
+        "status",
+        "results",
+        "error",
+        "attempts",
+        "started",
+        "finished",
+        "duration",
+        "worker",
+    )
 
     def _record_from_row(self, row: tuple) -> dict:
         record = dict(zip(self._COLUMNS, row, strict=True))
         try:
             record["parameters"] = json.loads(record["parameters"])
-            record["results"] = (
-                None if record["results"] is None else json.loads(record["results"])
-            )
+            record["results"] = None if record["results"] is None else json.loads(record["results"])
         except (TypeError, ValueError) as error:  # a damaged record (the file was edited?)
-            raise InputError("store", str(self.path), "must hold readable point records",
-                             detail=f"point {record.get('key')!r}: {error}") from None
+            raise InputError(
+                "store",
+                str(self.path),
+                "must hold readable point records",
+                detail=f"point {record.get('key')!r}: {error}",
+            ) from None
         return record
 
     def get(self, key: str) -> dict | None:
         """The full record of one point (parameters and results as dicts), or None."""
         row = self._connection.execute(
-            f"SELECT {', '.join(self._COLUMNS)} FROM points WHERE key = ?", (key,)).fetchone()
+            f"SELECT {', '.join(self._COLUMNS)} FROM points WHERE key = ?", (key,)
+        ).fetchone()
         return None if row is None else self._record_from_row(row)
 
     def records(self, grid: Iterable[Mapping[str, object]] | None = None) -> list[dict]:
@@ -523,13 +570,21 @@ class SweepStore:
             if key in seen:
                 continue
             seen.add(key)
-            records.append(by_key.get(key) or dict(
-                dict.fromkeys(self._COLUMNS), key=key, parameters=canonical, status="pending",
-                attempts=0))
+            records.append(
+                by_key.get(key)
+                or dict(
+                    dict.fromkeys(self._COLUMNS),
+                    key=key,
+                    parameters=canonical,
+                    status="pending",
+                    attempts=0,
+                )
+            )
         return records
 
-    def table(self, grid: Iterable[Mapping[str, object]] | None = None, *,
-              bookkeeping: bool = True) -> list[dict]:
+    def table(
+        self, grid: Iterable[Mapping[str, object]] | None = None, *, bookkeeping: bool = True
+    ) -> list[dict]:
         """The sweep as a table: one flat dict per point, every row with the same columns.
 
         Columns, in order: ``key``, ``status``, ``param_<name>`` for each parameter name,
@@ -557,9 +612,13 @@ class SweepStore:
             rows.append(row)
         return rows
 
-    def to_parquet(self, path: str | os.PathLike,
-                   grid: Iterable[Mapping[str, object]] | None = None, *,
-                   bookkeeping: bool = True) -> Path:
+    def to_parquet(
+        self,
+        path: str | os.PathLike,
+        grid: Iterable[Mapping[str, object]] | None = None,
+        *,
+        bookkeeping: bool = True,
+    ) -> Path:
         """Write :meth:`table` as a parquet file, atomically (temporary file + ``os.replace``).
 
         A column whose values pyarrow cannot type uniformly (mixed kinds, ragged nesting) is
@@ -577,20 +636,35 @@ class SweepStore:
             try:
                 arrays.append(pa.array(values))
             except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError):
-                arrays.append(pa.array([None if value is None else canonical_json(value)
-                                        for value in values], type=pa.string()))
-        metadata = {"toughcal": canonical_json({
-            "kind": "sweep table", "schema_version": SCHEMA_VERSION,
-            "function": self.function, "store": str(self.path)})}
+                arrays.append(
+                    pa.array(
+                        [None if value is None else canonical_json(value) for value in values],
+                        type=pa.string(),
+                    )
+                )
+        metadata = {
+            "toughcal": canonical_json(
+                {
+                    "kind": "sweep table",
+                    "schema_version": SCHEMA_VERSION,
+                    "function": self.function,
+                    "store": str(self.path),
+                }
+            )
+        }
         table = pa.Table.from_arrays(arrays, names=names).replace_schema_metadata(metadata)
         target = _atomic_target(path)
         with _atomic_file(target) as temporary:
             pq.write_table(table, temporary)
         return target
 
-    def to_csv(self, path: str | os.PathLike,
-               grid: Iterable[Mapping[str, object]] | None = None, *,
-               bookkeeping: bool = True) -> Path:
+    def to_csv(
+        self,
+        path: str | os.PathLike,
+        grid: Iterable[Mapping[str, object]] | None = None,
+        *,
+        bookkeeping: bool = True,
+    ) -> Path:
         """Write :meth:`table` as CSV, atomically (temporary file + ``os.replace``).
 
         Empty cells are None; floats are written by ``repr`` (round-trip exact); lists and dicts

@@ -137,16 +137,22 @@ class ParameterGrid:
     stable keys; ``grid_a + grid_b`` concatenates.
     """
 
-    def __init__(self, grid: Mapping[str, object] | Iterable[Mapping[str, object]],
-                 fixed: Mapping[str, object] | None = None):
+    def __init__(
+        self,
+        grid: Mapping[str, object] | Iterable[Mapping[str, object]],
+        fixed: Mapping[str, object] | None = None,
+    ):
         if isinstance(grid, ParameterGrid):
             mappings = None
             points = list(grid)
         elif isinstance(grid, Mapping):
             mappings = [grid]
         elif isinstance(grid, str | bytes) or not isinstance(grid, Iterable):
-            raise InputError("grid", grid, "must be a mapping of name -> list of values, or a "
-                             "list of such mappings")
+            raise InputError(
+                "grid",
+                grid,
+                "must be a mapping of name -> list of values, or a list of such mappings",
+            )
         else:
             mappings = list(grid)
         constant = canonical_parameters(fixed or {})
@@ -154,8 +160,9 @@ class ParameterGrid:
             points = []
             for mapping in mappings:
                 if not isinstance(mapping, Mapping):
-                    raise InputError("grid", mapping, "each entry must be a mapping of name -> "
-                                     "list of values")
+                    raise InputError(
+                        "grid", mapping, "each entry must be a mapping of name -> list of values"
+                    )
                 names = sorted(canonical_parameters(dict.fromkeys(mapping, 0)))  # checks names
                 value_lists = [_value_list(name, mapping[name]) for name in names]
                 for combination in itertools.product(*value_lists):
@@ -226,8 +233,10 @@ class ParameterGrid:
 def _function_path(function: Callable) -> str:
     module = getattr(function, "__module__", None)
     qualname = getattr(function, "__qualname__", None)
-    accepted = ("must be a module-level function or an import path 'package.module:function', "
-                "so that worker processes can import it")
+    accepted = (
+        "must be a module-level function or an import path 'package.module:function', "
+        "so that worker processes can import it"
+    )
     if not callable(function) or not module or not qualname or "<" in qualname:
         raise InputError("function", function, accepted)
     try:
@@ -235,8 +244,9 @@ def _function_path(function: Callable) -> str:
     except (ImportError, AttributeError):
         found = None
     if found is not function:
-        raise InputError("function", function, accepted,
-                         detail=f"{module}:{qualname} does not name this object")
+        raise InputError(
+            "function", function, accepted, detail=f"{module}:{qualname} does not name this object"
+        )
     return f"{module}:{qualname}"
 
 
@@ -309,12 +319,17 @@ def _initialise_worker_process(coordinator: int) -> None:
     signal.pthread_sigmask(signal.SIG_UNBLOCK, _COORDINATOR_SIGNALS)
     if os.getppid() != coordinator:  # the coordinator died while this process started
         os._exit(1)
-    threading.Thread(target=_exit_when_orphaned, args=(coordinator,), daemon=True,
-                     name="toughcal-orphan-watchdog").start()
+    threading.Thread(
+        target=_exit_when_orphaned,
+        args=(coordinator,),
+        daemon=True,
+        name="toughcal-orphan-watchdog",
+    ).start()
 
 
-def _run_point(function: str | Callable, key: str, parameters: dict,
-               pin_environment: bool) -> PointOutcome:
+def _run_point(
+    function: str | Callable, key: str, parameters: dict, pin_environment: bool
+) -> PointOutcome:
     """Run one point on a worker and describe the outcome; never raises for a point's error.
 
     The point function runs under ``threadpoolctl.threadpool_limits(1)`` (entered after its
@@ -343,8 +358,13 @@ def _run_point(function: str | Callable, key: str, parameters: dict,
         status = "failed"
         error = traceback.format_exc()
     return PointOutcome(
-        key=key, status=status, results=results, error=error, started=started,
-        finished=time.time(), duration=time.perf_counter() - clock,
+        key=key,
+        status=status,
+        results=results,
+        error=error,
+        started=started,
+        finished=time.time(),
+        duration=time.perf_counter() - clock,
         worker=f"{socket.gethostname()}:{os.getpid()}",
     )
 
@@ -394,8 +414,11 @@ class _ProcessBackend(_Backend):
         self.workers = workers
         self.description = f"{workers} local process{'es' if workers > 1 else ''}"
         self.executor = cf.ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_initialise_worker_process, initargs=(os.getpid(),))
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_initialise_worker_process,
+            initargs=(os.getpid(),),
+        )
         # Start every worker now with SIGINT and SIGTERM blocked: a fresh interpreter inherits
         # the mask, so a Ctrl-C while it imports (before its initializer ignores the signals)
         # waits instead of printing a KeyboardInterrupt traceback from the worker. The
@@ -429,13 +452,14 @@ class _DaskBackend(_Backend):
         import distributed
 
         try:
-            self.client = distributed.Client(address, timeout=CONNECT_TIMEOUT,
-                                             set_as_default=False)
+            self.client = distributed.Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as error:
-            raise InputError("scheduler", address, "must be the address of a running dask "
-                             "scheduler, such as tcp://HOST:PORT",
-                             detail=f"no connection within {CONNECT_TIMEOUT:g} s: {error}",
-                             ) from None
+            raise InputError(
+                "scheduler",
+                address,
+                "must be the address of a running dask scheduler, such as tcp://HOST:PORT",
+                detail=f"no connection within {CONNECT_TIMEOUT:g} s: {error}",
+            ) from None
         self.description = f"dask scheduler {address}"
         self.executor = self.client.get_executor(pure=False)
         self._threads = 0
@@ -510,8 +534,10 @@ class SweepInterrupted(KeyboardInterrupt):
         self.signal_name = signal_name
         self.finished = finished
         self.total = total
-        super().__init__(f"sweep interrupted by {signal_name}: {finished} of {total} points "
-                         f"finished are kept in {self.store_path}; run it again to resume")
+        super().__init__(
+            f"sweep interrupted by {signal_name}: {finished} of {total} points "
+            f"finished are kept in {self.store_path}; run it again to resume"
+        )
 
 
 class SweepError(RuntimeError):
@@ -541,8 +567,15 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 class _Reporter:
     """Counts recorded points; drives the rich progress bar (stderr) and the callback."""
 
-    def __init__(self, total: int, done: int, failed: int, show: bool,
-                 callback: Callable[[SweepProgress], None] | None, label: str):
+    def __init__(
+        self,
+        total: int,
+        done: int,
+        failed: int,
+        show: bool,
+        callback: Callable[[SweepProgress], None] | None,
+        label: str,
+    ):
         self.total, self.done, self.failed = total, done, failed
         self.callback = callback
         self._bar = None
@@ -558,10 +591,15 @@ class _Reporter:
             )
 
             self._bar = Progress(
-                TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
-                TextColumn("ETA"), TimeRemainingColumn(),
-                console=Console(stderr=True))
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[failed]} failed"),
+                TimeElapsedColumn(),
+                TextColumn("ETA"),
+                TimeRemainingColumn(),
+                console=Console(stderr=True),
+            )
             self._task = self._bar.add_task(label, total=total, completed=done, failed=failed)
 
     def __enter__(self) -> _Reporter:
@@ -581,8 +619,16 @@ class _Reporter:
         if self._bar is not None:
             self._bar.update(self._task, advance=1, failed=self.failed)
         if self.callback is not None:
-            self.callback(SweepProgress(self.done, self.total, self.failed, outcome.key,
-                                        outcome.status, outcome.duration))
+            self.callback(
+                SweepProgress(
+                    self.done,
+                    self.total,
+                    self.failed,
+                    outcome.key,
+                    outcome.status,
+                    outcome.duration,
+                )
+            )
 
 
 # --------------------------------------------------------------------------------------------
@@ -596,18 +642,33 @@ def _outcome_of(future: cf.Future, key: str) -> PointOutcome:
         return future.result()
     text = "".join(traceback.format_exception(error))
     if isinstance(error, cf.BrokenExecutor):
-        text = ("the worker process died while this point was running (this point, or one "
-                "running beside it, crashed the process: out of memory, a segfault, an "
-                "external kill), or the worker could not start (spawned workers re-import the "
-                "main module: run from a file with an `if __name__ == '__main__':` guard, not "
-                "from standard input)\n" + text)
+        text = (
+            "the worker process died while this point was running (this point, or one "
+            "running beside it, crashed the process: out of memory, a segfault, an "
+            "external kill), or the worker could not start (spawned workers re-import the "
+            "main module: run from a file with an `if __name__ == '__main__':` guard, not "
+            "from standard input)\n" + text
+        )
     now = time.time()
-    return PointOutcome(key=key, status="failed", results=None, error=text, started=now,
-                        finished=now, duration=0.0, worker="")
+    return PointOutcome(
+        key=key,
+        status="failed",
+        results=None,
+        error=text,
+        started=now,
+        finished=now,
+        duration=0.0,
+        worker="",
+    )
 
 
-def _drive(backend: _Backend, todo: list[tuple[str, dict]], function: str | Callable,
-           store: SweepStore, reporter: _Reporter) -> None:
+def _drive(
+    backend: _Backend,
+    todo: list[tuple[str, dict]],
+    function: str | Callable,
+    store: SweepStore,
+    reporter: _Reporter,
+) -> None:
     """Keep ``backend.window()`` points in flight; record each outcome as it arrives."""
     queue = iter(todo)
     in_flight: dict[cf.Future, str] = {}
@@ -621,16 +682,16 @@ def _drive(backend: _Backend, todo: list[tuple[str, dict]], function: str | Call
                     break
                 key, parameters = item
                 try:
-                    future = backend.executor.submit(_run_point, function, key, parameters,
-                                                     backend.pin_environment)
+                    future = backend.executor.submit(
+                        _run_point, function, key, parameters, backend.pin_environment
+                    )
                 except cf.BrokenExecutor:  # broke since the last look: the point stays pending
                     broken = True
                     break
                 in_flight[future] = key
             if not in_flight:
                 break
-            finished, _ = cf.wait(in_flight, timeout=_POLL_INTERVAL,
-                                  return_when=cf.FIRST_COMPLETED)
+            finished, _ = cf.wait(in_flight, timeout=_POLL_INTERVAL, return_when=cf.FIRST_COMPLETED)
             for future in finished:
                 key = in_flight.pop(future)
                 broken |= isinstance(future.exception(), cf.BrokenExecutor)
@@ -638,9 +699,11 @@ def _drive(backend: _Backend, todo: list[tuple[str, dict]], function: str | Call
                 store.record(outcome)
                 reporter.advance(outcome)
         if broken:
-            raise SweepError("a worker process died, so the pool stopped; the points that "
-                             f"were running are marked failed in {store.path}; run again to "
-                             "continue (retry_failed=True retries them)")
+            raise SweepError(
+                "a worker process died, so the pool stopped; the points that "
+                f"were running are marked failed in {store.path}; run again to "
+                "continue (retry_failed=True retries them)"
+            )
     except KeyboardInterrupt:
         # Keep what already came back, then drop the rest.
         for future in list(in_flight):
@@ -659,8 +722,9 @@ def _drive(backend: _Backend, todo: list[tuple[str, dict]], function: str | Call
 
 def _check_workers(workers: object) -> int:
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
-        raise InputError("workers", workers, "must be an integer >= 0 (0 runs the points in "
-                         "this process)")
+        raise InputError(
+            "workers", workers, "must be an integer >= 0 (0 runs the points in this process)"
+        )
     return workers
 
 
@@ -728,8 +792,9 @@ def run_sweep(
     payload = function if isinstance(function, str) else target
     workers = _check_workers(workers)
     if scheduler is not None and (not isinstance(scheduler, str) or "://" not in scheduler):
-        raise InputError("scheduler", scheduler, "must be a dask scheduler address such as "
-                         "tcp://HOST:PORT")
+        raise InputError(
+            "scheduler", scheduler, "must be a dask scheduler address such as tcp://HOST:PORT"
+        )
     owned = not isinstance(store, SweepStore)
     if owned:
         store = SweepStore(store)
@@ -739,14 +804,27 @@ def run_sweep(
             store.register(grid)
             statuses = store.statuses()
             skipped = {"finished"} if retry_failed else {"finished", "failed"}
-            todo = [(key, point) for key, point in zip(grid.point_keys, grid, strict=True)
-                    if statuses[key] not in skipped]
-            failed_before = sum(statuses[key] == "failed" for key in grid.point_keys
-                                if not retry_failed)
+            todo = [
+                (key, point)
+                for key, point in zip(grid.point_keys, grid, strict=True)
+                if statuses[key] not in skipped
+            ]
+            failed_before = sum(
+                statuses[key] == "failed" for key in grid.point_keys if not retry_failed
+            )
             total = len(grid)
             try:
-                with _Reporter(total, total - len(todo), failed_before, progress, callback,
-                               f"sweep {store.path.name}") as reporter, _sigterm_as_interrupt():
+                with (
+                    _Reporter(
+                        total,
+                        total - len(todo),
+                        failed_before,
+                        progress,
+                        callback,
+                        f"sweep {store.path.name}",
+                    ) as reporter,
+                    _sigterm_as_interrupt(),
+                ):
                     if todo:
                         with _backend(workers, scheduler) as backend:
                             _drive(backend, todo, payload, store, reporter)

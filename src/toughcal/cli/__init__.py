@@ -37,13 +37,20 @@ class _Parser(argparse.ArgumentParser):
 
 
 _ARGPARSE_MESSAGES = (
-    (re.compile(r"^argument (--[\w-]+)[^:]*: invalid (float|int) value: (.*)$"),
-     lambda flag, kind, value: f"{_dest(flag)} = {value}: must be "
-     + ("a number" if kind == "float" else "an integer")),
-    (re.compile(r"^argument (--[\w-]+)[^:]*: invalid choice: (.*) \(choose from (.*)\)$"),
-     lambda flag, value, choices: f"{_dest(flag)} = {value}: must be one of {choices}"),
-    (re.compile(r"^argument (--[\w-]+)[^:]*: expected one argument$"),
-     lambda flag: f"{_dest(flag)} = None: needs a value ({flag} VALUE)"),
+    (
+        re.compile(r"^argument (--[\w-]+)[^:]*: invalid (float|int) value: (.*)$"),
+        lambda flag, kind, value: (
+            f"{_dest(flag)} = {value}: must be " + ("a number" if kind == "float" else "an integer")
+        ),
+    ),
+    (
+        re.compile(r"^argument (--[\w-]+)[^:]*: invalid choice: (.*) \(choose from (.*)\)$"),
+        lambda flag, value, choices: f"{_dest(flag)} = {value}: must be one of {choices}",
+    ),
+    (
+        re.compile(r"^argument (--[\w-]+)[^:]*: expected one argument$"),
+        lambda flag: f"{_dest(flag)} = None: needs a value ({flag} VALUE)",
+    ),
 )
 
 

@@ -87,9 +87,7 @@ def run(args: argparse.Namespace) -> int:
     if args.workers < 0:
         raise InputError("workers", args.workers, "must be >= 0")
     models = tuple(part.strip() for part in args.models.split(",") if part.strip())
-    plan = (
-        CalibrationPlan.quick(models=models) if args.quick else CalibrationPlan(models=models)
-    )
+    plan = CalibrationPlan.quick(models=models) if args.quick else CalibrationPlan(models=models)
     if args.final_radius_cells is not None:
         if not 12.0 <= args.final_radius_cells <= 200.0:
             raise InputError("final_radius_cells", args.final_radius_cells, "must be in [12, 200]")
@@ -128,7 +126,5 @@ def run(args: argparse.Namespace) -> int:
         merged = merge_relations(load_relation(target), load_relation(output / "relation.json"))
         text = json.dumps(to_jsonable(merged.as_dict()), indent=2)
         atomic_write_bytes(target, text.encode())
-        print(
-            f"installed the families {', '.join(sorted(result.relation.families))} in {target}"
-        )
+        print(f"installed the families {', '.join(sorted(result.relation.families))} in {target}")
     return 0

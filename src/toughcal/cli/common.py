@@ -81,9 +81,7 @@ def resolve_case(args: argparse.Namespace, *, require_time: bool = True) -> Case
     name = getattr(args, "case", None)
     parameters, _ = case_parameters(name)
     flagged = {
-        key: getattr(args, key)
-        for key in CASE_PARAMETERS
-        if getattr(args, key, None) is not None
+        key: getattr(args, key) for key in CASE_PARAMETERS if getattr(args, key, None) is not None
     }
     for key in flagged:
         # A flag replaces both the direct and the scaled form of its parameter in the case;

@@ -307,18 +307,22 @@ def run(args: argparse.Namespace) -> int:
     received: list[int] = []
     with reporter, terminate_as_interrupt(received):
         history = run_toughness(
-            case, spec, progress=reporter.update,
+            case,
+            spec,
+            progress=reporter.update,
             checkpoint=_checkpoint_writer(output) if output is not None else None,
             checkpoint_interval=interval,
         )
     summary = toughness_summary(history, case)
     summary["wall_time"] = clock.perf_counter() - started
-    return finish_growth(args, output, history, summary, case, _write_outputs, _print_table,
-                         received)
+    return finish_growth(
+        args, output, history, summary, case, _write_outputs, _print_table, received
+    )
 
 
-def finish_growth(args, output, history, summary, case, write_outputs, print_table,
-                  received: list[int]) -> int:
+def finish_growth(
+    args, output, history, summary, case, write_outputs, print_table, received: list[int]
+) -> int:
     """The end of a grow run (both models): an interrupted run writes what it has (to
     ``--output`` or ``toughcal-grow-interrupted``) and exits 128 + the signal; a finished one
     writes its outputs, prints the summary (JSON or table) and warns if it reached the mesh

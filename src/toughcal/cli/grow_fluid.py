@@ -62,8 +62,12 @@ def _print_table(summary) -> None:
     from rich.table import Table
 
     table = Table(title="toughcal grow --fluid (against Dontsov 2016)", show_header=True)
-    for name, justify in (("quantity", "left"), ("model", "right"), ("reference", "right"),
-                          ("error", "right")):
+    for name, justify in (
+        ("quantity", "left"),
+        ("model", "right"),
+        ("reference", "right"),
+        ("error", "right"),
+    ):
         table.add_column(name, justify=justify)
     table.add_row("time (s)", f"{summary['time']:.6g}", f"tau = {summary['tau']:.4g}", "")
     table.add_row(
@@ -88,8 +92,9 @@ def _print_table(summary) -> None:
     table.add_row("circularity (16 sectors)", f"{summary['circularity']:.3f}", "1", "")
     table.add_row("broken elements", str(summary["broken_elements"]), "", "")
     table.add_row("element size d (m)", f"{summary['element_size']:.4g}", "", "")
-    table.add_row("time steps / Newton", f"{summary['steps']} / {summary['newton_iterations']}",
-                  "", "")
+    table.add_row(
+        "time steps / Newton", f"{summary['steps']} / {summary['newton_iterations']}", "", ""
+    )
     table.add_row("mass balance (max rel.)", f"{summary['max_mass_balance_error']:.1e}", "", "")
     table.add_row("status", summary["status"], "", "")
     Console().print(table)
@@ -111,9 +116,15 @@ def run_fluid(args: argparse.Namespace) -> int:
     started = clock.perf_counter()
     received: list[int] = []
     with reporter, terminate_as_interrupt(received):
-        history = run_hydraulic(case, spec, progress=reporter.update, checkpoint=checkpoint,
-                                checkpoint_interval=interval)
+        history = run_hydraulic(
+            case,
+            spec,
+            progress=reporter.update,
+            checkpoint=checkpoint,
+            checkpoint_interval=interval,
+        )
     summary = hydraulic_summary(history, case)
     summary["wall_time"] = clock.perf_counter() - started
-    return finish_growth(args, output, history, summary, case, _write_outputs, _print_table,
-                         received)
+    return finish_growth(
+        args, output, history, summary, case, _write_outputs, _print_table, received
+    )

@@ -68,8 +68,9 @@ def run(args: argparse.Namespace) -> int:
     display = make_display(not args.quiet, title=f"toughcal study ({plan.name})")
     started = clock.monotonic()
     try:
-        summary = run_study(plan, output, workers=args.workers, display=display,
-                            command=_command(args))
+        summary = run_study(
+            plan, output, workers=args.workers, display=display, command=_command(args)
+        )
     except StudyInterrupted as interrupted:
         print(f"toughcal: {interrupted}", file=sys.stderr)
         return 128 + int(getattr(signal, interrupted.signal_name, signal.SIGINT))
@@ -93,7 +94,6 @@ def run(args: argparse.Namespace) -> int:
         )
     if failed:
         for entry in failed:
-            print(f"toughcal: {entry['piece']} {entry['status']}: {entry['note']}",
-                  file=sys.stderr)
+            print(f"toughcal: {entry['piece']} {entry['status']}: {entry['note']}", file=sys.stderr)
         return 1
     return 0

@@ -49,8 +49,9 @@ def _factor_matrix(targets, starts, ends, counts, out):
         for j in range(n_cells):
             total = 0.0
             for k in range(counts[j]):
-                total += _edge_term(px, py, starts[j, k, 0], starts[j, k, 1], ends[j, k, 0],
-                                    ends[j, k, 1])
+                total += _edge_term(
+                    px, py, starts[j, k, 0], starts[j, k, 1], ends[j, k, 0], ends[j, k, 1]
+                )
             out[i, j] = total
 
 
@@ -62,13 +63,15 @@ def _factor_pairs(targets, starts, ends, counts, rows, cols, out):
         py = targets[i, 1]
         total = 0.0
         for k in range(counts[j]):
-            total += _edge_term(px, py, starts[j, k, 0], starts[j, k, 1], ends[j, k, 0],
-                                ends[j, k, 1])
+            total += _edge_term(
+                px, py, starts[j, k, 0], starts[j, k, 1], ends[j, k, 0], ends[j, k, 1]
+            )
         out[p] = total
 
 
-def _grid_near_values(indptr, cols, base, interpolation, projection, table, cx, cy, order,
-                      reach, out):
+def _grid_near_values(
+    indptr, cols, base, interpolation, projection, table, cx, cy, order, reach, out
+):
     # For each target i: V[u, v] = sum_a I_i[a] K(a - (u - reach, v - reach)) over the window of
     # source-node offsets from i's stencil origin, then for each near j: sum_b P_j[b] V[...].
     width = 2 * reach + order
@@ -82,8 +85,9 @@ def _grid_near_values(indptr, cols, base, interpolation, projection, table, cx, 
                 total = 0.0
                 for ax in range(order):
                     for ay in range(order):
-                        total += interpolation[i, ax * order + ay] * table[cx + ax - du,
-                                                                           cy + ay - dv]
+                        total += (
+                            interpolation[i, ax * order + ay] * table[cx + ax - du, cy + ay - dv]
+                        )
                 window[u, v] = total
         for k in range(indptr[i], indptr[i + 1]):
             j = cols[k]
@@ -141,6 +145,10 @@ def grid_near_values(indptr, cols, base, interpolation, projection, table, centr
         np.ascontiguousarray(interpolation, dtype=np.float64),
         np.ascontiguousarray(projection, dtype=np.float64),
         np.ascontiguousarray(table, dtype=np.float64),
-        int(centre[0]), int(centre[1]), int(order), int(reach), out,
+        int(centre[0]),
+        int(centre[1]),
+        int(order),
+        int(reach),
+        out,
     )
     return out

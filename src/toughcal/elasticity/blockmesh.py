@@ -94,9 +94,7 @@ def graded_coordinates(
 BODY_DIAGONALS = ((1, 1), (-1, 1), (1, -1), (-1, -1))
 
 
-def block_tet_mesh(
-    x_coordinates, y_coordinates, z_coordinates, quarter: bool, diagonal=(1, 1)
-):
+def block_tet_mesh(x_coordinates, y_coordinates, z_coordinates, quarter: bool, diagonal=(1, 1)):
     """Tetrahedral mesh (``skfem.MeshTet``) of the block from non-negative coordinate arrays.
 
     ``x_coordinates`` and ``y_coordinates`` start at 0 (the joint centre), ``z_coordinates`` at 0

@@ -139,9 +139,7 @@ class BlockSettings:
         if len(steps) != 2 or min(steps) < 1:
             raise InputError("fine_steps", self.fine_steps, "must be two integers >= 1")
         object.__setattr__(self, "fine_steps", steps)
-        object.__setattr__(
-            self, "block_size", check_positive("block_size", self.block_size, "m")
-        )
+        object.__setattr__(self, "block_size", check_positive("block_size", self.block_size, "m"))
         object.__setattr__(
             self, "youngs_modulus", check_positive("youngs_modulus", self.youngs_modulus, "Pa")
         )
@@ -601,8 +599,13 @@ def pressurised_penny_openings(
     positions = joint.positions
     broken = np.hypot(positions[:, 0], positions[:, 1]) <= radius * (1.0 + 1e-9)
     steps = joint.settings.fine_steps
-    if np.any(broken & ((np.abs(joint.node_steps[:, 0]) >= steps[0])
-                        | (np.abs(joint.node_steps[:, 1]) >= steps[1]))):
+    if np.any(
+        broken
+        & (
+            (np.abs(joint.node_steps[:, 0]) >= steps[0])
+            | (np.abs(joint.node_steps[:, 1]) >= steps[1])
+        )
+    ):
         raise InputError("radius", radius, "must leave the disc inside the fracture region")
     springs = np.where(broken, 0.0, joint.spring_stiffness)
     matrix = joint.condensed_stiffness + np.diag(springs)
@@ -661,9 +664,7 @@ def build_block_response(
     nx, ny = grid.shape
     modulus = plane_strain_modulus(case.rock)
     if block_size is None:
-        block_size = max(
-            DEFAULT_BLOCK_SIZE_RATIO * _k_vertex_radius(case), 4.0 * max(nx, ny) * d
-        )
+        block_size = max(DEFAULT_BLOCK_SIZE_RATIO * _k_vertex_radius(case), 4.0 * max(nx, ny) * d)
     if joint_stiffness is None:
         joint_stiffness = DEFAULT_JOINT_STIFFNESS_RATIO * modulus / d
     settings = BlockSettings(

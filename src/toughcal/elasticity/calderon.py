@@ -135,8 +135,9 @@ class _EvenConvolver:
         bx, by = values.shape
         padded = self.padded_shape((bx, by))
         transform = self._transform(padded)
-        spectrum = scipy.fft.rfft2(values.astype(self.dtype, copy=False), s=padded,
-                                   workers=self.workers)
+        spectrum = scipy.fft.rfft2(
+            values.astype(self.dtype, copy=False), s=padded, workers=self.workers
+        )
         spectrum *= transform
         return scipy.fft.irfft2(spectrum, s=padded, workers=self.workers)[:bx, :by]
 
@@ -184,16 +185,24 @@ class CalderonGridSolver:
 
     PRECONDITIONERS = ("calderon", "jacobi")
 
-    def __init__(self, operator: GridOperator, *, preconditioner: str = "calderon",
-                 preconditioner_precision: str = "single", workers: int | None = None):
+    def __init__(
+        self,
+        operator: GridOperator,
+        *,
+        preconditioner: str = "calderon",
+        preconditioner_precision: str = "single",
+        workers: int | None = None,
+    ):
         if not isinstance(operator, GridOperator):
-            raise InputError("operator", type(operator).__name__,
-                             "must be a GridOperator (uniform square grid)")
+            raise InputError(
+                "operator", type(operator).__name__, "must be a GridOperator (uniform square grid)"
+            )
         if preconditioner not in self.PRECONDITIONERS:
             raise InputError("preconditioner", preconditioner, "must be 'calderon' or 'jacobi'")
         if preconditioner_precision not in ("single", "double"):
-            raise InputError("preconditioner_precision", preconditioner_precision,
-                             "must be 'single' or 'double'")
+            raise InputError(
+                "preconditioner_precision", preconditioner_precision, "must be 'single' or 'double'"
+            )
         self.operator = operator
         self.grid = operator.grid
         self.preconditioner = preconditioner
@@ -218,9 +227,16 @@ class CalderonGridSolver:
             )
         return other
 
-    def solve(self, subset, tractions, initial=None, tolerance: float = 1e-12,
-              margin: int = 1, output_margin: int | None = None,
-              max_iterations: int | None = None) -> RestrictedGridSolution:
+    def solve(
+        self,
+        subset,
+        tractions,
+        initial=None,
+        tolerance: float = 1e-12,
+        margin: int = 1,
+        output_margin: int | None = None,
+        max_iterations: int | None = None,
+    ) -> RestrictedGridSolution:
         """Openings on ``subset`` (cell indices, no repeats) producing ``tractions`` there.
 
         Conjugate gradients run on the subset's bounding box grown by ``margin`` cells (clipped
@@ -249,16 +265,22 @@ class CalderonGridSolver:
             return product.ravel()[flat]
 
         if self.preconditioner == "calderon":
+
             def precondition(vector):
                 box = np.zeros(box_shape, dtype=self._single_layer.dtype)
                 box.flat[flat] = vector
                 return self._single_layer(box).ravel()[flat].astype(np.float64)
+
             options = {"preconditioner": precondition}
         else:
             options = {"inverse_diagonal": np.full(subset.size, 1.0 / self._self)}
         solution, iterations = solvers.conjugate_gradient(
-            apply, tractions, initial=initial, tolerance=tolerance,
-            max_iterations=max_iterations, **options,
+            apply,
+            tractions,
+            initial=initial,
+            tolerance=tolerance,
+            max_iterations=max_iterations,
+            **options,
         )
         if output_margin > margin:
             origin, box_shape, flat = self._box(i, j, output_margin)

@@ -176,7 +176,12 @@ def rectangle_factor_by_corners(a1, a2, b1, b2) -> np.ndarray:
 
 
 def cell_factor_matrix(
-    targets, edge_starts, edge_ends, edge_mask, *, compiled: bool | None = None,
+    targets,
+    edge_starts,
+    edge_ends,
+    edge_mask,
+    *,
+    compiled: bool | None = None,
     chunk_entries: int = 4_000_000,
 ):
     """Dense G[i, j] = G(targets[i]; cell j) for cells given as padded edge arrays.
@@ -213,7 +218,14 @@ def cell_factor_matrix(
 
 
 def cell_factor_pairs(
-    targets, edge_starts, edge_ends, edge_mask, rows, cols, *, compiled: bool | None = None,
+    targets,
+    edge_starts,
+    edge_ends,
+    edge_mask,
+    rows,
+    cols,
+    *,
+    compiled: bool | None = None,
     chunk_pairs: int = 1_000_000,
 ) -> np.ndarray:
     """G(targets[rows[p]]; cell cols[p]) for a list of (row, col) pairs -> (n_pairs,)."""

@@ -131,13 +131,20 @@ class ElasticityOperator(ABC):
 
         if self.symmetric:
             solution, _ = solvers.conjugate_gradient(
-                apply, tractions, initial=initial, inverse_diagonal=inverse_diagonal,
+                apply,
+                tractions,
+                initial=initial,
+                inverse_diagonal=inverse_diagonal,
                 tolerance=tolerance,
             )
         else:
             solution, _ = solvers.gmres(
-                apply, tractions, initial=initial, inverse_diagonal=inverse_diagonal,
-                preconditioner=self.near_field_preconditioner(subset), tolerance=tolerance,
+                apply,
+                tractions,
+                initial=initial,
+                inverse_diagonal=inverse_diagonal,
+                preconditioner=self.near_field_preconditioner(subset),
+                tolerance=tolerance,
             )
         return solution
 
@@ -233,7 +240,8 @@ class DenseOperator(ElasticityOperator):
         size = mesh.n_cells
         if 8 * size * size > DENSE_MEMORY_LIMIT:
             raise InputError(
-                "mesh.n_cells", size,
+                "mesh.n_cells",
+                size,
                 f"the dense operator needs {8 * size * size / 2**30:.1f} GiB (limit "
                 f"{DENSE_MEMORY_LIMIT / 2**30:.0f} GiB): use a fast operator",
             )

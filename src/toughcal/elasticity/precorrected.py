@@ -66,9 +66,7 @@ def lagrange_basis(positions: np.ndarray, order: int) -> np.ndarray:
     factors = positions[..., None] - nodes
     ones = np.ones((*positions.shape, 1))
     prefix = np.concatenate([ones, np.cumprod(factors[..., :-1], axis=-1)], axis=-1)
-    suffix = np.concatenate(
-        [np.cumprod(factors[..., :0:-1], axis=-1)[..., ::-1], ones], axis=-1
-    )
+    suffix = np.concatenate([np.cumprod(factors[..., :0:-1], axis=-1)[..., ::-1], ones], axis=-1)
     denominators = np.array(
         [np.prod([a - b for b in range(order) if b != a]) for a in range(order)], dtype=np.float64
     )
@@ -170,9 +168,7 @@ class PrecorrectedFFTOperator(ElasticityOperator):
         self.stencil_base = base
         self.grid_shape = tuple(int(v) for v in base.max(axis=0) + p + 1)
         if self.grid_shape[0] * self.grid_shape[1] > 50_000_000:
-            raise InputError(
-                "grid_spacing", h, "gives a background grid of more than 5e7 nodes"
-            )
+            raise InputError("grid_spacing", h, "gives a background grid of more than 5e7 nodes")
         # Interpolation weights at the centroids.
         local = scaled - base
         wx, wy = lagrange_basis(local[:, 0], p), lagrange_basis(local[:, 1], p)
@@ -212,8 +208,15 @@ class PrecorrectedFFTOperator(ElasticityOperator):
 
         if _compiled.AVAILABLE if compiled is None else compiled:
             return _compiled.grid_near_values(
-                indptr, cols, self.stencil_base, self.interpolation, self.projection,
-                self._kernel_table, self._kernel_table_centre, self.stencil, self.near_cells,
+                indptr,
+                cols,
+                self.stencil_base,
+                self.interpolation,
+                self.projection,
+                self._kernel_table,
+                self._kernel_table_centre,
+                self.stencil,
+                self.near_cells,
             )
         # numpy: group the pairs by stencil offset, one small matrix per offset.
         p = self.stencil
@@ -229,8 +232,9 @@ class PrecorrectedFFTOperator(ElasticityOperator):
         for group in np.split(order, boundaries):
             dx, dy = offsets[group[0]]
             # M[a, b] = K(offset + a - b): target stencil entry a, source stencil entry b.
-            matrix = self._kernel_table[cx + dx + ax[:, None] - ax[None, :],
-                                        cy + dy + ay[:, None] - ay[None, :]]
+            matrix = self._kernel_table[
+                cx + dx + ax[:, None] - ax[None, :], cy + dy + ay[:, None] - ay[None, :]
+            ]
             left = self.interpolation[rows[group]] @ matrix
             values[group] = np.einsum("ij,ij->i", left, self.projection[cols[group]])
         return values
@@ -274,8 +278,12 @@ class PrecorrectedFFTOperator(ElasticityOperator):
         """Bytes held by the operator's arrays (near field, stencils, kernel transforms)."""
         near = self.near_field
         arrays = (
-            near.data.nbytes + near.indices.nbytes + near.indptr.nbytes
-            + self.interpolation.nbytes + self.projection.nbytes + self.stencil_nodes.nbytes
+            near.data.nbytes
+            + near.indices.nbytes
+            + near.indptr.nbytes
+            + self.interpolation.nbytes
+            + self.projection.nbytes
+            + self.stencil_nodes.nbytes
             + self._kernel_table.nbytes
         )
         mx, my = (2 * n for n in self.grid_shape)

@@ -58,8 +58,10 @@ def conjugate_gradient(
         return np.zeros_like(rhs), 0
     inverse_diagonal = np.ones(size) if inverse_diagonal is None else inverse_diagonal
     if preconditioner is None:
+
         def preconditioner(vector):
             return inverse_diagonal * vector
+
     solution = np.zeros(size) if initial is None else np.array(initial, dtype=np.float64)
     residual = rhs - apply(solution) if initial is not None else rhs.copy()
     target = tolerance * norm_rhs
@@ -143,8 +145,14 @@ def gmres(
     residual = math.inf
     for _attempt in range(4):
         solution, _ = scipy.sparse.linalg.gmres(
-            operator, rhs, x0=solution, M=inverse, rtol=0.5 * tolerance, atol=0.0,
-            restart=restart, maxiter=max_restarts,
+            operator,
+            rhs,
+            x0=solution,
+            M=inverse,
+            rtol=0.5 * tolerance,
+            atol=0.0,
+            restart=restart,
+            maxiter=max_restarts,
         )
         residual = float(np.linalg.norm(apply(solution) - rhs)) / norm_rhs
         if residual <= tolerance:

@@ -96,9 +96,7 @@ def _header(rows, path) -> tuple[dict[str, int], list[tuple[int, int | None, int
             f"missing {'; '.join(missing)}",
         )
     column = {name: header.index(name) for name in (*CSV_REQUIRED_COLUMNS, *(("z",) * three_d))}
-    corner_columns = [
-        (corners[n]["x"], corners[n]["y"], corners[n].get("z", -1)) for n in numbers
-    ]
+    corner_columns = [(corners[n]["x"], corners[n]["y"], corners[n].get("z", -1)) for n in numbers]
     return column, corner_columns, three_d
 
 
@@ -135,13 +133,17 @@ def read_csv_mesh(path, *, planarity_tolerance: float = 1e-6) -> tuple[Mesh, np.
         needed = max(column.values()) + 1
         if len(row) < needed:
             raise InputError(
-                "mesh", f"{path}: line {line}", f"must have at least {needed} columns",
+                "mesh",
+                f"{path}: line {line}",
+                f"must have at least {needed} columns",
                 f"has {len(row)}",
             )
         element = _number(row[column["element_id"]], path, line, "element_id")
         if element != int(element) or not -(2.0**63) <= element < 2.0**63:
             raise InputError(
-                "mesh", f"{path}: line {line}, element_id", "must be a (64-bit) integer",
+                "mesh",
+                f"{path}: line {line}, element_id",
+                "must be a (64-bit) integer",
                 repr(element),
             )
         names = ("x", "y", "z")[:dimension]
@@ -169,12 +171,15 @@ def read_csv_mesh(path, *, planarity_tolerance: float = 1e-6) -> tuple[Mesh, np.
             )
         if len(corners) < 3:
             raise InputError(
-                "mesh", f"{path}: line {line}", "an element needs at least 3 corners",
+                "mesh",
+                f"{path}: line {line}",
+                "an element needs at least 3 corners",
                 f"has {len(corners)}",
             )
         if np.abs(np.asarray(corners, dtype=float)).max() > LENGTH_RANGE[1]:
             raise InputError(
-                "mesh", f"{path}: line {line}",
+                "mesh",
+                f"{path}: line {line}",
                 f"corner coordinates must be within +-{LENGTH_RANGE[1]:g} m "
                 "(the range meshes support)",
             )
@@ -191,7 +196,9 @@ def read_csv_mesh(path, *, planarity_tolerance: float = 1e-6) -> tuple[Mesh, np.
         repeated = unique[counts > 1][0]
         where = [lines[i] for i in np.flatnonzero(ids == repeated)[:2]]
         raise InputError(
-            "mesh", f"{path}: line {where[1]}", "element_id must be unique",
+            "mesh",
+            f"{path}: line {where[1]}",
+            "element_id must be unique",
             f"{repeated} is also on line {where[0]}",
         )
     points, cells = _merge_corners(polygons)
@@ -202,7 +209,9 @@ def read_csv_mesh(path, *, planarity_tolerance: float = 1e-6) -> tuple[Mesh, np.
         if match:
             index = int(match.group(1))
             raise InputError(
-                "mesh", f"{path}: line {lines[index]} (element {ids[index]})", error.accepted,
+                "mesh",
+                f"{path}: line {lines[index]} (element {ids[index]})",
+                error.accepted,
                 error.args[0],
             ) from None
         raise

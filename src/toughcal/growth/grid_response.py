@@ -68,13 +68,26 @@ class GridResponse:
     tip_fraction : warm start of a new cell's opening, times its broken neighbours' mean.
     """
 
-    def __init__(self, operator, tolerance: float = 1e-12, *, preconditioner: str = "calderon",
-                 preconditioner_precision: str = "single", local_updates: bool = False,
-                 patch_radius: int = 8, stress_radius: int = 16, margin: int = 3,
-                 tip_fraction: float = 0.6, local_threshold: int = 4000,
-                 level_budget: float = 0.0):
-        self.solver = CalderonGridSolver(operator, preconditioner=preconditioner,
-                                         preconditioner_precision=preconditioner_precision)
+    def __init__(
+        self,
+        operator,
+        tolerance: float = 1e-12,
+        *,
+        preconditioner: str = "calderon",
+        preconditioner_precision: str = "single",
+        local_updates: bool = False,
+        patch_radius: int = 8,
+        stress_radius: int = 16,
+        margin: int = 3,
+        tip_fraction: float = 0.6,
+        local_threshold: int = 4000,
+        level_budget: float = 0.0,
+    ):
+        self.solver = CalderonGridSolver(
+            operator,
+            preconditioner=preconditioner,
+            preconditioner_precision=preconditioner_precision,
+        )
         self.operator = operator
         self.mesh = operator.mesh
         self.grid = operator.grid
@@ -83,8 +96,11 @@ class GridResponse:
         self.local_updates = bool(local_updates)
         self.local_threshold = int(local_threshold)
         self.level_budget = float(level_budget)
-        for name, value in (("patch_radius", patch_radius), ("stress_radius", stress_radius),
-                            ("margin", margin)):
+        for name, value in (
+            ("patch_radius", patch_radius),
+            ("stress_radius", stress_radius),
+            ("margin", margin),
+        ):
             if int(value) != value or value < 1:
                 raise InputError(name, value, "must be an integer >= 1 (cells)")
         self.patch_radius = int(patch_radius)
@@ -129,18 +145,25 @@ class GridResponse:
         start, stop = self._size, self._size + cells.size
         if stop > self._cells.size:
             capacity = max(2 * self._cells.size, stop)
-            self._cells = np.concatenate((self._cells, np.zeros(capacity - self._cells.size,
-                                                                dtype=np.int64)))
-            self._openings = np.concatenate((self._openings,
-                                             np.zeros(capacity - self._openings.size)))
+            self._cells = np.concatenate(
+                (self._cells, np.zeros(capacity - self._cells.size, dtype=np.int64))
+            )
+            self._openings = np.concatenate(
+                (self._openings, np.zeros(capacity - self._openings.size))
+            )
         self._cells[start:stop] = cells
         self._openings[start:stop] = 0.0
         self._position[cells] = np.arange(start, stop)
         self._size = stop
         i, j = self.grid.cell_ij(cells)
         self._broken[i, j] = True
-        if (self.local_updates and self._solution is not None and not self._stale
-                and stop >= self.local_threshold and self._local_update(cells)):
+        if (
+            self.local_updates
+            and self._solution is not None
+            and not self._stale
+            and stop >= self.local_threshold
+            and self._local_update(cells)
+        ):
             self._pending = True
             self._local_cells += cells.size
             return
@@ -206,9 +229,13 @@ class GridResponse:
     def _global_solve(self) -> None:
         current = self._openings[: self._size]
         initial = current.copy() if np.any(current) else None
-        self._solution = self.solver.solve(self.broken_order, np.ones(self._size),
-                                           initial=initial, tolerance=self.tolerance,
-                                           margin=self.margin)
+        self._solution = self.solver.solve(
+            self.broken_order,
+            np.ones(self._size),
+            initial=initial,
+            tolerance=self.tolerance,
+            margin=self.margin,
+        )
         self.iterations.append(self._solution.iterations)
         self._openings[: self._size] = self._solution.openings
         if self._pending:
@@ -240,9 +267,11 @@ class GridResponse:
             return [np.zeros(1, dtype=np.int64)]
         points = np.stack([i, j], axis=1).astype(np.float64)
         pairs = scipy.spatial.cKDTree(points).query_pairs(
-            2 * self.patch_radius + 1, p=np.inf, output_type="ndarray")
+            2 * self.patch_radius + 1, p=np.inf, output_type="ndarray"
+        )
         graph = scipy.sparse.coo_matrix(
-            (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(i.size, i.size))
+            (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(i.size, i.size)
+        )
         count, labels = scipy.sparse.csgraph.connected_components(graph, directed=False)
         order = np.argsort(labels, kind="stable")
         return np.split(order, np.flatnonzero(np.diff(labels[order])) + 1)
@@ -255,10 +284,14 @@ class GridResponse:
         radius, reach = self.patch_radius, self.stress_radius
         patches = []
         for group in self._clusters(i, j):
-            lo_i, hi_i = max(int(i[group].min()) - radius, 0), min(int(i[group].max()) + radius,
-                                                                   nx - 1)
-            lo_j, hi_j = max(int(j[group].min()) - radius, 0), min(int(j[group].max()) + radius,
-                                                                   ny - 1)
+            lo_i, hi_i = (
+                max(int(i[group].min()) - radius, 0),
+                min(int(i[group].max()) + radius, nx - 1),
+            )
+            lo_j, hi_j = (
+                max(int(j[group].min()) - radius, 0),
+                min(int(j[group].max()) + radius, ny - 1),
+            )
             pi, pj = np.nonzero(self._broken[lo_i : hi_i + 1, lo_j : hi_j + 1])
             pi, pj = pi + lo_i, pj + lo_j
             if pi.min() < bi or pj.min() < bj or pi.max() >= bi + bx or pj.max() >= bj + by:
@@ -266,8 +299,9 @@ class GridResponse:
             patches.append(((lo_i, lo_j), (hi_i - lo_i + 1, hi_j - lo_j + 1), pi, pj))
         for (lo_i, lo_j), shape, pi, pj in patches:
             patch = self.grid.cell_index(pi, pj)
-            tractions = (self._solution.box_tractions[pi - bi, pj - bj]
-                         + self._local_tractions[patch])
+            tractions = (
+                self._solution.box_tractions[pi - bi, pj - bj] + self._local_tractions[patch]
+            )
             matrix = self._patch_matrix(pi, pj) if patch.size <= _DENSE_LIMIT else None
             if matrix is not None:
                 try:

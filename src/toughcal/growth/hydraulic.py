@@ -368,8 +368,13 @@ class _Run:
             initial.cells,
             0.0,
             0.0,
-            (settings.injection_rate * time, time, float(net_pressure[self.source]),
-             self.broken.size, False),
+            (
+                settings.injection_rate * time,
+                time,
+                float(net_pressure[self.source]),
+                self.broken.size,
+                False,
+            ),
         )
         self.state = _State(
             time, openings, net_pressure, float(initial.leaked_volume), self.broken.size, 1, 0, 0
@@ -399,8 +404,9 @@ class _Run:
         """
         position, neighbour = self.front_pairs
         ahead = (
-            np.bincount(position, self.broken.areas[neighbour] * net_pressure[neighbour],
-                        self.front.size)
+            np.bincount(
+                position, self.broken.areas[neighbour] * net_pressure[neighbour], self.front.size
+            )
             / self.front_weights
         )
         if self.settings.ahead_pressure == "fracture":
@@ -514,8 +520,9 @@ class _Run:
                     net_pressure=result.net_pressure,
                     leaked=state.leaked + result.leaked,
                 )
-                self._commit_step(new_state, step, result.newton_iterations,
-                                  result.linear_iterations)
+                self._commit_step(
+                    new_state, step, result.newton_iterations, result.linear_iterations
+                )
                 slope = (result.openings - state.openings) / step
                 new_excess = self._criterion(result.net_pressure, result.front_traction)[0]
                 excess_history[0] = excess_history[1]
@@ -656,9 +663,8 @@ class _Run:
         face_opening = 0.5 * (openings[a] + openings[c])
         conductivity = b.face_factor * face_opening**3 / self.settings.scaled_viscosity
         total = np.bincount(a, conductivity, b.size) + np.bincount(c, conductivity, b.size)
-        driving = (
-            np.bincount(a, conductivity * pressure[c], b.size)
-            + np.bincount(c, conductivity * pressure[a], b.size)
+        driving = np.bincount(a, conductivity * pressure[c], b.size) + np.bincount(
+            c, conductivity * pressure[a], b.size
         )
         index = np.flatnonzero(empty)
         k = total[index]

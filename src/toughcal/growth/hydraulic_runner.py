@@ -109,8 +109,9 @@ def resolve_hydraulic_spec(case: Case, spec: HydraulicRunSpec, reference=None) -
     return replace(spec, mesh=mesh)
 
 
-def cell_average(mesh, cells: np.ndarray, function: Callable[[np.ndarray], np.ndarray],
-                 levels: int = 4) -> np.ndarray:
+def cell_average(
+    mesh, cells: np.ndarray, function: Callable[[np.ndarray], np.ndarray], levels: int = 4
+) -> np.ndarray:
     """Mean of ``function(points (m, 2)) -> (m,)`` over each cell, by a composite rule: the
     cell is fanned into triangles from its centroid and each triangle split into levels^2 equal
     sub-triangles sampled at their centroids (exact for linear functions)."""
@@ -206,8 +207,7 @@ def reference_initial_state(
         grid = np.geomspace(time * 1e-12, time, 481)
         radii = np.asarray(reference.radius(grid), dtype=float)
         inside = distance > radii[0]
-        exposure[inside] = np.exp(np.interp(np.log(distance[inside]), np.log(radii),
-                                            np.log(grid)))
+        exposure[inside] = np.exp(np.interp(np.log(distance[inside]), np.log(radii), np.log(grid)))
         exposure = np.minimum(exposure, time)
     return HydraulicInitialState(
         cells=cells,

@@ -136,9 +136,11 @@ def _field_strength(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec)
     if run.ahead_pressure == "fracture" and np.any(strength <= 0.0):
         bad = int(np.flatnonzero(strength <= 0.0)[0])
         raise InputError(
-            "strength_field", f"{spec.field_path}: element {bad}",
+            "strength_field",
+            f"{spec.field_path}: element {bad}",
             "tensile_strength must be > 0 Pa in the fracture convention (a strength <= 0 breaks "
-            "at zero injected volume)", repr(float(strength[bad])),
+            "at zero injected volume)",
+            repr(float(strength[bad])),
         )
     return strength
 
@@ -251,8 +253,12 @@ def make_response(operator, kind: str, expected_broken: int, batch_tolerance: fl
         batched = batch_tolerance > 0.0
         if not batched:
             return GridResponse(operator, tolerance=1e-12)
-        return GridResponse(operator, tolerance=BATCHED_SOLVE_TOLERANCE, local_updates=True,
-                            level_budget=BATCHED_LEVEL_BUDGET)
+        return GridResponse(
+            operator,
+            tolerance=BATCHED_SOLVE_TOLERANCE,
+            local_updates=True,
+            level_budget=BATCHED_LEVEL_BUDGET,
+        )
     return IterativeResponse(operator)
 
 
@@ -264,8 +270,9 @@ def _expected_broken(mesh, case: Case, spec: ToughnessRunSpec) -> int:
 
 def _ddm_response(mesh, case: Case, spec: ToughnessRunSpec):
     operator = make_operator(mesh, plane_strain_modulus(case.rock))
-    return make_response(operator, spec.response, _expected_broken(mesh, case, spec),
-                         spec.batch_tolerance)
+    return make_response(
+        operator, spec.response, _expected_broken(mesh, case, spec), spec.batch_tolerance
+    )
 
 
 def mirror_symmetric_strength(mesh, strength: np.ndarray, injection_point) -> np.ndarray | None:
@@ -358,8 +365,14 @@ def run_toughness(
         "elasticity_model": spec.model,
     }
     return grow_toughness_dominated(
-        mesh, response, strength, settings, metadata=metadata, progress=progress,
-        checkpoint=checkpoint, checkpoint_interval=checkpoint_interval,
+        mesh,
+        response,
+        strength,
+        settings,
+        metadata=metadata,
+        progress=progress,
+        checkpoint=checkpoint,
+        checkpoint_interval=checkpoint_interval,
     )
 
 
@@ -370,7 +383,8 @@ def toughness_summary(history: GrowthHistory, case: Case) -> dict[str, Any]:
     time = history.final_time
     if not time > 0.0:
         raise InputError(
-            "tensile_strength", f"{history.n_events} events at zero injected volume",
+            "tensile_strength",
+            f"{history.n_events} events at zero injected volume",
             "must exceed -(confining_stress - pore_pressure) on the front in the pore convention "
             "(else the fracture breaks through without any fluid)",
         )

@@ -243,7 +243,8 @@ def _grow(
         # never negative, and a strength <= 0 would break it at zero injected volume.
         bad = int(np.flatnonzero(strength <= 0.0)[0])
         raise InputError(
-            "tensile_strength", f"cell {bad}: {strength[bad]!r}",
+            "tensile_strength",
+            f"cell {bad}: {strength[bad]!r}",
             "must be > 0 Pa in the fracture convention",
         )
     element_size = float(mesh.element_size)

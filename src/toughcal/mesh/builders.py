@@ -60,8 +60,9 @@ def _grid_mesh(element_size, domain_size, center, rotation, kind) -> Mesh:
             "domain_size / element_size", (size_x / d, size_y / d), "gives more than 5e7 cells"
         )
     cx, cy = _center(center)
-    axes = np.array([[math.cos(rotation), math.sin(rotation)],
-                     [-math.sin(rotation), math.cos(rotation)]])
+    axes = np.array(
+        [[math.cos(rotation), math.sin(rotation)], [-math.sin(rotation), math.cos(rotation)]]
+    )
     # Cell (i, j) centred at center + ((i - nx // 2) d, (j - ny // 2) d) in grid axes.
     origin_steps = np.array([-(nx // 2), -(ny // 2)], dtype=float) * d
     origin = np.array([cx, cy]) + origin_steps @ axes

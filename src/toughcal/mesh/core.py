@@ -465,8 +465,7 @@ def _check_overlaps(vertices, cells, corner_counts, centroids):
     radii = np.where(valid, np.linalg.norm(starts - centroids[:, None, :], axis=2), 0.0).max(1)
     if len(cells) < 2:
         return
-    pairs = cKDTree(centroids).query_pairs(float(radii.max()) * (1.0 + 1e-9),
-                                           output_type="ndarray")
+    pairs = cKDTree(centroids).query_pairs(float(radii.max()) * (1.0 + 1e-9), output_type="ndarray")
     if len(pairs) == 0:
         return
     owner = np.concatenate([pairs[:, 0], pairs[:, 1]])

@@ -101,7 +101,8 @@ def mesh_from_points_and_cells(
     if padded.max() >= len(points):
         bad = int(np.flatnonzero((padded >= len(points)).any(axis=1))[0])
         raise InputError(
-            f"mesh.cells[{bad}]", padded[bad][used_mask[bad]].tolist(),
+            f"mesh.cells[{bad}]",
+            padded[bad][used_mask[bad]].tolist(),
             f"vertex indices must be in [0, {len(points) - 1}]",
         )
     used = np.unique(padded[used_mask])
@@ -110,7 +111,8 @@ def mesh_from_points_and_cells(
     if np.any(bad_points):
         vertex = int(used[np.flatnonzero(bad_points)[0]])
         raise InputError(
-            f"mesh points[{vertex}]", points[vertex].tolist(),
+            f"mesh points[{vertex}]",
+            points[vertex].tolist(),
             f"coordinates must be finite and within +-{LENGTH_RANGE[1]:g} m "
             "(the range meshes support)",
         )
@@ -123,10 +125,14 @@ def mesh_from_points_and_cells(
         limit = tolerance * extent
         if off.max() > limit:
             bad_vertex = off > limit
-            bad = int(np.flatnonzero((bad_vertex[np.where(used_mask, padded, 0)] & used_mask)
-                                     .any(axis=1))[0])
+            bad = int(
+                np.flatnonzero(
+                    (bad_vertex[np.where(used_mask, padded, 0)] & used_mask).any(axis=1)
+                )[0]
+            )
             raise InputError(
-                f"mesh.cells[{bad}]", padded[bad][used_mask[bad]].tolist(),
+                f"mesh.cells[{bad}]",
+                padded[bad][used_mask[bad]].tolist(),
                 f"lies outside the fitted plane: vertices must be within {tolerance:g} of the "
                 f"mesh extent ({limit:.3g} m) of one plane",
                 f"largest out-of-plane distance {off.max():.6g} m",
@@ -169,8 +175,11 @@ def read_mesh(path, *, planarity_tolerance: float = 1e-6, file_format: str | Non
     # failure into an InputError.
     chatter = io.StringIO()
     try:
-        with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter), \
-                warnings.catch_warnings():
+        with (
+            contextlib.redirect_stdout(chatter),
+            contextlib.redirect_stderr(chatter),
+            warnings.catch_warnings(),
+        ):
             warnings.simplefilter("ignore")  # e.g. numpy overflow while sniffing a binary STL
             mesh_in = meshio.read(path, file_format=file_format)
     except (Exception, SystemExit) as error:  # meshio raises many types for unreadable files

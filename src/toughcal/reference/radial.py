@@ -728,9 +728,7 @@ def _transition_table(log_phi: float) -> _TransitionTable:
             memo = {}
 
             def solve_path(alpha, _previous, log_c=log_c, memo=memo):
-                z_path, evaluation = _solve_toughness_on_path(
-                    log_c, alpha, log_phi, memo.get("z")
-                )
+                z_path, evaluation = _solve_toughness_on_path(log_c, alpha, log_phi, memo.get("z"))
                 memo["z"] = z_path
                 return evaluation
 
@@ -909,8 +907,13 @@ class DontsovSolution(RadialSolution):
         log_time_evaluated = evaluated_at + self.log_transition_time
         e, k, q = self.plane_strain_modulus, self.scaled_toughness, self.injection_rate
         log_radius = 0.4 * (
-            math.log(q) + math.log(e) - math.log(k) + log_time_evaluated + log_k
-            - np.log(take["volume_integral"]) - _LOG_2PI
+            math.log(q)
+            + math.log(e)
+            - math.log(k)
+            + log_time_evaluated
+            + log_k
+            - np.log(take["volume_integral"])
+            - _LOG_2PI
         )
         log_opening_tip = math.log(k) - math.log(e) + 0.5 * log_radius - log_k  # w_a(R)
         log_opening = log_opening_tip - take["shape_exponent"] * _LOG_2
@@ -947,9 +950,12 @@ class DontsovSolution(RadialSolution):
         radius = np.exp(points.log_radius)
         parameters = points.parameters
         scale = self.plane_strain_modulus * np.exp(points.log_opening_centre - points.log_radius)
-        pressure = scale * _dontsov_pressure_shape(
-            parameters.tip_exponent, parameters.shape_exponent, np.array([PRESSURE_SAMPLE_RHO])
-        )[:, 0]
+        pressure = (
+            scale
+            * _dontsov_pressure_shape(
+                parameters.tip_exponent, parameters.shape_exponent, np.array([PRESSURE_SAMPLE_RHO])
+            )[:, 0]
+        )
         return RadialState(
             time=t,
             tau=parameters.tau,
@@ -996,9 +1002,7 @@ class DontsovSolution(RadialSolution):
         out = np.empty((t.size, rho.size))
         interior = (rho > 0.0) & (rho < 1.0)
         if np.any(interior):
-            out[:, interior] = scale[:, None] * _dontsov_pressure_shape(
-                delta, lam, rho[interior]
-            )
+            out[:, interior] = scale[:, None] * _dontsov_pressure_shape(delta, lam, rho[interior])
         out[:, rho <= 0.0] = np.inf
         out[:, rho >= 1.0] = -np.inf
         return out
@@ -1019,9 +1023,8 @@ def _dontsov_pressure_shape(delta: np.ndarray, lam: np.ndarray, rho: np.ndarray)
         lm = lam[start : start + per_time, None, None]
 
         def slope(s, one_minus_s, d=d, lm=lm):
-            return (
-                np.exp((d - 1.0) * np.log(one_minus_s) + (lm - 1.0) * np.log1p(s))
-                * (lm * one_minus_s - d * (1.0 + s))
+            return np.exp((d - 1.0) * np.log(one_minus_s) + (lm - 1.0) * np.log1p(s)) * (
+                lm * one_minus_s - d * (1.0 + s)
             )
 
         out[start : start + per_time] = net_pressure_from_opening_slope(rho, slope)

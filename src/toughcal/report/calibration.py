@@ -72,12 +72,17 @@ def plot_radius_errors(table, windows, axes_fracture, axes_pore=None) -> None:
         values = _window_values(row["relation"])
         if row["ahead_pressure"] == "fracture":
             axes_fracture.plot(
-                centres, values, "o-", color=_BLOCK_COLOURS.get(family, "C3") if blocks else "C0",
+                centres,
+                values,
+                "o-",
+                color=_BLOCK_COLOURS.get(family, "C3") if blocks else "C0",
                 label=f"{prefix}calibrated relation",
             )
             if "uniform_a1" in row:
                 axes_fracture.plot(
-                    centres, _window_values(row["uniform_a1"]), "s--",
+                    centres,
+                    _window_values(row["uniform_a1"]),
+                    "s--",
                     color=_BLOCK_COLOURS.get(family, "C3") if blocks else "k",
                     label=f"{prefix}a = 1",
                 )

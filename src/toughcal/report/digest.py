@@ -64,7 +64,9 @@ def load_history(path: str | Path):
             kind = str(archive["history_kind"]) if "history_kind" in archive.files else ""
     except Exception as error:  # a damaged archive raises many kinds of error (zip, zlib, ...)
         raise InputError(
-            "history", str(path), "must be a toughcal history .npz file",
+            "history",
+            str(path),
+            "must be a toughcal history .npz file",
             f"{type(error).__name__}: {error}",
         ) from None
     if kind == "hydraulic":
@@ -151,9 +153,7 @@ def _summary_of(history, case, kind: str) -> dict[str, Any]:
     model = fluid_model()
     if model is not None and hasattr(history, "step_time"):
         return model["hydraulic_summary"](history, case)
-    raise InputError(
-        "history", "fluid-driven", "needs toughcal.growth.hydraulic to be summarised"
-    )
+    raise InputError("history", "fluid-driven", "needs toughcal.growth.hydraulic to be summarised")
 
 
 def growth_digest(history, case=None, *, label: str = "") -> dict[str, Any]:
@@ -168,9 +168,7 @@ def growth_digest(history, case=None, *, label: str = "") -> dict[str, Any]:
     sectors = history.apparent_toughness_by_sector(APPARENT_TOUGHNESS_MINIMUM_CELLS * d)
     filled = sectors > 0
     apparent = np.where(filled, sectors / toughness, np.nan)
-    spread = (
-        float(np.nanmax(apparent) / np.nanmin(apparent) - 1.0) if filled.sum() > 1 else None
-    )
+    spread = float(np.nanmax(apparent) / np.nanmin(apparent) - 1.0) if filled.sum() > 1 else None
     metadata = history.metadata
     strength = metadata.get("strength", {})
     digest: dict[str, Any] = {

@@ -404,12 +404,14 @@ def figure_calibration_errors(table, windows, path: str | Path) -> Path:
 
     pore = any(row.get("ahead_pressure") == "pore" for row in table)
     figure, axes = plt.subplots(
-        1, 2 if pore else 1, figsize=(11.5 if pore else 6.5, 4.4), squeeze=False,
+        1,
+        2 if pore else 1,
+        figsize=(11.5 if pore else 6.5, 4.4),
+        squeeze=False,
         layout="constrained",
     )
     plot_radius_errors(table, windows, axes[0][0], axes[0][1] if pore else None)
-    figure.suptitle("radius error against the K vertex by window of R/d (square grid)",
-                    fontsize=10)
+    figure.suptitle("radius error against the K vertex by window of R/d (square grid)", fontsize=10)
     return save_figure(figure, path)
 
 

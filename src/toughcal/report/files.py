@@ -104,13 +104,14 @@ def read_sweep_records(path: str | Path) -> list[dict[str, Any]]:
         with SweepStore(path, readonly=True) as store:
             try:
                 return [
-                    {"parameters": r["parameters"], "status": r["status"],
-                     "results": r["results"]}
+                    {"parameters": r["parameters"], "status": r["status"], "results": r["results"]}
                     for r in store.records()
                 ]
             except (sqlite3.DatabaseError, ValueError) as error:  # damaged pages or records
                 raise InputError(
-                    "sweep store", str(path), "must be a readable toughcal sweep store",
+                    "sweep store",
+                    str(path),
+                    "must be a readable toughcal sweep store",
                     f"{type(error).__name__}: {error}",
                 ) from None
     if suffix == ".parquet":

@@ -170,7 +170,7 @@ def render_html(title: str, subtitle: str, sections: list[Section], footer: str 
         body.extend(_render_block(kind, item) for kind, item in section.blocks)
         body.append("</section>")
     return (
-        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
         '<meta name="viewport" content="width=device-width, initial-scale=1">\n'
         '<link rel="icon" href="data:,">\n'
         f"<title>{_text(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n"

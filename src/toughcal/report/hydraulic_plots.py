@@ -29,8 +29,9 @@ def plot_hydraulic(history, case, path: str | Path) -> Path:
     front, radius, opening, pressure = axes.ravel()
     collection = plot_front(history, front, float(reference.radius(history.final_time)))
     figure.colorbar(collection, ax=front, label="break event")
-    front.set_title(f"front at t = {history.final_time:.4g} s (circularity "
-                    f"{history.circularity():.3f})")
+    front.set_title(
+        f"front at t = {history.final_time:.4g} s (circularity {history.circularity():.3f})"
+    )
     plot_radius_history(history, radius, reference.radius, label="model R_eq")
     grid = _reference_times(history)
     radius.plot(grid, KVertex(case).radius(grid), ":", color="0.5", label="K vertex")
@@ -78,14 +79,24 @@ def plot_profiles(history, case, path: str | Path) -> Path:
         colour = colours[index]
         left.plot(distance[broken], openings[broken] * 1e3, ".", ms=2, color=colour)
         radius = float(reference.radius(time))
-        left.plot(rho * radius, reference.opening(time, rho) * 1e3, "-", color=colour,
-                  label=f"t = {time:.3g} s")
+        left.plot(
+            rho * radius,
+            reference.opening(time, rho) * 1e3,
+            "-",
+            color=colour,
+            label=f"t = {time:.3g} s",
+        )
         if history.snapshot_net_pressures.shape[0] > index:
             pressures = history.snapshot_net_pressures[index]
             right.plot(distance[broken], pressures[broken] / 1e6, ".", ms=2, color=colour)
             inner = rho[rho > 0.02]
-            right.plot(inner * radius, reference.net_pressure(time, inner) / 1e6, "-",
-                       color=colour, label=f"t = {time:.3g} s")
+            right.plot(
+                inner * radius,
+                reference.net_pressure(time, inner) / 1e6,
+                "-",
+                color=colour,
+                label=f"t = {time:.3g} s",
+            )
     left.set_xlabel("r (m)")
     left.set_ylabel("opening (mm)")
     left.set_title("openings: model (dots), Dontsov (lines)")

@@ -39,7 +39,7 @@ def window_text(row: dict[str, Any]) -> str:
 def band_markup(mean: float, low: float, high: float) -> Markup:
     """A window error with its staircase band on a second, smaller line."""
     return Markup(
-        f"{100 * mean:+.2f} %<br><span class=\"band\">[{100 * low:+.1f}, {100 * high:+.1f}]</span>"
+        f'{100 * mean:+.2f} %<br><span class="band">[{100 * low:+.1f}, {100 * high:+.1f}]</span>'
     )
 
 

@@ -304,8 +304,7 @@ def study_pieces(
                         "snapshot_radii": list(plan.snapshot_radii),
                     },
                     depends=relation_dependency if rule != "uniform" else (),
-                    estimate=4.0
-                    * _toughness_estimate("square", plan.fluid_cells_for(case), 2.5),
+                    estimate=4.0 * _toughness_estimate("square", plan.fluid_cells_for(case), 2.5),
                     available=available,
                     note=note,
                     short_note="" if available else "needs the fluid-driven model",

@@ -334,9 +334,7 @@ def run_pieces(
                         for dep in state.piece.depends
                     ):
                         state.status = "blocked"
-                        missing = [
-                            dep for dep in state.piece.depends if not by_name[dep].done
-                        ]
+                        missing = [dep for dep in state.piece.depends if not by_name[dep].done]
                         state.error = f"needs {', '.join(missing)}"
                 ready = [
                     s
