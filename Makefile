@@ -20,9 +20,11 @@ demo: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check $(wildcard src tests benchmarks examples)
+	$(BIN)/ruff format --check $(wildcard src tests benchmarks examples)
 
 test: $(STAMP)
 	$(BIN)/ruff check $(wildcard src tests benchmarks examples)
+	$(BIN)/ruff format --check $(wildcard src tests benchmarks examples)
 	$(BIN)/python -m pytest -q
 
 test-slow: $(STAMP)
