@@ -18,7 +18,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from .materials import (
+from toughcal.materials import (
     Case,
     Fluid,
     Injection,
@@ -26,7 +26,7 @@ from .materials import (
     toughness_from_scaled,
     youngs_modulus_from_plane_strain,
 )
-from .validation import InputError, check_finite, check_in_range, check_positive
+from toughcal.validation import InputError, check_finite, check_in_range, check_positive
 
 __all__ = [
     "CASE_PARAMETERS",

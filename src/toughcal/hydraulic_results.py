@@ -37,8 +37,8 @@ from typing import Any
 
 import numpy as np
 
-from .results import GrowthHistory
-from .validation import InputError
+from toughcal.results import GrowthHistory
+from toughcal.validation import InputError
 
 __all__ = ["HYDRAULIC_SCHEMA_VERSION", "HydraulicHistory"]
 

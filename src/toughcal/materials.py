@@ -10,12 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from .validation import (
-    InputError,
-    check_in_range,
-    check_nonnegative,
-    check_positive,
-)
+from toughcal.validation import InputError, check_in_range, check_nonnegative, check_positive
 
 __all__ = [
     "Rock",

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .validation import InputError, SolverError
+from toughcal.validation import InputError, SolverError
 
 __all__ = [
     "SCHEMA_VERSION",

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .geometric_correction import geometric_factor
-from .results import atomic_write_bytes
-from .validation import InputError, check_positive
+from toughcal.geometric_correction import geometric_factor
+from toughcal.results import atomic_write_bytes
+from toughcal.validation import InputError, check_positive
 
 __all__ = [
     "STRENGTH_COLUMNS",
@@ -60,13 +60,13 @@ def strength_field(
     correction. In the pore convention the values may be negative (the honest strength of that
     convention).
     """
-    from .calibration.relation import load_relation, mesh_family
+    from toughcal.calibration.relation import load_relation, mesh_family
 
     relation = relation or load_relation()
     offsets = mesh.centroids - np.asarray(injection_point, dtype=float)
     distance = np.hypot(offsets[:, 0], offsets[:, 1])
     if corrected:
-        from .geometric_correction import corrected_strength
+        from toughcal.geometric_correction import corrected_strength
 
         return corrected_strength(
             mesh, rock, injection_point, ahead_pressure, relation, family=family

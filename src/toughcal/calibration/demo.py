@@ -12,7 +12,7 @@ from numbers import Integral
 
 import numpy as np
 
-from ..validation import InputError, check_positive
+from toughcal.validation import InputError, check_positive
 
 __all__ = ["demo_point"]
 

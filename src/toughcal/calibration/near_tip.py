@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ..validation import check_in_range
+from toughcal.validation import check_in_range
 
 __all__ = ["plane_strain_strip_influence", "next_element_factor"]
 

@@ -33,12 +33,17 @@ from typing import Any
 
 import numpy as np
 
-from ..geometric_correction import corrected_family
-from ..results import RADIUS_WINDOWS
-from ..validation import InputError
-from .fit import K_VERTEX_EXPONENT, fit_relation
-from .points import POINT_DEFAULTS
-from .relation import FamilyRelation, LinearFactor, StrengthRelation, inline_relation
+from toughcal.calibration.fit import K_VERTEX_EXPONENT, fit_relation
+from toughcal.calibration.points import POINT_DEFAULTS
+from toughcal.calibration.relation import (
+    FamilyRelation,
+    LinearFactor,
+    StrengthRelation,
+    inline_relation,
+)
+from toughcal.geometric_correction import corrected_family
+from toughcal.results import RADIUS_WINDOWS
+from toughcal.validation import InputError
 
 __all__ = [
     "CALIBRATION_MODELS",
@@ -538,7 +543,7 @@ def provenance(command: str) -> dict[str, Any]:
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         commit = ""
-    from .. import __version__
+    from toughcal import __version__
 
     return {
         "command": command,
@@ -569,10 +574,10 @@ def run_calibration(
     ``relation.json``, ``verification.json``, ``verification.md`` and the figures."""
     import json
 
-    from ..cli.common import to_jsonable
-    from ..results import atomic_write_bytes
-    from .store import SweepStore
-    from .sweep import ParameterGrid, run_sweep
+    from toughcal.calibration.store import SweepStore
+    from toughcal.calibration.sweep import ParameterGrid, run_sweep
+    from toughcal.cli.common import to_jsonable
+    from toughcal.results import atomic_write_bytes
 
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
@@ -616,7 +621,7 @@ def run_calibration(
         json.dumps(to_jsonable(table), indent=2, allow_nan=False).encode(),
     )
     atomic_write_bytes(output / "verification.md", verification_markdown(table, plan).encode())
-    from ..report.calibration import plot_calibration
+    from toughcal.report.calibration import plot_calibration
 
     plot_calibration(relation, pooled, fit_records, table, plan, output)
     return CalibrationResult(relation=relation, pooled=pooled, table=table)

@@ -21,11 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from ..materials import Case, Fluid, Injection, Rock, scaled_toughness
-from ..mesh.factory import MeshSpec
-from ..reference.radial import KVertex
-from ..validation import InputError, check_positive
-from .fit import level_ratios
+from toughcal.calibration.fit import level_ratios
+from toughcal.materials import Case, Fluid, Injection, Rock, scaled_toughness
+from toughcal.mesh.factory import MeshSpec
+from toughcal.reference.radial import KVertex
+from toughcal.validation import InputError, check_positive
 
 __all__ = ["BLOCK_PARAMETERS", "POINT_DEFAULTS", "growth_point", "point_case"]
 
@@ -82,7 +82,7 @@ def growth_point(parameters: dict[str, Any], progress=None) -> dict[str, Any]:
     """Run one calibration point; return JSON-compatible numbers (see module docstring).
 
     ``progress(fraction, info)`` is passed to the growth run (sweeps call without it)."""
-    from ..growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness
+    from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness
 
     unknown = sorted(set(parameters) - set(POINT_DEFAULTS))
     if unknown:

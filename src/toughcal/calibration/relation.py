@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import InputError, check_nonnegative, check_positive
+from toughcal.validation import InputError, check_nonnegative, check_positive
 
 __all__ = [
     "RELATION_FAMILIES",

@@ -44,7 +44,7 @@ from numbers import Integral, Real
 from pathlib import Path
 from urllib.parse import quote
 
-from ..validation import InputError
+from toughcal.validation import InputError
 
 __all__ = [
     "SCHEMA_VERSION",

@@ -55,14 +55,14 @@ from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..validation import InputError
-from .store import (
+from toughcal.calibration.store import (
     PointOutcome,
     SweepStore,
     canonical_parameters,
     point_key,
     results_json,
 )
+from toughcal.validation import InputError
 
 __all__ = [
     "ParameterGrid",

@@ -8,7 +8,7 @@ import signal
 import sys
 from pathlib import Path
 
-from ..validation import InputError
+from toughcal.validation import InputError
 
 __all__ = ["register"]
 
@@ -78,11 +78,11 @@ def run(args: argparse.Namespace) -> int:
     import json
     from dataclasses import replace
 
-    from ..calibration.pipeline import CalibrationPlan, run_calibration
-    from ..calibration.relation import load_relation, merge_relations, relation_data_path
-    from ..calibration.sweep import SweepInterrupted
-    from ..results import atomic_write_bytes
-    from .common import to_jsonable
+    from toughcal.calibration.pipeline import CalibrationPlan, run_calibration
+    from toughcal.calibration.relation import load_relation, merge_relations, relation_data_path
+    from toughcal.calibration.sweep import SweepInterrupted
+    from toughcal.cli.common import to_jsonable
+    from toughcal.results import atomic_write_bytes
 
     if args.workers < 0:
         raise InputError("workers", args.workers, "must be >= 0")
@@ -120,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"wrote {output / 'relation.json'}, {output / 'verification.md'} and figures")
     if args.install_relation:
-        from ..results import atomic_write_bytes
+        from toughcal.results import atomic_write_bytes
 
         target = relation_data_path()
         merged = merge_relations(load_relation(target), load_relation(output / "relation.json"))

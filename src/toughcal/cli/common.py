@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from ..cases import CASE_PARAMETERS, build_case, case_parameters
-from ..materials import Case
-from ..validation import InputError, SolverError
+from toughcal.cases import CASE_PARAMETERS, build_case, case_parameters
+from toughcal.materials import Case
+from toughcal.validation import InputError, SolverError
 
 __all__ = [
     "add_case_arguments",

@@ -11,7 +11,15 @@ import threading
 import time as clock
 from pathlib import Path
 
-from ..growth.runner import (
+from toughcal.cli.common import (
+    add_case_arguments,
+    parse_point,
+    print_json,
+    resolve_case,
+    to_jsonable,
+)
+from toughcal.cli.progress import ProgressReporter
+from toughcal.growth.runner import (
     MODELS,
     RESPONSE_KINDS,
     StrengthSpec,
@@ -19,11 +27,9 @@ from ..growth.runner import (
     run_toughness,
     toughness_summary,
 )
-from ..mesh.factory import MESH_FAMILIES, MeshSpec
-from ..results import atomic_write_bytes
-from ..validation import InputError, check_positive
-from .common import add_case_arguments, parse_point, print_json, resolve_case, to_jsonable
-from .progress import ProgressReporter
+from toughcal.mesh.factory import MESH_FAMILIES, MeshSpec
+from toughcal.results import atomic_write_bytes
+from toughcal.validation import InputError, check_positive
 
 __all__ = ["register", "add_grow_arguments", "run_spec_from_args"]
 
@@ -244,7 +250,7 @@ def _write_outputs(directory: Path, history, summary, case) -> None:
         directory / "summary.json",
         json.dumps(to_jsonable(summary, strict=True), indent=2, allow_nan=False).encode(),
     )
-    from ..report.plots import plot_growth
+    from toughcal.report.plots import plot_growth
 
     plot_growth(history, case, directory / "figure.png")
 
@@ -295,7 +301,7 @@ def _print_table(summary) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if getattr(args, "fluid", False):
-        from .grow_fluid import run_fluid
+        from toughcal.cli.grow_fluid import run_fluid
 
         return run_fluid(args)
     case = resolve_case(args)

@@ -14,12 +14,12 @@ import json
 import time as clock
 from pathlib import Path
 
-from ..growth.hydraulic_runner import HydraulicRunSpec, hydraulic_summary, run_hydraulic
-from ..results import atomic_write_bytes
-from ..validation import InputError, check_positive
-from .common import resolve_case, to_jsonable
-from .grow import finish_growth, run_spec_from_args, terminate_as_interrupt
-from .progress import ProgressReporter
+from toughcal.cli.common import resolve_case, to_jsonable
+from toughcal.cli.grow import finish_growth, run_spec_from_args, terminate_as_interrupt
+from toughcal.cli.progress import ProgressReporter
+from toughcal.growth.hydraulic_runner import HydraulicRunSpec, hydraulic_summary, run_hydraulic
+from toughcal.results import atomic_write_bytes
+from toughcal.validation import InputError, check_positive
 
 __all__ = ["run_fluid", "hydraulic_spec_from_args", "SNAPSHOT_FRACTIONS"]
 
@@ -45,7 +45,7 @@ def hydraulic_spec_from_args(args: argparse.Namespace, final_time: float) -> Hyd
 
 
 def _write_outputs(directory: Path, history, summary, case) -> None:
-    from ..report.hydraulic_plots import plot_hydraulic, plot_profiles
+    from toughcal.report.hydraulic_plots import plot_hydraulic, plot_profiles
 
     directory.mkdir(parents=True, exist_ok=True)
     history.save(directory / "history.npz")

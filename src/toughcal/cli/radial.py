@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from ..cases import case_as_parameters, case_parameters
-from ..materials import (
+from toughcal.cases import case_as_parameters, case_parameters
+from toughcal.cli.common import add_case_arguments, print_json, resolve_case
+from toughcal.materials import (
     Case,
     case_regime,
     log_dimensionless_time,
@@ -26,10 +27,9 @@ from ..materials import (
     scaled_toughness,
     scaled_viscosity,
 )
-from ..reference.radial import PRESSURE_SAMPLE_RHO, reference_solution
-from ..results import atomic_savefig
-from ..validation import InputError
-from .common import add_case_arguments, print_json, resolve_case
+from toughcal.reference.radial import PRESSURE_SAMPLE_RHO, reference_solution
+from toughcal.results import atomic_savefig
+from toughcal.validation import InputError
 
 __all__ = ["register", "run", "parse_times", "radial_summary"]
 

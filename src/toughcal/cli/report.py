@@ -28,7 +28,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..report.files import write_files_report
+    from toughcal.report.files import write_files_report
 
     summary = write_files_report(args.inputs, args.output)
     output = Path(args.output)

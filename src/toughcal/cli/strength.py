@@ -7,8 +7,8 @@ import math
 import sys
 from pathlib import Path
 
-from ..validation import InputError, check_positive
-from .common import add_case_arguments, print_json
+from toughcal.cli.common import add_case_arguments, print_json
+from toughcal.validation import InputError, check_positive
 
 __all__ = ["register", "scalar_strength"]
 
@@ -86,7 +86,7 @@ def register(subparsers) -> None:
 
 
 def _relation_and_family(args):
-    from ..calibration.relation import MODEL_FAMILIES, RELATION_FAMILIES, load_relation
+    from toughcal.calibration.relation import MODEL_FAMILIES, RELATION_FAMILIES, load_relation
 
     relation = load_relation(args.relation)
     model = getattr(args, "model", "ddm")
@@ -109,8 +109,8 @@ def _relation_and_family(args):
 def _case_values(args):
     """Toughness, confining stress, pore pressure and, with a full --case, its K-vertex radius."""
     if getattr(args, "case", None):
-        from ..reference.radial import KVertex
-        from .common import resolve_case
+        from toughcal.cli.common import resolve_case
+        from toughcal.reference.radial import KVertex
 
         case = resolve_case(args)
         rock = case.rock
@@ -122,7 +122,7 @@ def _case_values(args):
         )
     toughness = args.toughness
     if toughness is None and args.scaled_toughness is not None:
-        from ..materials import toughness_from_scaled
+        from toughcal.materials import toughness_from_scaled
 
         toughness = toughness_from_scaled(args.scaled_toughness)
     if toughness is None:
@@ -264,7 +264,7 @@ def _run_mesh(args: argparse.Namespace) -> int:
     if not Path(args.mesh).is_file():
         raise InputError("mesh", args.mesh, "must be a mesh family or an existing mesh file")
     try:
-        from ..export import mesh_strengths
+        from toughcal.export import mesh_strengths
     except ImportError:
         raise InputError(
             "mesh",

@@ -9,7 +9,7 @@ import sys
 import time as clock
 from pathlib import Path
 
-from ..validation import InputError
+from toughcal.validation import InputError
 
 __all__ = ["register"]
 
@@ -58,8 +58,8 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..study import StudyInterrupted, StudyPlan, copy_gallery, run_study
-    from ..study.display import format_duration, make_display
+    from toughcal.study import StudyInterrupted, StudyPlan, copy_gallery, run_study
+    from toughcal.study.display import format_duration, make_display
 
     if args.workers < 0:
         raise InputError("workers", args.workers, "must be >= 0 (0: in this process)")

@@ -1,6 +1,6 @@
 """Displacement-discontinuity elasticity of planar fractures: kernels, operators and solvers."""
 
-from .operators import (
+from toughcal.elasticity.operators import (
     DenseOperator,
     ElasticityOperator,
     GridOperator,
@@ -8,7 +8,7 @@ from .operators import (
     operator_kinds,
     register_operator,
 )
-from .precorrected import PrecorrectedFFTOperator
+from toughcal.elasticity.precorrected import PrecorrectedFFTOperator
 
 __all__ = [
     "ElasticityOperator",

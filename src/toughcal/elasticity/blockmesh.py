@@ -24,7 +24,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..validation import InputError, check_in_range, check_positive
+from toughcal.validation import InputError, check_in_range, check_positive
 
 __all__ = [
     "graded_coordinates",

@@ -58,15 +58,15 @@ import scipy.linalg
 import scipy.sparse as sparse
 import scipy.sparse.linalg as sparse_linalg
 
-from ..validation import InputError, SolverError, check_in_range, check_positive
-from .blockmesh import (
+from toughcal.elasticity.blockmesh import (
     BODY_DIAGONALS,
     block_tet_mesh,
     graded_coordinates,
     nested_dissection_order,
     node_grid_indices,
 )
-from .incremental import IncrementalLU
+from toughcal.elasticity.incremental import IncrementalLU
+from toughcal.validation import InputError, SolverError, check_in_range, check_positive
 
 __all__ = [
     "SYMMETRIES",
@@ -631,7 +631,7 @@ def pressurised_penny_openings(
 
 def _k_vertex_radius(case) -> float:
     """K-vertex radius (E' Q0 t/K')^(2/5) (3/(sqrt 2 pi))^(2/5) (PHYSICS.md section 2)."""
-    from ..materials import plane_strain_modulus, scaled_toughness
+    from toughcal.materials import plane_strain_modulus, scaled_toughness
 
     group = plane_strain_modulus(case.rock) * case.injection.injection_rate * case.time
     return (3.0 / (math.sqrt(2.0) * math.pi)) ** 0.4 * (group / scaled_toughness(case.rock)) ** 0.4
@@ -655,7 +655,7 @@ def build_block_response(
     must be ``"none"`` unless the injection point is the grid's central cell and the strength
     field is symmetric about its axes (the response raises ``SolverError`` otherwise).
     """
-    from ..materials import plane_strain_modulus
+    from toughcal.materials import plane_strain_modulus
 
     grid = getattr(mesh, "grid", None)
     if grid is None:

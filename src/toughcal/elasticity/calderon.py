@@ -44,9 +44,9 @@ from functools import lru_cache
 import numpy as np
 import scipy.fft
 
-from ..validation import InputError, check_positive
-from . import solvers
-from .operators import GridOperator
+from toughcal.elasticity import solvers
+from toughcal.elasticity.operators import GridOperator
+from toughcal.validation import InputError, check_positive
 
 __all__ = [
     "single_layer_square_factor",

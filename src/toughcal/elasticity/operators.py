@@ -27,10 +27,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..mesh.core import Mesh
-from ..validation import InputError, check_positive
-from . import kernels, solvers
-from .toeplitz import ToeplitzConvolver
+from toughcal.elasticity import kernels, solvers
+from toughcal.elasticity.toeplitz import ToeplitzConvolver
+from toughcal.mesh.core import Mesh
+from toughcal.validation import InputError, check_positive
 
 __all__ = [
     "ElasticityOperator",

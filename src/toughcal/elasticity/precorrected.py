@@ -47,11 +47,11 @@ import numpy as np
 import scipy.sparse
 import scipy.spatial
 
-from ..mesh.core import Mesh
-from ..validation import InputError, check_in_range, check_positive
-from . import kernels
-from .operators import ElasticityOperator, register_operator
-from .toeplitz import ToeplitzConvolver
+from toughcal.elasticity import kernels
+from toughcal.elasticity.operators import ElasticityOperator, register_operator
+from toughcal.elasticity.toeplitz import ToeplitzConvolver
+from toughcal.mesh.core import Mesh
+from toughcal.validation import InputError, check_in_range, check_positive
 
 __all__ = ["PrecorrectedFFTOperator", "lagrange_basis", "cell_quadrature"]
 
@@ -204,7 +204,7 @@ class PrecorrectedFFTOperator(ElasticityOperator):
 
     def _grid_pair_values(self, indptr, rows, cols, *, compiled: bool | None = None):
         """The grid's (far-field) approximation of G for near pairs (CSR order by rows)."""
-        from . import _compiled
+        from toughcal.elasticity import _compiled
 
         if _compiled.AVAILABLE if compiled is None else compiled:
             return _compiled.grid_near_values(

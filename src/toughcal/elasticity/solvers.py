@@ -16,7 +16,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse.linalg
 
-from ..validation import SolverError
+from toughcal.validation import SolverError
 
 __all__ = ["conjugate_gradient", "gmres", "direct_solve", "relative_residual"]
 

@@ -35,9 +35,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..mesh.core import LENGTH_RANGE, Mesh
-from ..mesh.io import mesh_from_points_and_cells, read_mesh
-from ..validation import InputError
+from toughcal.mesh.core import LENGTH_RANGE, Mesh
+from toughcal.mesh.io import mesh_from_points_and_cells, read_mesh
+from toughcal.validation import InputError
 
 __all__ = ["read_fracture_mesh", "read_csv_mesh", "CSV_REQUIRED_COLUMNS"]
 

@@ -19,10 +19,10 @@ import types
 
 import numpy as np
 
-from ..geometric_correction import containing_cell, distance_from_injection, geometric_factor
-from ..validation import InputError
-from .fracture_mesh import read_fracture_mesh
-from .outputs import output_paths, write_strength_outputs
+from toughcal.export.fracture_mesh import read_fracture_mesh
+from toughcal.export.outputs import output_paths, write_strength_outputs
+from toughcal.geometric_correction import containing_cell, distance_from_injection, geometric_factor
+from toughcal.validation import InputError
 
 __all__ = ["run", "parse_injection_point", "mesh_strength_document"]
 
@@ -60,7 +60,7 @@ def parse_injection_point(text, mesh) -> tuple[float, float]:
 
 
 def _rock(args):
-    from ..cli.strength import _case_values
+    from toughcal.cli.strength import _case_values
 
     toughness, confining, pore, _ = _case_values(args)
     return types.SimpleNamespace(
@@ -70,7 +70,7 @@ def _rock(args):
 
 def mesh_strength_document(mesh, ids, point, rock, rule, ahead_pressure, relation):
     """(strength, geometric factor, distance, summary) for a mesh and an injection point."""
-    from ..strength import strength_field
+    from toughcal.strength import strength_field
 
     cell = containing_cell(mesh, point)
     strength = strength_field(
@@ -98,8 +98,8 @@ def mesh_strength_document(mesh, ids, point, rock, rule, ahead_pressure, relatio
 
 def run(args: argparse.Namespace, point=None) -> int:
     """The CLI handler of the mesh mode (``point`` is ignored: the text is parsed here)."""
-    from ..calibration.relation import load_relation
-    from ..cli.common import print_json
+    from toughcal.calibration.relation import load_relation
+    from toughcal.cli.common import print_json
 
     if not args.output:
         raise InputError("output", None, "is required with --mesh FILE: give --output FILE.csv")

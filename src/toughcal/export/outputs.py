@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
-from ..strength import strength_csv_text
-from ..validation import InputError
+from toughcal import __version__
+from toughcal.strength import strength_csv_text
+from toughcal.validation import InputError
 
 __all__ = [
     "output_paths",

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack, solve_triangular
 
-from ..validation import SolverError
+from toughcal.validation import SolverError
 
 __all__ = ["BorderedLU"]
 

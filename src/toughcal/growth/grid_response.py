@@ -34,8 +34,8 @@ import scipy.sparse
 import scipy.sparse.csgraph
 import scipy.spatial
 
-from ..elasticity.calderon import CalderonGridSolver, _EvenConvolver
-from ..validation import InputError, SolverError, check_positive
+from toughcal.elasticity.calderon import CalderonGridSolver, _EvenConvolver
+from toughcal.validation import InputError, SolverError, check_positive
 
 __all__ = ["GridResponse"]
 

@@ -84,11 +84,11 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from ..hydraulic_results import HydraulicHistory
-from ..results import equivalent_radius
-from ..validation import InputError, SolverError, check_nonnegative, check_positive
-from .hydraulic_solver import BrokenSet, NewtonSolver, StepFailure
-from .toughness import boundary_cells, check_loading_and_stop, check_strength_field
+from toughcal.growth.hydraulic_solver import BrokenSet, NewtonSolver, StepFailure
+from toughcal.growth.toughness import boundary_cells, check_loading_and_stop, check_strength_field
+from toughcal.hydraulic_results import HydraulicHistory
+from toughcal.results import equivalent_radius
+from toughcal.validation import InputError, SolverError, check_nonnegative, check_positive
 
 __all__ = [
     "HydraulicGrowthSettings",

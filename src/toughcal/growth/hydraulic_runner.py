@@ -16,21 +16,21 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq
 
-from ..elasticity import make_operator
-from ..hydraulic_results import HydraulicHistory
-from ..materials import (
+from toughcal.elasticity import make_operator
+from toughcal.growth.hydraulic import HydraulicGrowthSettings, HydraulicInitialState, grow_hydraulic
+from toughcal.growth.runner import _STRENGTH_BUILDERS, StrengthSpec, run_metadata
+from toughcal.growth.toughness import AHEAD_PRESSURE_CONVENTIONS, initial_broken_disc
+from toughcal.hydraulic_results import HydraulicHistory
+from toughcal.materials import (
     Case,
     dimensionless_time,
     plane_strain_modulus,
     scaled_leak_off,
     scaled_viscosity,
 )
-from ..mesh.factory import MeshSpec, build_mesh
-from ..reference.radial import DontsovSolution, KVertex, MVertex
-from ..validation import InputError, check_positive
-from .hydraulic import HydraulicGrowthSettings, HydraulicInitialState, grow_hydraulic
-from .runner import _STRENGTH_BUILDERS, StrengthSpec, run_metadata
-from .toughness import AHEAD_PRESSURE_CONVENTIONS, initial_broken_disc
+from toughcal.mesh.factory import MeshSpec, build_mesh
+from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
+from toughcal.validation import InputError, check_positive
 
 __all__ = [
     "HydraulicRunSpec",

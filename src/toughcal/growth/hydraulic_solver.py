@@ -18,13 +18,13 @@ import scipy.fft
 import scipy.linalg
 import scipy.sparse
 
-from ..elasticity.toeplitz import box_kernel_transform
-from ..validation import SolverError
-from .bordered_lu import BorderedLU
-from .krylov import right_preconditioned_gmres
+from toughcal.elasticity.toeplitz import box_kernel_transform
+from toughcal.growth.bordered_lu import BorderedLU
+from toughcal.growth.krylov import right_preconditioned_gmres
+from toughcal.validation import SolverError
 
 if TYPE_CHECKING:  # pragma: no cover - typing only (the driver imports this module)
-    from .hydraulic import HydraulicGrowthSettings
+    from toughcal.growth.hydraulic import HydraulicGrowthSettings
 
 __all__ = [
     "NEGATIVE_OPENING",

@@ -30,9 +30,10 @@ from typing import Any
 
 import numpy as np
 
-from ..results import GrowthHistory, equivalent_radius
-from ..threads import single_threaded
-from ..validation import (
+from toughcal.growth.response import ElasticResponse
+from toughcal.results import GrowthHistory, equivalent_radius
+from toughcal.threads import single_threaded
+from toughcal.validation import (
     InputError,
     SolverError,
     check_choice,
@@ -42,7 +43,6 @@ from ..validation import (
     check_nonnegative,
     check_positive,
 )
-from .response import ElasticResponse
 
 __all__ = [
     "AHEAD_PRESSURE_CONVENTIONS",

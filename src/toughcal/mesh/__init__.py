@@ -1,9 +1,9 @@
 """Planar fracture meshes: the :class:`Mesh` dataclass, its builders and the meshio reader."""
 
-from .builders import grid_cell_count, perturbed_grid, rotated_grid, square_grid
-from .core import MESH_KINDS, GridInfo, Mesh, PlaneTransform
-from .io import fit_plane, mesh_from_points_and_cells, read_mesh
-from .unstructured import TRIANGLE_BACKENDS, triangle_mesh, voronoi_mesh
+from toughcal.mesh.builders import grid_cell_count, perturbed_grid, rotated_grid, square_grid
+from toughcal.mesh.core import MESH_KINDS, GridInfo, Mesh, PlaneTransform
+from toughcal.mesh.io import fit_plane, mesh_from_points_and_cells, read_mesh
+from toughcal.mesh.unstructured import TRIANGLE_BACKENDS, triangle_mesh, voronoi_mesh
 
 __all__ = [
     "Mesh",

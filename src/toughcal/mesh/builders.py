@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from ..validation import InputError, check_finite, check_in_range
-from .core import GridInfo, Mesh, check_length
+from toughcal.mesh.core import GridInfo, Mesh, check_length
+from toughcal.validation import InputError, check_finite, check_in_range
 
 __all__ = ["square_grid", "rotated_grid", "perturbed_grid", "grid_cell_count"]
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..validation import (
+from toughcal.validation import (
     InputError,
     check_choice,
     check_finite,

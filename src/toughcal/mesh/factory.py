@@ -12,11 +12,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..validation import InputError, check_in_range, check_integer, check_positive
-from .builders import perturbed_grid, rotated_grid, square_grid
-from .core import Mesh
-from .io import read_mesh
-from .unstructured import triangle_mesh, voronoi_mesh
+from toughcal.mesh.builders import perturbed_grid, rotated_grid, square_grid
+from toughcal.mesh.core import Mesh
+from toughcal.mesh.io import read_mesh
+from toughcal.mesh.unstructured import triangle_mesh, voronoi_mesh
+from toughcal.validation import InputError, check_in_range, check_integer, check_positive
 
 __all__ = ["MeshSpec", "MESH_FAMILIES", "build_mesh"]
 
@@ -95,7 +95,7 @@ def build_mesh(spec: MeshSpec, center: tuple[float, float] = (0.0, 0.0)) -> Mesh
     (generated families) or anywhere inside it (files)."""
     if spec.is_file:
         if Path(spec.kind).suffix.lower() == ".csv":  # the element-table layout of the export
-            from ..export.fracture_mesh import read_csv_mesh
+            from toughcal.export.fracture_mesh import read_csv_mesh
 
             return read_csv_mesh(spec.kind)[0]
         return read_mesh(spec.kind)

@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..validation import InputError, check_positive
-from .core import LENGTH_RANGE, Mesh, PlaneTransform
+from toughcal.mesh.core import LENGTH_RANGE, Mesh, PlaneTransform
+from toughcal.validation import InputError, check_positive
 
 __all__ = ["read_mesh", "fit_plane", "mesh_from_points_and_cells"]
 

@@ -33,9 +33,9 @@ import scipy.sparse
 import scipy.sparse.csgraph
 import scipy.spatial
 
-from ..validation import InputError, check_choice, check_in_range
-from .builders import _center, _domain_sizes
-from .core import Mesh, check_length
+from toughcal.mesh.builders import _center, _domain_sizes
+from toughcal.mesh.core import Mesh, check_length
+from toughcal.validation import InputError, check_choice, check_in_range
 
 __all__ = ["triangle_mesh", "voronoi_mesh", "TRIANGLE_BACKENDS"]
 

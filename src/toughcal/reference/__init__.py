@@ -1,14 +1,14 @@
 """Reference solutions: the radial hydraulic fracture (vertices and Dontsov 2016) and the static
 penny crack (Sneddon). Functions of time and position, never of a mesh."""
 
-from .penny import (
+from toughcal.reference.penny import (
     penny_net_pressure_for_toughness,
     penny_normal_stress_ahead,
     penny_opening,
     penny_stress_intensity,
     penny_volume,
 )
-from .radial import (
+from toughcal.reference.radial import (
     PRESSURE_SAMPLE_RHO,
     REFERENCE_SOLUTIONS,
     DontsovParameters,

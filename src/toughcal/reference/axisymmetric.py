@@ -29,7 +29,7 @@ from functools import lru_cache
 import numpy as np
 from scipy import special
 
-from ..validation import InputError
+from toughcal.validation import InputError
 
 __all__ = ["tanh_sinh_rule", "ring_kernel", "net_pressure_from_opening_slope"]
 

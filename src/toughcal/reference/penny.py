@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..validation import InputError
+from toughcal.validation import InputError
 
 __all__ = [
     "penny_opening",

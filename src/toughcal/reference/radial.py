@@ -26,7 +26,7 @@ import numpy as np
 from scipy import special
 from scipy.interpolate import CubicSpline
 
-from ..materials import (
+from toughcal.materials import (
     Case,
     log_leak_off_parameter,
     log_transition_time,
@@ -35,9 +35,9 @@ from ..materials import (
     scaled_toughness,
     scaled_viscosity,
 )
-from ..validation import InputError, SolverError
-from .axisymmetric import net_pressure_from_opening_slope
-from .tip import tip_function
+from toughcal.reference.axisymmetric import net_pressure_from_opening_slope
+from toughcal.reference.tip import tip_function
+from toughcal.validation import InputError, SolverError
 
 __all__ = [
     "PRESSURE_SAMPLE_RHO",

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..validation import InputError
+from toughcal.validation import InputError
 
 __all__ = [
     "APPARENT_TOUGHNESS_MINIMUM_CELLS",
@@ -56,7 +56,7 @@ def fluid_model() -> dict[str, Any] | None:
 def load_history(path: str | Path):
     """A saved history: fluid-driven ones as ``HydraulicHistory`` when that model is installed,
     everything else (and fluid-driven files without it) as :class:`GrowthHistory`."""
-    from ..results import GrowthHistory
+    from toughcal.results import GrowthHistory
 
     path = Path(path)
     try:
@@ -71,7 +71,7 @@ def load_history(path: str | Path):
         ) from None
     if kind == "hydraulic":
         try:
-            from ..hydraulic_results import HydraulicHistory
+            from toughcal.hydraulic_results import HydraulicHistory
         except ModuleNotFoundError:
             return GrowthHistory.load(path)
         return HydraulicHistory.load(path)
@@ -80,7 +80,7 @@ def load_history(path: str | Path):
 
 def history_case(history):
     """The case a history was run on (from its metadata)."""
-    from ..cases import build_case
+    from toughcal.cases import build_case
 
     parameters = history.metadata.get("case_parameters")
     if not parameters:
@@ -138,7 +138,7 @@ def binned_profile(distance: np.ndarray, values: np.ndarray, width: float) -> di
 
 
 def _reference_of(history, case):
-    from ..reference.radial import DontsovSolution, KVertex
+    from toughcal.reference.radial import DontsovSolution, KVertex
 
     if history.metadata.get("model") == "hydraulic":
         return "dontsov", DontsovSolution(case)
@@ -147,7 +147,7 @@ def _reference_of(history, case):
 
 def _summary_of(history, case, kind: str) -> dict[str, Any]:
     if kind == "k_vertex":
-        from ..growth.runner import toughness_summary
+        from toughcal.growth.runner import toughness_summary
 
         return toughness_summary(history, case)
     model = fluid_model()

@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .plots import plot_front  # noqa: E402
+from toughcal.report.plots import plot_front  # noqa: E402
 
 __all__ = [
     "RULE_COLOURS",
@@ -65,7 +65,7 @@ def _plain_log_axis(axis) -> None:
 
 
 def save_figure(figure, path: str | Path) -> Path:
-    from ..results import atomic_savefig
+    from toughcal.results import atomic_savefig
 
     path = atomic_savefig(figure, path, dpi=DPI)  # a killed report never leaves half a PNG
     plt.close(figure)
@@ -375,7 +375,7 @@ def figure_calibration_factor(relation, pooled, path: str | Path, extra_relation
     """a against d/r: the factor that centres each break level of the a = 1 runs on the K vertex
     (dots) and the fitted relation per mesh family (lines); ``extra_relations`` = [(label,
     relation)] adds other relations dashed (e.g. the packaged one beside this run's fit)."""
-    from .calibration import plot_strength_factor
+    from toughcal.report.calibration import plot_strength_factor
 
     figure, axes = plt.subplots(figsize=(7.0, 4.6), layout="constrained")
     plot_strength_factor(relation, pooled, axes)
@@ -400,7 +400,7 @@ def figure_calibration_factor(relation, pooled, path: str | Path, extra_relation
 
 def figure_calibration_errors(table, windows, path: str | Path) -> Path:
     """Radius error against the K vertex by window of R/d: a = 1, best constant a, relation."""
-    from .calibration import plot_radius_errors
+    from toughcal.report.calibration import plot_radius_errors
 
     pore = any(row.get("ahead_pressure") == "pore" for row in table)
     figure, axes = plt.subplots(

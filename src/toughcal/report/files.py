@@ -20,10 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from ..results import RADIUS_WINDOWS, atomic_write_bytes
-from ..validation import InputError
-from .digest import growth_digest, load_history
-from .figures import (
+from toughcal.report.digest import growth_digest, load_history
+from toughcal.report.figures import (
     figure_apparent_toughness,
     figure_calibration_errors,
     figure_calibration_factor,
@@ -33,14 +31,16 @@ from .figures import (
     figure_radius,
     rule_label,
 )
-from .html import Cell, Figure, Markup, Section, Table, render_html
-from .tables import (
+from toughcal.report.html import Cell, Figure, Markup, Section, Table, render_html
+from toughcal.report.tables import (
     fluid_table,
     toughness_table,
     verification_table_html,
     window_table,
 )
-from .vtu import write_history_vtu
+from toughcal.report.vtu import write_history_vtu
+from toughcal.results import RADIUS_WINDOWS, atomic_write_bytes
+from toughcal.validation import InputError
 
 __all__ = ["SWEEP_SUFFIXES", "read_sweep_records", "write_files_report"]
 
@@ -99,7 +99,7 @@ def read_sweep_records(path: str | Path) -> list[dict[str, Any]]:
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix in (".sqlite", ".db"):
-        from ..calibration.store import SweepStore
+        from toughcal.calibration.store import SweepStore
 
         with SweepStore(path, readonly=True) as store:
             try:
@@ -272,8 +272,8 @@ class _FilesReport:
         self.sections.append(section)
 
     def sweeps(self, paths: list[Path]) -> None:
-        from ..calibration.pipeline import CalibrationPlan, fit_from_rows, verification_table
-        from ..calibration.points import POINT_DEFAULTS
+        from toughcal.calibration.pipeline import CalibrationPlan, fit_from_rows, verification_table
+        from toughcal.calibration.points import POINT_DEFAULTS
 
         for index, path in enumerate(paths):
             records = read_sweep_records(path)
@@ -392,7 +392,7 @@ def _short(value: Any) -> str:
 
 def write_files_report(inputs: list[str | Path], output: str | Path) -> dict[str, Any]:
     """Write ``index.html``, ``summary.json``, ``figures/`` and ``vtu/`` for the inputs."""
-    from ..cli.common import to_jsonable
+    from toughcal.cli.common import to_jsonable
 
     if not inputs:
         raise InputError("inputs", inputs, "give at least one history (.npz) or sweep")

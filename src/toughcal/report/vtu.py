@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..results import _default_file_mode
+from toughcal.results import _default_file_mode
 
 __all__ = ["history_cell_data", "write_history_vtu"]
 

@@ -22,9 +22,9 @@ import time as clock
 from pathlib import Path
 from typing import Any
 
-from ..validation import InputError
-from .plan import Piece, StudyPlan, study_pieces
-from .scheduler import PieceState, StudyInterrupted, run_pieces
+from toughcal.study.plan import Piece, StudyPlan, study_pieces
+from toughcal.study.scheduler import PieceState, StudyInterrupted, run_pieces
+from toughcal.validation import InputError
 
 __all__ = [
     "Piece",
@@ -39,7 +39,7 @@ __all__ = [
 
 def plan_pieces(plan: StudyPlan) -> tuple[list[Piece], dict[str, Any]]:
     """The pieces of ``plan`` for this version of toughcal, and what the probes found."""
-    from .pieces import correction_status, fluid_status, relation_status
+    from toughcal.study.pieces import correction_status, fluid_status, relation_status
 
     source, relation_note = relation_status()
     correction = correction_status()
@@ -72,7 +72,7 @@ def copy_gallery(output: str | Path, gallery: str | Path) -> list[Path]:
     PNGs (a third of the size, for the repository)."""
     from PIL import Image
 
-    from .report import GALLERY_FIGURES
+    from toughcal.study.report import GALLERY_FIGURES
 
     output, gallery = Path(output), Path(gallery)
     gallery.mkdir(parents=True, exist_ok=True)
@@ -103,9 +103,9 @@ def run_study(
     records are on disk either way). Raises :class:`StudyInterrupted` on SIGINT/SIGTERM
     (finished pieces are kept; running the same study again resumes).
     """
-    from ..calibration.pipeline import provenance
-    from .pieces import code_fingerprint
-    from .report import assemble_report
+    from toughcal.calibration.pipeline import provenance
+    from toughcal.study.pieces import code_fingerprint
+    from toughcal.study.report import assemble_report
 
     if not isinstance(workers, int) or workers < 0:
         raise InputError("workers", workers, "must be an integer >= 0 (0: in this process)")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 import time as clock
 
-from .scheduler import PieceState, _speed, estimate_remaining, piece_remaining
+from toughcal.study.scheduler import PieceState, _speed, estimate_remaining, piece_remaining
 
 __all__ = ["LiveTableDisplay", "LineDisplay", "SilentDisplay", "make_display", "format_duration"]
 

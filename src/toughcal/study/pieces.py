@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from ..cases import BUILTIN_CASES, build_case
-from ..materials import Case
-from ..report.digest import fluid_model
-from ..validation import InputError
-from .plan import RELATION_FROM_STUDY, RELATION_PACKAGED
+from toughcal.cases import BUILTIN_CASES, build_case
+from toughcal.materials import Case
+from toughcal.report.digest import fluid_model
+from toughcal.study.plan import RELATION_FROM_STUDY, RELATION_PACKAGED
+from toughcal.validation import InputError
 
 __all__ = [
     "PIECE_FUNCTIONS",
@@ -103,7 +103,7 @@ def code_fingerprint() -> str:
 def relation_status() -> tuple[str, str]:
     """(``@packaged`` or ``@study``, why): the packaged relation is used when it is there and
     covers the square and triangle families, otherwise the study fits its own."""
-    from ..calibration.relation import load_relation
+    from toughcal.calibration.relation import load_relation
 
     try:
         relation = load_relation()
@@ -128,10 +128,10 @@ def correction_status() -> tuple[bool, str]:
     Probed on a 9 x 9 grid with a made-up relation (the probe's numbers are thrown away): the
     version without the correction refuses it with ``InputError("strength", "corrected", ...)``.
     """
-    from ..calibration.relation import FamilyRelation, LinearFactor, StrengthRelation
-    from ..materials import Rock
-    from ..mesh.builders import square_grid
-    from ..strength import strength_field
+    from toughcal.calibration.relation import FamilyRelation, LinearFactor, StrengthRelation
+    from toughcal.materials import Rock
+    from toughcal.mesh.builders import square_grid
+    from toughcal.strength import strength_field
 
     families = {
         family: FamilyRelation(family, LinearFactor(0.8, 0.5), LinearFactor(1.0, 0.0), {})
@@ -175,8 +175,8 @@ def _solution_fields(solution, time: float) -> dict[str, float]:
 
 def reference_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """The reference solutions of each case: final-time fields, R(t), w(rho) and p(rho)."""
-    from ..materials import case_regime, dimensionless_time, transition_time
-    from ..reference.radial import DontsovSolution, KVertex, MVertex
+    from toughcal.materials import case_regime, dimensionless_time, transition_time
+    from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
 
     cases = {}
     count = len(parameters["cases"])
@@ -226,8 +226,8 @@ def _snapshot_times(reference, final_time: float, fractions) -> tuple[float, ...
 def _mesh_and_strength(parameters: dict[str, Any], radius: float, context: PieceContext) -> dict:
     """The ``mesh`` and ``strength`` specs of a growth piece: ``cells`` elements across the
     reference radius, the domain ``domain_factor`` radii wide, the piece's strength rule."""
-    from ..growth.runner import StrengthSpec
-    from ..mesh.factory import MeshSpec
+    from toughcal.growth.runner import StrengthSpec
+    from toughcal.mesh.factory import MeshSpec
 
     return {
         "mesh": MeshSpec(
@@ -245,9 +245,9 @@ def _mesh_and_strength(parameters: dict[str, Any], radius: float, context: Piece
 
 def toughness_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """The toughness-dominated model on a case (K vertex as the reference)."""
-    from ..cli.common import to_jsonable
-    from ..growth.runner import ToughnessRunSpec, run_toughness, toughness_summary
-    from ..reference.radial import KVertex
+    from toughcal.cli.common import to_jsonable
+    from toughcal.growth.runner import ToughnessRunSpec, run_toughness, toughness_summary
+    from toughcal.reference.radial import KVertex
 
     case = study_case(parameters["case"])
     vertex = KVertex(case)
@@ -272,7 +272,7 @@ def toughness_piece(name: str, parameters: dict[str, Any], context: PieceContext
 
 def calibration_point_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """One calibration sweep point (``toughcal.calibration.points.growth_point``)."""
-    from ..calibration.points import growth_point
+    from toughcal.calibration.points import growth_point
 
     resolved = dict(parameters)
     if "relation" in resolved:
@@ -288,9 +288,9 @@ def calibration_point_piece(name: str, parameters: dict[str, Any], context: Piec
 
 def relation_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """Fit a(d/r) (and the breaking-pressure factor) per mesh family from the a = 1 runs."""
-    from ..calibration.pipeline import CalibrationPlan, fit_from_rows, provenance
-    from ..cli.common import to_jsonable
-    from ..results import atomic_write_bytes
+    from toughcal.calibration.pipeline import CalibrationPlan, fit_from_rows, provenance
+    from toughcal.cli.common import to_jsonable
+    from toughcal.results import atomic_write_bytes
 
     records = [
         dependency
@@ -317,8 +317,8 @@ def relation_piece(name: str, parameters: dict[str, Any], context: PieceContext)
 
 def fluid_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """The fluid-driven model on a case (Dontsov 2016 as the reference)."""
-    from ..cli.common import to_jsonable
-    from ..reference.radial import DontsovSolution
+    from toughcal.cli.common import to_jsonable
+    from toughcal.reference.radial import DontsovSolution
 
     model = fluid_model()
     if model is None:
@@ -361,7 +361,7 @@ def run_piece(
     """Run one piece (the function submitted to worker processes); returns its JSON result."""
     from threadpoolctl import threadpool_limits
 
-    from ..cli.common import to_jsonable
+    from toughcal.cli.common import to_jsonable
 
     context = PieceContext(name=name, directory=Path(directory), dependencies=dependencies)
     with threadpool_limits(limits=1):

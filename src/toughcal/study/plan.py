@@ -14,14 +14,14 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..calibration.pipeline import (
+from toughcal.calibration.pipeline import (
     COMBINATIONS,
     CalibrationPlan,
     fit_family,
     fit_points,
     verification_points,
 )
-from ..calibration.store import point_key
+from toughcal.calibration.store import point_key
 
 __all__ = [
     "CASES",

@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from ..cli.common import to_jsonable
-from ..report.digest import APPARENT_TOUGHNESS_MINIMUM_CELLS, growth_digest, load_history
-from ..report.figures import (
+from toughcal.cli.common import to_jsonable
+from toughcal.report.digest import APPARENT_TOUGHNESS_MINIMUM_CELLS, growth_digest, load_history
+from toughcal.report.figures import (
     figure_apparent_toughness,
     figure_calibration_errors,
     figure_calibration_factor,
@@ -28,8 +28,8 @@ from ..report.figures import (
     figure_reference,
     rule_label,
 )
-from ..report.html import Cell, Figure, Markup, Note, Section, Table, render_html
-from ..report.tables import (
+from toughcal.report.html import Cell, Figure, Markup, Note, Section, Table, render_html
+from toughcal.report.tables import (
     fluid_table,
     number_cell,
     percent,
@@ -37,10 +37,10 @@ from ..report.tables import (
     verification_table_html,
     window_table,
 )
-from ..report.vtu import write_history_vtu
-from ..results import RADIUS_WINDOWS, atomic_write_bytes
-from .plan import MESH_KINDS, RELATION_FROM_STUDY, STRENGTH_RULES, StudyPlan
-from .scheduler import PieceState
+from toughcal.report.vtu import write_history_vtu
+from toughcal.results import RADIUS_WINDOWS, atomic_write_bytes
+from toughcal.study.plan import MESH_KINDS, RELATION_FROM_STUDY, STRENGTH_RULES, StudyPlan
+from toughcal.study.scheduler import PieceState
 
 __all__ = ["assemble_report", "GALLERY_FIGURES"]
 
@@ -57,7 +57,7 @@ GALLERY_FIGURES = (
 
 
 def _duration(seconds: float | None) -> str:
-    from .display import format_duration
+    from toughcal.study.display import format_duration
 
     return format_duration(seconds)
 
@@ -341,8 +341,8 @@ class _Report:
         return section
 
     def calibration_section(self) -> Section:
-        from ..calibration.pipeline import verification_table
-        from ..calibration.relation import StrengthRelation, load_relation
+        from toughcal.calibration.pipeline import verification_table
+        from toughcal.calibration.relation import StrengthRelation, load_relation
 
         section = Section("calibration", "The calibration: a universal relation for sigma_t")
         self.summary["calibration"] = {}

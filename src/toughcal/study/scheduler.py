@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..results import atomic_write_bytes
-from . import pieces as piece_functions
-from .plan import Piece
+from toughcal.results import atomic_write_bytes
+from toughcal.study import pieces as piece_functions
+from toughcal.study.plan import Piece
 
 __all__ = [
     "PieceState",
@@ -163,7 +163,7 @@ _worker_queue = None
 def _initialise_worker(coordinator: int, progress_queue) -> None:
     """One BLAS thread, SIGINT/SIGTERM ignored, exit when orphaned (the sweep engine's worker
     set-up), and a progress sink that forwards to the coordinator's queue."""
-    from ..calibration.sweep import _initialise_worker_process
+    from toughcal.calibration.sweep import _initialise_worker_process
 
     _initialise_worker_process(coordinator)
     global _worker_queue
