@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_blocks.py                      # all parts, defaults
     .venv/bin/python benchmarks/bench_blocks.py --parts growth --element-sizes 4 2
     .venv/bin/python benchmarks/bench_blocks.py --parts growth --strength calibrated
-    .venv/bin/python benchmarks/bench_blocks.py --strength-rule toughcal.strength:some_rule
+    .venv/bin/python benchmarks/bench_blocks.py --strength-rule toughcal.strength.rules:some_rule
 
 Writes ``benchmarks/results/blocks.md``. Each configuration runs in a fresh subprocess so that
 its peak resident memory is its own. The strength rule is a parameter: ``--strength-factor A``
@@ -49,8 +49,8 @@ def _case():
 
 def _strength(rule: str | None, factor: float, mesh, case, model: str = "ddm") -> np.ndarray:
     if rule in ("calibrated", "corrected", "ddm-corrected"):
-        from toughcal.calibration.relation import relation_family
-        from toughcal.strength import strength_field
+        from toughcal.strength.relation import relation_family
+        from toughcal.strength.rules import strength_field
 
         # "ddm-corrected": the displacement-discontinuity model's corrected rule as it is (the
         # relation's "corrected" family), whatever the model: what a user who ignores it gets.
@@ -107,7 +107,7 @@ def run_penny(radius_steps: int, stiffness_ratio: float) -> dict:
 
 
 def _k_vertex_function(case):
-    from toughcal.elasticity.blocks import _k_vertex_radius
+    from toughcal.growth.block_response import _k_vertex_radius
 
     return lambda time: np.array([_k_vertex_radius(case.with_time(float(t))) for t in time])
 
@@ -118,7 +118,7 @@ def _calibrate_factor(model, mesh, case, response, settings, k_vertex) -> dict:
     The same condensed block (or DDM operator) serves every trial: only the response's growing
     factor is rebuilt.
     """
-    from toughcal.elasticity.blocks import BlockResponse
+    from toughcal.growth.block_response import BlockResponse
     from toughcal.growth.response import DirectResponse
     from toughcal.growth.toughness import grow_toughness_dominated
 
@@ -155,7 +155,7 @@ def block_digital_factor(mesh, joint) -> np.ndarray:
     docs/correction.md section 1, solved exactly with the block's own response instead of the
     DDM patch), with K_I = 2 p (R_eq(D_j)/pi)^(1/2). The discs are nested: breaking the cells in
     order of r, one radius at a time, gives every F_j in one pass. NaN at the injection cell."""
-    from toughcal.elasticity.blocks import BlockResponse
+    from toughcal.growth.block_response import BlockResponse
 
     d = mesh.element_size
     distance = np.hypot(*mesh.centroids.T)
@@ -180,9 +180,9 @@ def _own_digital_strength(mesh, case, response, settings, k_vertex) -> tuple[np.
     scaling law, on a first run of g_b alone on the same block (in-sample: an optimistic
     reading), times the correction's centring term."""
     from toughcal.calibration.fit import fit_relation, level_ratios
-    from toughcal.elasticity.blocks import BlockResponse
-    from toughcal.geometric_correction import centring_factor, geometric_factor
+    from toughcal.growth.block_response import BlockResponse
     from toughcal.growth.toughness import grow_toughness_dominated
+    from toughcal.strength.correction import centring_factor, geometric_factor
 
     d = mesh.element_size
     toughness = case.rock.toughness
@@ -218,7 +218,7 @@ def run_growth(
     model: str, element_size: float, rule: str | None, factor: float, calibrate: bool = False
 ) -> dict:
     from toughcal.elasticity import make_operator
-    from toughcal.elasticity.blocks import _k_vertex_radius, build_block_response
+    from toughcal.growth.block_response import _k_vertex_radius, build_block_response
     from toughcal.growth.response import DirectResponse
     from toughcal.growth.runner import mirror_symmetric_strength
     from toughcal.growth.toughness import ToughnessGrowthSettings, grow_toughness_dominated
@@ -260,7 +260,7 @@ def run_growth(
     if own_digital:
         k_vertex = _k_vertex_function(case)
         strength, extra = _own_digital_strength(mesh, case, response, settings, k_vertex)
-        from toughcal.elasticity.blocks import BlockResponse
+        from toughcal.growth.block_response import BlockResponse
 
         response = BlockResponse(mesh, response.joint)
         built = time.perf_counter()

@@ -8,7 +8,7 @@ vertex jitter 0.25 d; unstructured triangles at two sizes; Voronoi polygons), th
 - ``calibrated``: the packaged relation a(d/r) K_Ic/sqrt(d) of the family (``--strength
   calibrated``), a uniform-strength rule with the radial calibration;
 - ``corrected``: A(d/r) g_j K_Ic/sqrt(d) with the geometric factor g_j and its centring term
-  (``--strength corrected``, :func:`toughcal.geometric_correction.corrected_strength`).
+  (``--strength corrected``, :func:`toughcal.strength.correction.corrected_strength`).
 
 and the table gives the radius error against the K vertex by window of R/d (mean of the break
 levels), the circularity about the injection point (min/max sector radius, 16 sectors) at
@@ -37,22 +37,18 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "src"))
 
-from toughcal.calibration.relation import load_relation, mesh_family  # noqa: E402
-from toughcal.elasticity import make_operator  # noqa: E402
-from toughcal.geometric_correction import (  # noqa: E402
-    CORRECTED_FAMILY,
-    corrected_strength,
-    geometric_factor,
-)
-from toughcal.growth.response import DirectResponse  # noqa: E402
-from toughcal.growth.toughness import (  # noqa: E402
+from toughcal.elasticity import make_operator
+from toughcal.growth.history import circularity, sector_radii
+from toughcal.growth.response import DirectResponse
+from toughcal.growth.toughness import (
     ToughnessGrowthSettings,
     grow_toughness_dominated,
 )
-from toughcal.materials import Case, Fluid, Injection, Rock  # noqa: E402
-from toughcal.mesh.factory import MeshSpec, build_mesh  # noqa: E402
-from toughcal.reference.radial import KVertex  # noqa: E402
-from toughcal.results import circularity, sector_radii  # noqa: E402
+from toughcal.materials import Case, Fluid, Injection, Rock
+from toughcal.mesh.factory import MeshSpec, build_mesh
+from toughcal.reference.radial import KVertex
+from toughcal.strength.correction import CORRECTED_FAMILY, corrected_strength, geometric_factor
+from toughcal.strength.relation import load_relation, mesh_family
 
 PLANE_STRAIN_MODULUS = 5e9
 SCALED_TOUGHNESS = 3e6
@@ -209,7 +205,7 @@ def table(rows) -> list[str]:
 
 
 def _packaged_corrected() -> str:
-    from toughcal.calibration.relation import load_relation
+    from toughcal.strength.relation import load_relation
 
     factor = load_relation().family(CORRECTED_FAMILY).strength
     return f"a_inf = {factor.limit:.4f}, b = {factor.slope:.4f}"

@@ -116,11 +116,11 @@ def _growth(
 ) -> dict:
     from toughcal.elasticity import make_operator
     from toughcal.growth.grid_response import GridResponse
+    from toughcal.growth.history import GrowthHistory
     from toughcal.growth.response import DirectResponse
     from toughcal.growth.runner import make_response
     from toughcal.growth.toughness import ToughnessGrowthSettings, grow_toughness_dominated
     from toughcal.mesh.factory import MeshSpec, build_mesh
-    from toughcal.results import GrowthHistory
 
     start = time.perf_counter()
     domain = 2.5 * radius if domain is None else domain

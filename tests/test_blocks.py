@@ -16,14 +16,14 @@ from toughcal.elasticity.blockmesh import (  # noqa: E402
     nested_dissection_order,
     node_grid_indices,
 )
-from toughcal.elasticity.blocks import (  # noqa: E402
-    BlockResponse,
+from toughcal.elasticity.blocks import (
     BlockSettings,
     assemble_elastic_stiffness,
     build_block_joint,
     condensed_joint_stiffness,
     pressurised_penny_openings,
 )
+from toughcal.growth.block_response import BlockResponse
 from toughcal.growth.response import DirectResponse, ElasticResponse  # noqa: E402
 from toughcal.growth.toughness import (  # noqa: E402
     ToughnessGrowthSettings,

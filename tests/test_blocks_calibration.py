@@ -24,15 +24,6 @@ from toughcal.calibration.pipeline import (  # noqa: E402
     verification_points,
 )
 from toughcal.calibration.points import growth_point  # noqa: E402
-from toughcal.calibration.relation import (  # noqa: E402
-    FamilyRelation,
-    LinearFactor,
-    StrengthRelation,
-    family_provenance,
-    load_relation,
-    merge_relations,
-    relation_family,
-)
 from toughcal.cases import BUILTIN_CASES, build_case  # noqa: E402
 from toughcal.cli import main  # noqa: E402
 from toughcal.growth.runner import (  # noqa: E402
@@ -45,6 +36,15 @@ from toughcal.growth.runner import (  # noqa: E402
 from toughcal.mesh import square_grid, triangle_mesh  # noqa: E402
 from toughcal.mesh.factory import MeshSpec  # noqa: E402
 from toughcal.reference.radial import KVertex  # noqa: E402
+from toughcal.strength.relation import (
+    FamilyRelation,
+    LinearFactor,
+    StrengthRelation,
+    family_provenance,
+    load_relation,
+    merge_relations,
+    relation_family,
+)
 from toughcal.validation import InputError  # noqa: E402
 
 SMALL = {"model": "blocks", "element_size": 8.0, "final_radius_cells": 10.0}
@@ -187,9 +187,9 @@ def test_corrected_strength_of_the_block_model_uses_its_own_level():
     """corrected = A_blocks-corrected(d/r) g c K_Ic/sqrt(d), with the correction's own g and c
     (the same formula: 1e-13); a relation without ``blocks-corrected`` is refused rather than
     silently falling back to the DDM's level (22 % lower at r = 20 d)."""
-    from toughcal.geometric_correction import geometric_factor
     from toughcal.materials import Rock
-    from toughcal.strength import strength_field
+    from toughcal.strength.correction import geometric_factor
+    from toughcal.strength.rules import strength_field
 
     grid = square_grid(1.0, 21.0)
     rock = Rock.from_plane_strain_modulus(5e9, 0.94e6, 0.3)

@@ -76,7 +76,7 @@ def test_sweep_points_carry_the_relation_itself():
     """Verification points pass the fitted relation as JSON text (no file on a shared file
     system): it loads to the same strengths as the file, and the text has no provenance (date,
     commit), so the same fit gives the same point keys on every run."""
-    from toughcal.calibration.relation import inline_relation, load_relation
+    from toughcal.strength.relation import inline_relation, load_relation
 
     shipped = load_relation()
     text = inline_relation(shipped)

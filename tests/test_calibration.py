@@ -11,13 +11,8 @@ import pytest
 from toughcal.calibration.fit import window_centring_factors
 from toughcal.calibration.pipeline import constant_factor_errors
 from toughcal.calibration.points import growth_point
-from toughcal.calibration.relation import (
-    FamilyRelation,
-    LinearFactor,
-    StrengthRelation,
-    load_relation,
-)
 from toughcal.cli import main
+from toughcal.strength.relation import FamilyRelation, LinearFactor, StrengthRelation, load_relation
 
 TOUGHNESS = 0.94e6
 

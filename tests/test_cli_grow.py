@@ -14,7 +14,7 @@ import pytest
 
 from process_helpers import default_sigint
 from toughcal.cli import main
-from toughcal.results import GrowthHistory
+from toughcal.growth.history import GrowthHistory
 
 FIELDS = (
     "time",
@@ -77,7 +77,8 @@ def test_calibrated_strength_brings_the_radius_to_the_k_vertex(capsys):
 def test_strength_field_round_trip(tmp_path, capsys):
     """A per-element field written for the mesh and read back gives the same run as the rule."""
     from toughcal.mesh import square_grid
-    from toughcal.strength import uniform_strength, write_strength_csv
+    from toughcal.strength.files import write_strength_csv
+    from toughcal.strength.rules import uniform_strength
 
     code, reference = _grow(capsys, "--strength-factor", "0.9", "--domain-size", "100")
     mesh = square_grid(4.0, 100.0)

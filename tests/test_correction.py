@@ -20,9 +20,13 @@ import pytest
 
 from toughcal.cli import main
 from toughcal.elasticity import make_operator
-from toughcal.export.fracture_mesh import read_fracture_mesh
 from toughcal.export.outputs import threedec_script, write_strength_outputs
-from toughcal.geometric_correction import (
+from toughcal.growth.response import DirectResponse
+from toughcal.growth.toughness import ToughnessGrowthSettings, grow_toughness_dominated
+from toughcal.mesh import Mesh, perturbed_grid, square_grid, triangle_mesh, voronoi_mesh
+from toughcal.mesh.files import read_fracture_mesh
+from toughcal.mesh.io import mesh_from_points_and_cells
+from toughcal.strength.correction import (
     CentringSettings,
     centring_factor,
     containing_cell,
@@ -32,10 +36,6 @@ from toughcal.geometric_correction import (
     local_front_factor,
     square_reference_factor,
 )
-from toughcal.growth.response import DirectResponse
-from toughcal.growth.toughness import ToughnessGrowthSettings, grow_toughness_dominated
-from toughcal.mesh import Mesh, perturbed_grid, square_grid, triangle_mesh, voronoi_mesh
-from toughcal.mesh.io import mesh_from_points_and_cells
 from toughcal.validation import InputError
 
 DATA = Path(__file__).parent / "data" / "correction"
@@ -239,7 +239,7 @@ def test_grow_with_corrected_strength_through_the_cli(tmp_path):
         ]
     )
     assert code == 0
-    from toughcal.results import GrowthHistory
+    from toughcal.growth.history import GrowthHistory
 
     history = GrowthHistory.load(tmp_path / "run" / "history.npz")
     mesh = square_grid(1.0, 23.0)
@@ -300,7 +300,7 @@ def test_golden_csv_and_3dec_script(tmp_path):
 
 
 def _version():
-    from toughcal import __version__
+    from toughcal._version import __version__
 
     return __version__
 

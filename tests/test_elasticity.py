@@ -10,10 +10,10 @@ import scipy.integrate
 from toughcal.elasticity import (
     _compiled,
     kernels,
+    linalg,
     make_operator,
     operator_kinds,
     operators,
-    solvers,
 )
 from toughcal.mesh import (
     Mesh,
@@ -288,9 +288,9 @@ def test_make_operator_chooses_by_mesh_type():
 def test_iterative_solver_failure_raises_with_residual():
     matrix = np.diag(np.linspace(1.0, 1e4, 200))
     with pytest.raises(SolverError, match="residual"):
-        solvers.conjugate_gradient(lambda v: matrix @ v, np.ones(200), max_iterations=3)
+        linalg.conjugate_gradient(lambda v: matrix @ v, np.ones(200), max_iterations=3)
     with pytest.raises(SolverError, match="residual"):
-        solvers.gmres(
+        linalg.gmres(
             lambda v: matrix @ v + 1e-3 * v[::-1],
             np.ones(200),
             restart=2,

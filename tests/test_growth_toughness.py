@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from toughcal.elasticity import DenseOperator, make_operator
+from toughcal.growth.history import GrowthHistory
 from toughcal.growth.response import DirectResponse, IterativeResponse
 from toughcal.growth.toughness import (
     ToughnessGrowthSettings,
@@ -15,7 +16,6 @@ from toughcal.growth.toughness import (
     initial_broken_disc,
 )
 from toughcal.mesh import square_grid
-from toughcal.results import GrowthHistory
 
 PLANE_STRAIN_MODULUS = 5e9  # the paper's toughness case
 SCALED_TOUGHNESS = 3e6

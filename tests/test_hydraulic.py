@@ -19,13 +19,10 @@ import pytest
 from toughcal.cases import build_case, builtin_case_parameters
 from toughcal.cli import main
 from toughcal.elasticity import make_operator
-from toughcal.growth.bordered_lu import BorderedLU
-from toughcal.growth.hydraulic import (
-    MASS_BALANCE_TOLERANCE,
-    HydraulicGrowthSettings,
-    HydraulicInitialState,
-    grow_hydraulic,
-)
+from toughcal.elasticity.growing_lu import BorderedLU
+from toughcal.elasticity.linalg import right_preconditioned_gmres
+from toughcal.growth.history import GrowthHistory, HydraulicHistory
+from toughcal.growth.hydraulic import grow_hydraulic
 from toughcal.growth.hydraulic_runner import (
     HydraulicRunSpec,
     hydraulic_summary,
@@ -33,15 +30,17 @@ from toughcal.growth.hydraulic_runner import (
     reference_initial_state,
     run_hydraulic,
 )
-from toughcal.growth.krylov import right_preconditioned_gmres
+from toughcal.growth.hydraulic_settings import (
+    MASS_BALANCE_TOLERANCE,
+    HydraulicGrowthSettings,
+    HydraulicInitialState,
+)
 from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness
 from toughcal.growth.toughness import initial_broken_disc
-from toughcal.hydraulic_results import HydraulicHistory
 from toughcal.materials import dimensionless_time
 from toughcal.mesh import square_grid
 from toughcal.mesh.factory import MeshSpec
 from toughcal.reference.radial import DontsovSolution, KVertex
-from toughcal.results import GrowthHistory
 from toughcal.validation import InputError
 
 BREAK_TOLERANCE = HydraulicGrowthSettings.__dataclass_fields__["break_tolerance"].default

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from toughcal.elasticity.incremental import IncrementalLU
+from toughcal.elasticity.growing_lu import IncrementalLU
 from toughcal.validation import SolverError
 
 

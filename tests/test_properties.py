@@ -461,7 +461,8 @@ def strength_csv_texts(draw, valid_text: str) -> str:
 def test_generated_strength_fields_never_give_a_traceback(tmp_path):
     """Strength CSVs edited from a valid one, mutated text and raw bytes: `toughcal grow
     --strength-field FILE` runs (valid field) or exits 2 naming the file, line and column."""
-    from toughcal.strength import strength_csv_text, uniform_strength
+    from toughcal.strength.files import strength_csv_text
+    from toughcal.strength.rules import uniform_strength
 
     case, mesh = _small_grow_mesh()
     strength = uniform_strength(mesh, case.rock.toughness, 1.0)
@@ -599,7 +600,7 @@ def mesh_files(draw, points: np.ndarray, faces: list[list[int]]) -> tuple[str, b
 
 
 def _csv_mesh_text(points: np.ndarray, faces: list[list[int]]) -> str:
-    """The element-table CSV layout of toughcal.export.fracture_mesh (2-D corners)."""
+    """The element-table CSV layout of toughcal.mesh.files (2-D corners)."""
     lines = ["element_id,x,y,area," + ",".join(f"x{k},y{k}" for k in range(1, 5))]
     for index, face in enumerate(faces):
         corners = points[face, :2]

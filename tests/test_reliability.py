@@ -23,7 +23,7 @@ import pytest
 from process_helpers import default_sigint
 from reliability_helpers import history_digest
 from toughcal.cli import main
-from toughcal.results import GrowthHistory
+from toughcal.growth.history import GrowthHistory
 from toughcal.validation import InputError, SolverError
 
 #: A grow run long enough to be interrupted (~20 000 cells, R = 60 d, about a minute).
@@ -189,7 +189,7 @@ def test_sigterm_to_a_fluid_driven_grow_writes_its_history(tmp_path):
     """`grow --fluid` shares the ending of `grow`: SIGTERM after a checkpoint stops the run
     between time steps, exit 143, and the history so far (status interrupted, every step's mass
     balance within the 1e-6 the model checks) and summary.json are written."""
-    from toughcal.hydraulic_results import HydraulicHistory
+    from toughcal.growth.history import HydraulicHistory
 
     output = tmp_path / "fluid"
     process = _start(
@@ -465,7 +465,7 @@ def _spd_system(size: int = 40):
 
 
 def test_conjugate_gradients_out_of_iterations_raise_with_the_residual():
-    from toughcal.elasticity.solvers import conjugate_gradient
+    from toughcal.elasticity.linalg import conjugate_gradient
 
     matrix, rhs = _spd_system()
     solution, _ = conjugate_gradient(lambda v: matrix @ v, rhs, tolerance=1e-10)
@@ -479,7 +479,7 @@ def test_conjugate_gradients_out_of_iterations_raise_with_the_residual():
 
 
 def test_conjugate_gradients_refuse_an_indefinite_operator_and_nan():
-    from toughcal.elasticity.solvers import conjugate_gradient
+    from toughcal.elasticity.linalg import conjugate_gradient
 
     matrix, rhs = _spd_system()
     with pytest.raises(SolverError, match="not positive definite"):
@@ -489,7 +489,7 @@ def test_conjugate_gradients_refuse_an_indefinite_operator_and_nan():
 
 
 def test_gmres_that_cannot_reach_its_tolerance_raises_with_the_residual():
-    from toughcal.elasticity.solvers import gmres
+    from toughcal.elasticity.linalg import gmres
 
     matrix, rhs = _spd_system()
     matrix[0, 1] += 5.0  # non-symmetric
@@ -501,7 +501,7 @@ def test_gmres_that_cannot_reach_its_tolerance_raises_with_the_residual():
 
 @pytest.mark.filterwarnings("ignore::scipy.linalg.LinAlgWarning")
 def test_direct_solve_of_a_singular_matrix_raises():
-    from toughcal.elasticity.solvers import direct_solve
+    from toughcal.elasticity.linalg import direct_solve
 
     singular = np.ones((4, 4))
     for symmetric in (True, False):
@@ -530,7 +530,7 @@ def test_operator_solve_on_the_iterative_path_raises_when_it_cannot_converge(mes
 
 
 def test_incremental_lu_refuses_a_non_positive_pivot():
-    from toughcal.elasticity.incremental import IncrementalLU
+    from toughcal.elasticity.growing_lu import IncrementalLU
 
     factor = IncrementalLU(symmetric=True)
     factor.extend(None, None, np.array([[2.0]]))
@@ -726,7 +726,8 @@ def test_overlapping_cells_that_share_no_edge_are_refused():
 
 
 def test_oversized_csv_fields_and_non_positive_strengths_are_input_errors(tmp_path, capsys):
-    from toughcal.strength import strength_csv_text, uniform_strength
+    from toughcal.strength.files import strength_csv_text
+    from toughcal.strength.rules import uniform_strength
 
     small = [
         "grow",

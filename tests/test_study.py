@@ -316,7 +316,7 @@ def test_report_renders_in_headless_chromium(quick_report, tmp_path):
 _TINY_PLAN = textwrap.dedent(
     """
     from toughcal.calibration.pipeline import COMBINATIONS
-    from toughcal.study import StudyPlan
+    from toughcal.study.plan import StudyPlan
     PLAN = StudyPlan(name="tiny", square_cells=12.0, triangle_cells=8.0, calibration_cells=12.0,
                      calibration_triangle_cells=10.0, combinations=COMBINATIONS[:1],
                      pore_groups=(), fluid_cells=6.0)
@@ -362,7 +362,8 @@ def _start_tiny_study(output: Path) -> subprocess.Popen:
     script = _TINY_PLAN + textwrap.dedent(
         f"""
         import sys
-        from toughcal.study import StudyInterrupted, run_study
+        from toughcal.study.scheduler import StudyInterrupted
+        from toughcal.study.run import run_study
         try:
             run_study(PLAN, {str(output)!r}, workers=2, report=False)
         except StudyInterrupted as error:
@@ -423,7 +424,7 @@ def test_interrupted_study_keeps_finished_pieces_and_resumes(tmp_path):
     """SIGINT in the middle of a study: exit code 130, every finished piece's record and history
     intact, nothing half-written, no worker left; running again re-uses exactly the finished
     pieces and ends with the results of an uninterrupted run."""
-    from toughcal.study import plan_pieces, run_study
+    from toughcal.study.run import plan_pieces, run_study
 
     output = tmp_path / "interrupted"
     pieces = output / "pieces"

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from numbers import Integral, Real
 
+import numpy as np
+
 __all__ = [
     "InputError",
     "SolverError",
@@ -116,7 +118,6 @@ def check_integer(parameter: str, value: object, low: int | None = None) -> int:
 
 def check_float_array(parameter: str, value: object, shape: tuple[int | None, ...]):
     """A finite float64 array of ``shape`` (None: any length along that axis)."""
-    import numpy as np
 
     try:
         array = np.array(value, dtype=np.float64)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from toughcal.results import RADIUS_WINDOWS, GrowthHistory
+from toughcal.growth.history import RADIUS_WINDOWS, GrowthHistory
 
 __all__ = [
     "K_VERTEX_EXPONENT",

@@ -24,6 +24,7 @@ one); runs on the same block in one worker share its factorisation (``cached_blo
 from __future__ import annotations
 
 import datetime
+import json
 import math
 import subprocess
 from collections.abc import Sequence
@@ -33,16 +34,20 @@ from typing import Any
 
 import numpy as np
 
+from toughcal._io import atomic_write_bytes, to_jsonable
+from toughcal._version import __version__
 from toughcal.calibration.fit import K_VERTEX_EXPONENT, fit_relation
 from toughcal.calibration.points import POINT_DEFAULTS
-from toughcal.calibration.relation import (
+from toughcal.calibration.store import SweepStore
+from toughcal.calibration.sweep import ParameterGrid, run_sweep
+from toughcal.growth.history import RADIUS_WINDOWS
+from toughcal.strength.correction import corrected_family
+from toughcal.strength.relation import (
     FamilyRelation,
     LinearFactor,
     StrengthRelation,
     inline_relation,
 )
-from toughcal.geometric_correction import corrected_family
-from toughcal.results import RADIUS_WINDOWS
 from toughcal.validation import InputError
 
 __all__ = [
@@ -223,7 +228,7 @@ def fit_family(parameters: dict[str, Any]) -> str:
 
 def verification_points(plan: CalibrationPlan, relation_path: str) -> list[dict[str, Any]]:
     """Runs with the calibrated relation (see the module docstring); ``relation_path`` is a path or
-    the relation as JSON text (:func:`~toughcal.calibration.relation.inline_relation`)."""
+    the relation as JSON text (:func:`~toughcal.strength.relation.inline_relation`)."""
     points: list[dict[str, Any]] = []
     if "ddm" in plan.models:
         points += _ddm_verification_points(plan, relation_path)
@@ -543,7 +548,6 @@ def provenance(command: str) -> dict[str, Any]:
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         commit = ""
-    from toughcal import __version__
 
     return {
         "command": command,
@@ -558,6 +562,7 @@ class CalibrationResult:
     relation: StrengthRelation
     pooled: dict[str, dict[str, np.ndarray]]
     table: list[dict[str, Any]] = field(default_factory=list)
+    fit_records: list[dict[str, Any]] = field(default_factory=list)
 
 
 def run_calibration(
@@ -571,13 +576,8 @@ def run_calibration(
     command: str = "toughcal calibrate",
 ) -> CalibrationResult:
     """Run both sweeps (resumable in ``store_path``), fit, verify, and write the outputs:
-    ``relation.json``, ``verification.json``, ``verification.md`` and the figures."""
-    import json
-
-    from toughcal.calibration.store import SweepStore
-    from toughcal.calibration.sweep import ParameterGrid, run_sweep
-    from toughcal.cli.common import to_jsonable
-    from toughcal.results import atomic_write_bytes
+    ``relation.json``, ``verification.json`` and ``verification.md`` (the figures are drawn by
+    :func:`toughcal.report.calibration.plot_calibration` from the result)."""
 
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
@@ -621,10 +621,7 @@ def run_calibration(
         json.dumps(to_jsonable(table), indent=2, allow_nan=False).encode(),
     )
     atomic_write_bytes(output / "verification.md", verification_markdown(table, plan).encode())
-    from toughcal.report.calibration import plot_calibration
-
-    plot_calibration(relation, pooled, fit_records, table, plan, output)
-    return CalibrationResult(relation=relation, pooled=pooled, table=table)
+    return CalibrationResult(relation=relation, pooled=pooled, table=table, fit_records=fit_records)
 
 
 def _as_grid(points: Sequence[dict[str, Any]]) -> list[dict[str, list]]:

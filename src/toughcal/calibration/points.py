@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from toughcal.calibration.fit import level_ratios
+from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness
 from toughcal.materials import Case, Fluid, Injection, Rock, scaled_toughness
 from toughcal.mesh.factory import MeshSpec
 from toughcal.reference.radial import KVertex
@@ -82,7 +83,6 @@ def growth_point(parameters: dict[str, Any], progress=None) -> dict[str, Any]:
     """Run one calibration point; return JSON-compatible numbers (see module docstring).
 
     ``progress(fraction, info)`` is passed to the growth run (sweeps call without it)."""
-    from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness
 
     unknown = sorted(set(parameters) - set(POINT_DEFAULTS))
     if unknown:

@@ -36,7 +36,6 @@ import math
 import os
 import socket
 import sqlite3
-import tempfile
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
@@ -44,7 +43,13 @@ from numbers import Integral, Real
 from pathlib import Path
 from urllib.parse import quote
 
+from toughcal._io import atomic_file
 from toughcal.validation import InputError
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no store lock
+    fcntl = None
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -233,27 +238,6 @@ def _atomic_target(path: str | os.PathLike) -> Path:
     return target
 
 
-@contextlib.contextmanager
-def _atomic_file(target: Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``target``; on success fsync it and rename it over target."""
-    handle, temporary = tempfile.mkstemp(
-        prefix=f".{target.name}.", suffix=".tmp", dir=target.parent
-    )
-    os.close(handle)
-    temporary_path = Path(temporary)
-    umask = os.umask(0)  # mkstemp makes the file private (0600); give it an ordinary file's mode
-    os.umask(umask)
-    os.chmod(temporary_path, 0o666 & ~umask)
-    try:
-        yield temporary_path
-        with open(temporary_path, "rb+") as written:
-            os.fsync(written.fileno())
-        os.replace(temporary_path, target)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            temporary_path.unlink()
-
-
 class SweepStore:
     """A sweep's points and results in one SQLite file (WAL mode), resumable after any kill.
 
@@ -393,9 +377,7 @@ class SweepStore:
         :class:`~toughcal.validation.InputError` at once instead of computing points twice.
         """
         self._require_writable()
-        try:
-            import fcntl
-        except ImportError:  # not POSIX: no lock, SQLite still serialises the writes
+        if fcntl is None:  # not POSIX: no lock, SQLite still serialises the writes
             yield
             return
         lock_path = self.path.with_name(self.path.name + ".lock")
@@ -625,8 +607,8 @@ class SweepStore:
         written as JSON text. The file's schema metadata ``toughcal`` holds the store schema
         version and the point function. Returns the path written.
         """
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        import pyarrow as pa  # heavy: only for parquet files
+        import pyarrow.parquet as pq  # heavy: only for parquet files
 
         rows = self.table(grid, bookkeeping=bookkeeping)
         names = list(rows[0]) if rows else ["key", "status", "error"]
@@ -654,7 +636,7 @@ class SweepStore:
         }
         table = pa.Table.from_arrays(arrays, names=names).replace_schema_metadata(metadata)
         target = _atomic_target(path)
-        with _atomic_file(target) as temporary:
+        with atomic_file(target) as temporary:
             pq.write_table(table, temporary)
         return target
 
@@ -683,7 +665,7 @@ class SweepStore:
             return value
 
         target = _atomic_target(path)
-        with _atomic_file(target) as temporary:
+        with atomic_file(target) as temporary:
             with open(temporary, "w", newline="", encoding="utf-8") as stream:
                 writer = csv.writer(stream)
                 writer.writerow(names)

@@ -45,6 +45,7 @@ import concurrent.futures as cf
 import contextlib
 import importlib
 import itertools
+import multiprocessing
 import os
 import signal
 import socket
@@ -55,6 +56,23 @@ from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from threadpoolctl import threadpool_limits
+
+from toughcal._runtime import (
+    COORDINATOR_SIGNALS,
+    THREAD_LIMIT_VARIABLES,
+    initialise_worker_process,
+    pin_thread_environment,
+)
 from toughcal.calibration.store import (
     PointOutcome,
     SweepStore,
@@ -80,16 +98,6 @@ __all__ = [
 #: A point function: parameters dict -> JSON-compatible dict of finite results.
 PointFunction = Callable[[dict], Mapping[str, object]]
 
-#: Environment variables set to "1" in every worker process before any numeric library loads.
-THREAD_LIMIT_VARIABLES = (
-    "OMP_NUM_THREADS",
-    "OPENBLAS_NUM_THREADS",
-    "MKL_NUM_THREADS",
-    "BLIS_NUM_THREADS",
-    "VECLIB_MAXIMUM_THREADS",
-    "NUMEXPR_NUM_THREADS",
-    "NUMBA_NUM_THREADS",
-)
 
 #: Seconds to wait for a dask scheduler to answer when connecting.
 CONNECT_TIMEOUT = 30.0
@@ -282,51 +290,6 @@ def resolve_function(function: str | Callable) -> tuple[str, Callable]:
 _resolved_in_worker: dict[str, Callable] = {}
 
 
-def _pin_thread_environment() -> None:
-    for variable in THREAD_LIMIT_VARIABLES:
-        os.environ[variable] = "1"
-
-
-#: Seconds between two checks, in a local worker process, that its coordinator is alive.
-_PARENT_CHECK_INTERVAL = 0.5
-
-
-def _exit_when_orphaned(parent: int) -> None:
-    while True:
-        time.sleep(_PARENT_CHECK_INTERVAL)
-        if os.getppid() != parent:  # re-parented: the coordinator died (e.g. SIGKILL)
-            os._exit(1)
-
-
-#: The signals the coordinator handles for its workers (see _initialise_worker_process).
-_COORDINATOR_SIGNALS = {signal.SIGINT, signal.SIGTERM}
-
-
-def _initialise_worker_process(coordinator: int) -> None:
-    """Process-pool initializer: one BLAS thread; signals and lifetime owned by the coordinator.
-
-    Runs before the point function's module (and numpy) is imported in the fresh spawned
-    process, so the environment variables take effect when the libraries load. SIGINT (a
-    terminal's Ctrl-C reaches the whole process group) and SIGTERM (a batch system's cancel
-    does too) are ignored: the coordinator receives them, records what is done and kills its
-    workers. A watchdog thread ends the worker within a second if the coordinator is killed
-    outright, so a SIGKILLed sweep leaves no orphan processes behind.
-    """
-    _pin_thread_environment()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    # Started with both blocked (_ProcessBackend): one that arrived meanwhile is discarded now.
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, _COORDINATOR_SIGNALS)
-    if os.getppid() != coordinator:  # the coordinator died while this process started
-        os._exit(1)
-    threading.Thread(
-        target=_exit_when_orphaned,
-        args=(coordinator,),
-        daemon=True,
-        name="toughcal-orphan-watchdog",
-    ).start()
-
-
 def _run_point(
     function: str | Callable, key: str, parameters: dict, pin_environment: bool
 ) -> PointOutcome:
@@ -336,10 +299,9 @@ def _run_point(
     module is imported, so that the libraries it loads are covered). Its return value is
     validated here, so a NaN or a non-JSON value fails this point with a clear message.
     """
-    from threadpoolctl import threadpool_limits
 
     if pin_environment:
-        _pin_thread_environment()
+        pin_thread_environment()
     started = time.time()
     clock = time.perf_counter()
     results = error = None
@@ -409,21 +371,20 @@ class _ProcessBackend(_Backend):
     pin_environment = True
 
     def __init__(self, workers: int) -> None:
-        import multiprocessing
 
         self.workers = workers
         self.description = f"{workers} local process{'es' if workers > 1 else ''}"
         self.executor = cf.ProcessPoolExecutor(
             max_workers=workers,
             mp_context=multiprocessing.get_context("spawn"),
-            initializer=_initialise_worker_process,
+            initializer=initialise_worker_process,
             initargs=(os.getpid(),),
         )
         # Start every worker now with SIGINT and SIGTERM blocked: a fresh interpreter inherits
         # the mask, so a Ctrl-C while it imports (before its initializer ignores the signals)
         # waits instead of printing a KeyboardInterrupt traceback from the worker. The
         # coordinator gets any such signal as soon as the mask is restored.
-        previous = signal.pthread_sigmask(signal.SIG_BLOCK, _COORDINATOR_SIGNALS)
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, COORDINATOR_SIGNALS)
         try:
             for _ in range(workers):  # a spawn-context pool starts one process per submit
                 self.executor.submit(os.getpid)
@@ -434,7 +395,7 @@ class _ProcessBackend(_Backend):
         return 2 * self.workers  # keeps every worker busy while the coordinator writes
 
     def abort(self) -> None:
-        # Workers ignore SIGTERM (see _initialise_worker_process): kill them.
+        # Workers ignore SIGTERM (see initialise_worker_process): kill them.
         kill = getattr(self.executor, "kill_workers", None)  # Python >= 3.14
         if kill is not None:
             kill()
@@ -449,7 +410,7 @@ class _DaskBackend(_Backend):
     pin_environment = True
 
     def __init__(self, address: str) -> None:
-        import distributed
+        import distributed  # heavy: only with a scheduler address
 
         try:
             self.client = distributed.Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
@@ -580,16 +541,6 @@ class _Reporter:
         self.callback = callback
         self._bar = None
         if show:
-            from rich.console import Console
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
             self._bar = Progress(
                 TextColumn("[bold]{task.description}"),
                 BarColumn(),

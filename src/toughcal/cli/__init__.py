@@ -13,6 +13,7 @@ import re
 import sys
 from collections.abc import Sequence
 
+from toughcal._version import __version__
 from toughcal.validation import InputError, SolverError
 
 __all__ = ["main", "SUBCOMMANDS"]
@@ -73,7 +74,6 @@ def build_parser() -> argparse.ArgumentParser:
         description="Calibrate the tensile strength of distinct-element-like fracture models "
         "to a target fracture toughness.",
     )
-    from toughcal import __version__
 
     parser.add_argument("--version", action="version", version=f"toughcal {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)

@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import signal
 import sys
+from dataclasses import replace
 from pathlib import Path
 
+from toughcal._io import atomic_write_bytes, to_jsonable
+from toughcal.calibration.pipeline import CalibrationPlan, run_calibration
+from toughcal.calibration.sweep import SweepInterrupted
+from toughcal.report.calibration import plot_calibration
+from toughcal.strength.relation import load_relation, merge_relations, relation_data_path
 from toughcal.validation import InputError
 
 __all__ = ["register"]
@@ -75,14 +82,6 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
-    from dataclasses import replace
-
-    from toughcal.calibration.pipeline import CalibrationPlan, run_calibration
-    from toughcal.calibration.relation import load_relation, merge_relations, relation_data_path
-    from toughcal.calibration.sweep import SweepInterrupted
-    from toughcal.cli.common import to_jsonable
-    from toughcal.results import atomic_write_bytes
 
     if args.workers < 0:
         raise InputError("workers", args.workers, "must be >= 0")
@@ -111,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"toughcal: {interrupted}", file=sys.stderr)
         return 128 + int(getattr(signal, interrupted.signal_name, signal.SIGINT))
     output = Path(args.output)
+    plot_calibration(result.relation, result.pooled, result.fit_records, result.table, plan, output)
     for name, family in sorted(result.relation.families.items()):
         fit = family.fit
         print(
@@ -120,8 +120,6 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"wrote {output / 'relation.json'}, {output / 'verification.md'} and figures")
     if args.install_relation:
-        from toughcal.results import atomic_write_bytes
-
         target = relation_data_path()
         merged = merge_relations(load_relation(target), load_relation(output / "relation.json"))
         text = json.dumps(to_jsonable(merged.as_dict()), indent=2)

@@ -5,21 +5,23 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
+from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from toughcal._io import to_jsonable
 from toughcal.cases import CASE_PARAMETERS, build_case, case_parameters
+from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec
 from toughcal.materials import Case
-from toughcal.validation import InputError, SolverError
+from toughcal.mesh.factory import MeshSpec
+from toughcal.validation import InputError
 
 __all__ = [
     "add_case_arguments",
     "resolve_case",
     "case_sections",
     "print_json",
-    "to_jsonable",
     "parse_point",
 ]
 
@@ -116,41 +118,79 @@ def parse_point(parameter: str, text: str) -> tuple[float, float]:
     return x, y
 
 
-def to_jsonable(value: Any, *, strict: bool = False, where: str = "output") -> Any:
-    """Convert numpy scalars/arrays and nested containers into JSON-ready Python objects.
-
-    Non-finite floats become ``None`` so that the output is strict JSON; with ``strict`` they
-    raise :class:`~toughcal.validation.SolverError` naming the field instead (what the CLI's
-    JSON and summary files use: a quantity that has no value must say so with an explicit
-    ``None``, never by a NaN turned silently into null).
-    """
-    if isinstance(value, dict):
-        return {
-            str(key): to_jsonable(item, strict=strict, where=f"{where}.{key}")
-            for key, item in value.items()
-        }
-    if isinstance(value, (list, tuple)):
-        return [
-            to_jsonable(item, strict=strict, where=f"{where}[{index}]")
-            for index, item in enumerate(value)
-        ]
-    if isinstance(value, np.ndarray):
-        return to_jsonable(value.tolist(), strict=strict, where=where)
-    if isinstance(value, (np.floating, float)):
-        number = float(value)
-        if math.isfinite(number):
-            return number
-        if strict:
-            raise SolverError(f"{where} = {number!r}: a non-finite result is never printed")
-        return None
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
 def print_json(document: dict[str, Any]) -> None:
     """Print one strict JSON document; NaN or inf anywhere raises SolverError (exit 1)."""
     text = json.dumps(to_jsonable(document, strict=True), indent=2, allow_nan=False)
     sys.stdout.write(text + "\n")
+
+
+def run_spec_from_args(args: argparse.Namespace) -> ToughnessRunSpec:
+    if args.strength_field is not None and args.strength != "uniform":
+        raise InputError(
+            "strength_field",
+            args.strength_field,
+            "is an alternative to --strength calibrated/corrected: give one of them",
+        )
+    if args.strength_field is not None:
+        strength = StrengthSpec(rule="field", field_path=args.strength_field)
+    else:
+        strength = StrengthSpec(rule=args.strength, factor=args.strength_factor)
+    mesh = MeshSpec(
+        kind=args.mesh,
+        element_size=args.element_size,
+        domain_size=args.domain_size,
+        rotation=args.rotation,
+        perturbation=args.perturbation,
+        seed=args.seed,
+    )
+    return ToughnessRunSpec(
+        mesh=mesh,
+        strength=strength,
+        ahead_pressure=args.ahead_pressure,
+        injection_point=parse_point("injection_point", args.injection_point),
+        final_radius=args.final_radius,
+        response=args.response,
+        batch_tolerance=args.batch_tolerance,
+        model=args.model,
+        block_size=args.block_size,
+        joint_stiffness=args.joint_stiffness,
+    )
+
+
+def checkpoint_writer(directory: Path):
+    """The growth driver's checkpoint hook: DIR/history.npz (status "running"), atomically."""
+
+    def write(history) -> None:
+        directory.mkdir(parents=True, exist_ok=True)
+        history.save(directory / "history.npz")
+
+    return write
+
+
+def finish_growth(
+    args, output, history, summary, case, write_outputs, print_table, received: list[int]
+) -> int:
+    """The end of a grow run (both models): an interrupted run writes what it has (to
+    ``--output`` or ``toughcal-grow-interrupted``) and exits 128 + the signal; a finished one
+    writes its outputs, prints the summary (JSON or table) and warns if it reached the mesh
+    boundary."""
+    if history.status == "interrupted":
+        directory = output or Path("toughcal-grow-interrupted")
+        write_outputs(directory, history, summary, case)
+        print(
+            f"toughcal: interrupted; the history so far is in {directory / 'history.npz'}",
+            file=sys.stderr,
+        )
+        return 128 + (received[0] if received else signal.SIGINT)
+    if output is not None:
+        write_outputs(output, history, summary, case)
+    if args.json:
+        print_json(summary)
+    else:
+        print_table(summary)
+    if history.status == "boundary":
+        print(
+            "toughcal: warning: the fracture reached the mesh boundary; enlarge --domain-size",
+            file=sys.stderr,
+        )
+    return 0

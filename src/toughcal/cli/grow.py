@@ -3,33 +3,33 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import signal
-import sys
-import threading
 import time as clock
 from pathlib import Path
 
+from rich.console import Console
+from rich.table import Table
+
+from toughcal._io import atomic_write_bytes, to_jsonable
+from toughcal._runtime import terminate_as_interrupt
 from toughcal.cli.common import (
     add_case_arguments,
-    parse_point,
-    print_json,
+    checkpoint_writer,
+    finish_growth,
     resolve_case,
-    to_jsonable,
+    run_spec_from_args,
 )
+from toughcal.cli.grow_fluid import run_fluid
 from toughcal.cli.progress import ProgressReporter
 from toughcal.growth.runner import (
     MODELS,
     RESPONSE_KINDS,
-    StrengthSpec,
-    ToughnessRunSpec,
     run_toughness,
     toughness_summary,
 )
-from toughcal.mesh.factory import MESH_FAMILIES, MeshSpec
-from toughcal.results import atomic_write_bytes
-from toughcal.validation import InputError, check_positive
+from toughcal.mesh.factory import MESH_FAMILIES
+from toughcal.report.plots import plot_growth
+from toughcal.validation import check_positive
 
 __all__ = ["register", "add_grow_arguments", "run_spec_from_args"]
 
@@ -180,69 +180,6 @@ def add_grow_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def run_spec_from_args(args: argparse.Namespace) -> ToughnessRunSpec:
-    if args.strength_field is not None and args.strength != "uniform":
-        raise InputError(
-            "strength_field",
-            args.strength_field,
-            "is an alternative to --strength calibrated/corrected: give one of them",
-        )
-    if args.strength_field is not None:
-        strength = StrengthSpec(rule="field", field_path=args.strength_field)
-    else:
-        strength = StrengthSpec(rule=args.strength, factor=args.strength_factor)
-    mesh = MeshSpec(
-        kind=args.mesh,
-        element_size=args.element_size,
-        domain_size=args.domain_size,
-        rotation=args.rotation,
-        perturbation=args.perturbation,
-        seed=args.seed,
-    )
-    return ToughnessRunSpec(
-        mesh=mesh,
-        strength=strength,
-        ahead_pressure=args.ahead_pressure,
-        injection_point=parse_point("injection_point", args.injection_point),
-        final_radius=args.final_radius,
-        response=args.response,
-        batch_tolerance=args.batch_tolerance,
-        model=args.model,
-        block_size=args.block_size,
-        joint_stiffness=args.joint_stiffness,
-    )
-
-
-def _checkpoint_writer(directory: Path):
-    """The growth driver's checkpoint hook: DIR/history.npz (status "running"), atomically."""
-
-    def write(history) -> None:
-        directory.mkdir(parents=True, exist_ok=True)
-        history.save(directory / "history.npz")
-
-    return write
-
-
-@contextlib.contextmanager
-def terminate_as_interrupt(received: list[int]):
-    """SIGTERM (batch schedulers, ``kill``) ends the run like Ctrl-C: the driver stops between
-    events and the history so far is written. The signal number is appended to ``received``.
-    Outside the main thread (no signal handlers there) this does nothing."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        received.append(signum)
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def _write_outputs(directory: Path, history, summary, case) -> None:
     directory.mkdir(parents=True, exist_ok=True)
     history.save(directory / "history.npz")
@@ -250,14 +187,11 @@ def _write_outputs(directory: Path, history, summary, case) -> None:
         directory / "summary.json",
         json.dumps(to_jsonable(summary, strict=True), indent=2, allow_nan=False).encode(),
     )
-    from toughcal.report.plots import plot_growth
 
     plot_growth(history, case, directory / "figure.png")
 
 
 def _print_table(summary) -> None:
-    from rich.console import Console
-    from rich.table import Table
 
     table = Table(title="toughcal grow", show_header=True)
     table.add_column("quantity")
@@ -301,8 +235,6 @@ def _print_table(summary) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if getattr(args, "fluid", False):
-        from toughcal.cli.grow_fluid import run_fluid
-
         return run_fluid(args)
     case = resolve_case(args)
     spec = run_spec_from_args(args)
@@ -316,7 +248,7 @@ def run(args: argparse.Namespace) -> int:
             case,
             spec,
             progress=reporter.update,
-            checkpoint=_checkpoint_writer(output) if output is not None else None,
+            checkpoint=checkpoint_writer(output) if output is not None else None,
             checkpoint_interval=interval,
         )
     summary = toughness_summary(history, case)
@@ -324,32 +256,3 @@ def run(args: argparse.Namespace) -> int:
     return finish_growth(
         args, output, history, summary, case, _write_outputs, _print_table, received
     )
-
-
-def finish_growth(
-    args, output, history, summary, case, write_outputs, print_table, received: list[int]
-) -> int:
-    """The end of a grow run (both models): an interrupted run writes what it has (to
-    ``--output`` or ``toughcal-grow-interrupted``) and exits 128 + the signal; a finished one
-    writes its outputs, prints the summary (JSON or table) and warns if it reached the mesh
-    boundary."""
-    if history.status == "interrupted":
-        directory = output or Path("toughcal-grow-interrupted")
-        write_outputs(directory, history, summary, case)
-        print(
-            f"toughcal: interrupted; the history so far is in {directory / 'history.npz'}",
-            file=sys.stderr,
-        )
-        return 128 + (received[0] if received else signal.SIGINT)
-    if output is not None:
-        write_outputs(output, history, summary, case)
-    if args.json:
-        print_json(summary)
-    else:
-        print_table(summary)
-    if history.status == "boundary":
-        print(
-            "toughcal: warning: the fracture reached the mesh boundary; enlarge --domain-size",
-            file=sys.stderr,
-        )
-    return 0

@@ -14,11 +14,15 @@ import json
 import time as clock
 from pathlib import Path
 
-from toughcal.cli.common import resolve_case, to_jsonable
-from toughcal.cli.grow import finish_growth, run_spec_from_args, terminate_as_interrupt
+from rich.console import Console
+from rich.table import Table
+
+from toughcal._io import atomic_write_bytes, to_jsonable
+from toughcal._runtime import terminate_as_interrupt
+from toughcal.cli.common import finish_growth, resolve_case, run_spec_from_args
 from toughcal.cli.progress import ProgressReporter
 from toughcal.growth.hydraulic_runner import HydraulicRunSpec, hydraulic_summary, run_hydraulic
-from toughcal.results import atomic_write_bytes
+from toughcal.report.hydraulic_plots import plot_hydraulic, plot_profiles
 from toughcal.validation import InputError, check_positive
 
 __all__ = ["run_fluid", "hydraulic_spec_from_args", "SNAPSHOT_FRACTIONS"]
@@ -45,7 +49,6 @@ def hydraulic_spec_from_args(args: argparse.Namespace, final_time: float) -> Hyd
 
 
 def _write_outputs(directory: Path, history, summary, case) -> None:
-    from toughcal.report.hydraulic_plots import plot_hydraulic, plot_profiles
 
     directory.mkdir(parents=True, exist_ok=True)
     history.save(directory / "history.npz")
@@ -58,8 +61,6 @@ def _write_outputs(directory: Path, history, summary, case) -> None:
 
 
 def _print_table(summary) -> None:
-    from rich.console import Console
-    from rich.table import Table
 
     table = Table(title="toughcal grow --fluid (against Dontsov 2016)", show_header=True)
     for name, justify in (

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import sys
 
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
 __all__ = ["ProgressReporter"]
 
 
@@ -23,15 +26,6 @@ class ProgressReporter:
 
     def __enter__(self) -> ProgressReporter:
         if self.enabled:
-            from rich.console import Console
-            from rich.progress import (
-                BarColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
             self._progress = Progress(
                 TextColumn("{task.description}"),
                 BarColumn(),

@@ -13,7 +13,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.figure import Figure
+from rich.console import Console
+from rich.table import Table
 
+from toughcal._io import atomic_savefig
 from toughcal.cases import case_as_parameters, case_parameters
 from toughcal.cli.common import add_case_arguments, print_json, resolve_case
 from toughcal.materials import (
@@ -28,7 +32,6 @@ from toughcal.materials import (
     scaled_viscosity,
 )
 from toughcal.reference.radial import PRESSURE_SAMPLE_RHO, reference_solution
-from toughcal.results import atomic_savefig
 from toughcal.validation import InputError
 
 __all__ = ["register", "run", "parse_times", "radial_summary"]
@@ -190,8 +193,6 @@ def _fmt(value: float, unit: str = "") -> str:
 
 
 def _print_tables(document: dict[str, Any]) -> None:
-    from rich.console import Console
-    from rich.table import Table
 
     console = Console(soft_wrap=False)
     if not console.is_terminal and console.width < 132:
@@ -269,7 +270,6 @@ def _print_tables(document: dict[str, Any]) -> None:
 
 def _plot(case: Case, solutions: dict[str, Any], times: list[float], path: Path) -> None:
     """R(t) with both vertices; opening and net pressure profiles at the final time."""
-    from matplotlib.figure import Figure
 
     final = max(times)
     t = np.geomspace(min(min(times), final * 1e-4), final, 200)

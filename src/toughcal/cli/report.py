@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from toughcal.report.files import write_files_report
+
 __all__ = ["register"]
 
 
@@ -28,7 +30,6 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from toughcal.report.files import write_files_report
 
     summary = write_files_report(args.inputs, args.output)
     output = Path(args.output)

@@ -5,9 +5,14 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import types
 from pathlib import Path
 
-from toughcal.cli.common import add_case_arguments, print_json
+from toughcal.cli.common import add_case_arguments, print_json, resolve_case
+from toughcal.export.mesh_strengths import write_mesh_strengths
+from toughcal.materials import toughness_from_scaled
+from toughcal.reference.radial import KVertex
+from toughcal.strength.relation import MODEL_FAMILIES, RELATION_FAMILIES, load_relation
 from toughcal.validation import InputError, check_positive
 
 __all__ = ["register", "scalar_strength"]
@@ -86,7 +91,6 @@ def register(subparsers) -> None:
 
 
 def _relation_and_family(args):
-    from toughcal.calibration.relation import MODEL_FAMILIES, RELATION_FAMILIES, load_relation
 
     relation = load_relation(args.relation)
     model = getattr(args, "model", "ddm")
@@ -109,9 +113,6 @@ def _relation_and_family(args):
 def _case_values(args):
     """Toughness, confining stress, pore pressure and, with a full --case, its K-vertex radius."""
     if getattr(args, "case", None):
-        from toughcal.cli.common import resolve_case
-        from toughcal.reference.radial import KVertex
-
         case = resolve_case(args)
         rock = case.rock
         return (
@@ -122,8 +123,6 @@ def _case_values(args):
         )
     toughness = args.toughness
     if toughness is None and args.scaled_toughness is not None:
-        from toughcal.materials import toughness_from_scaled
-
         toughness = toughness_from_scaled(args.scaled_toughness)
     if toughness is None:
         raise InputError(
@@ -263,14 +262,32 @@ def _run_mesh(args: argparse.Namespace) -> int:
     """Per-element strengths for a user's mesh file (CSV, VTU and a distinct element script)."""
     if not Path(args.mesh).is_file():
         raise InputError("mesh", args.mesh, "must be a mesh family or an existing mesh file")
-    try:
-        from toughcal.export import mesh_strengths
-    except ImportError:
-        raise InputError(
-            "mesh",
-            args.mesh,
-            "per-element strengths for a mesh file are not "
-            "available in this version: give a mesh family",
-        ) from None
+    toughness, confining, pore, _ = _case_values(args)
+    rock = types.SimpleNamespace(
+        toughness=toughness, confining_stress=confining, pore_pressure=pore
+    )
+    rule = args.strength or "corrected"
     # The injection point is parsed against the mesh (X,Y in its plane, or X,Y,Z in 3-D).
-    return mesh_strengths.run(args)
+    summary = write_mesh_strengths(
+        args.mesh,
+        args.output,
+        args.injection_point,
+        rock,
+        rule,
+        args.ahead_pressure,
+        load_relation(args.relation),
+    )
+    paths = summary["outputs"]
+    if args.json:
+        print_json(summary)
+    else:
+        print(
+            f"{summary['elements']} elements, d = {summary['element_size']:.4g} m, "
+            f"{rule} strength: {summary['tensile_strength_min']:.6g} .. "
+            f"{summary['tensile_strength_max']:.6g} Pa (median "
+            f"{summary['tensile_strength_median']:.6g})"
+        )
+        for key, path in paths.items():
+            print(f"  {key}: {path}")
+        print("  the 3DEC script has not been run in 3DEC yet: see its header")
+    return 0

@@ -9,6 +9,10 @@ import sys
 import time as clock
 from pathlib import Path
 
+from toughcal.study.display import format_duration, make_display
+from toughcal.study.plan import StudyPlan
+from toughcal.study.run import copy_gallery, run_study
+from toughcal.study.scheduler import StudyInterrupted
 from toughcal.validation import InputError
 
 __all__ = ["register"]
@@ -58,8 +62,6 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from toughcal.study import StudyInterrupted, StudyPlan, copy_gallery, run_study
-    from toughcal.study.display import format_duration, make_display
 
     if args.workers < 0:
         raise InputError("workers", args.workers, "must be >= 0 (0: in this process)")

@@ -105,7 +105,7 @@ def block_tet_mesh(x_coordinates, y_coordinates, z_coordinates, quarter: bool, d
     """
     if tuple(diagonal) not in BODY_DIAGONALS:
         raise InputError("diagonal", diagonal, f"must be one of {BODY_DIAGONALS}")
-    from skfem import MeshTet
+    from skfem import MeshTet  # optional extra (blocks)
 
     for name, values in (
         ("x_coordinates", x_coordinates),

@@ -65,7 +65,6 @@ from toughcal.elasticity.blockmesh import (
     nested_dissection_order,
     node_grid_indices,
 )
-from toughcal.elasticity.incremental import IncrementalLU
 from toughcal.validation import InputError, SolverError, check_in_range, check_positive
 
 __all__ = [
@@ -77,14 +76,12 @@ __all__ = [
     "DEFAULT_JOINT_GROWTH_RATIO",
     "BlockSettings",
     "BlockJoint",
-    "BlockResponse",
     "PennyOpenings",
     "build_block_joint",
     "cached_block_joint",
     "assemble_elastic_stiffness",
     "condensed_joint_stiffness",
     "pressurised_penny_openings",
-    "build_block_response",
 ]
 
 #: ``"quarter"``: solve on the quadrant x, y >= 0 (symmetric problems); ``"none"``: full block.
@@ -238,8 +235,11 @@ def assemble_elastic_stiffness(mesh, youngs_modulus: float, poisson_ratio: float
     P1 gradients are constant on a tetrahedron, so one quadrature point integrates the stiffness
     exactly. Dofs are scikit-fem's (``basis.nodal_dofs[c, node]`` for component c).
     """
-    from skfem import Basis, ElementTetP1, ElementVector, asm
-    from skfem.models.elasticity import lame_parameters, linear_elasticity
+    from skfem import Basis, ElementTetP1, ElementVector, asm  # optional extra (blocks)
+    from skfem.models.elasticity import (  # optional extra (blocks)
+        lame_parameters,
+        linear_elasticity,
+    )
 
     basis = Basis(mesh, ElementVector(ElementTetP1()), intorder=1)
     stiffness = asm(linear_elasticity(*lame_parameters(youngs_modulus, poisson_ratio)), basis)
@@ -249,7 +249,7 @@ def assemble_elastic_stiffness(mesh, youngs_modulus: float, poisson_ratio: float
 def joint_tributary_areas(mesh) -> np.ndarray:
     """(n_nodes,) P1 tributary area of every node on the joint face z = 0 (0 elsewhere), m^2:
     the integral of its hat function over the face, one third of the adjacent triangles."""
-    from skfem import ElementTetP1, FacetBasis, LinearForm, asm
+    from skfem import ElementTetP1, FacetBasis, LinearForm, asm  # optional extra (blocks)
 
     facets = mesh.facets_satisfying(lambda x: x[2] <= 0.0)
     facet_basis = FacetBasis(mesh, ElementTetP1(), facets=facets)
@@ -420,7 +420,7 @@ def build_block_joint(settings: BlockSettings) -> BlockJoint:
     )
 
 
-def _intact_flexibility(joint: BlockJoint) -> np.ndarray:
+def intact_flexibility(joint: BlockJoint) -> np.ndarray:
     """H = (S + D)^-1 (m/N), dense, by Cholesky."""
     matrix = joint.condensed_stiffness + np.diag(joint.spring_stiffness)
     try:
@@ -428,139 +428,6 @@ def _intact_flexibility(joint: BlockJoint) -> np.ndarray:
     except np.linalg.LinAlgError as error:
         raise SolverError(f"the intact-joint stiffness is not positive definite: {error}") from None
     return scipy.linalg.cho_solve(factor, np.eye(matrix.shape[0]), check_finite=False)
-
-
-class BlockResponse:
-    """Unit-pressure response of the block-and-joint model (the ``ElasticResponse`` protocol).
-
-    ``mesh`` is the fracture-plane mesh: an axis-aligned square grid of spacing d whose cell
-    centres are the joint nodes (``joint.positions`` + the grid's central cell centre). Cells are
-    the joint nodes' contact areas. ``unit_openings`` are the joint openings w = 2 u_z of the
-    broken cells (m/Pa); ``unit_stress`` is the contact stress k_n w at intact cells (Pa/Pa,
-    tension positive).
-    """
-
-    def __init__(self, mesh, joint: BlockJoint, capacity: int = 1024):
-        self.mesh = mesh
-        self.joint = joint
-        self.n_cells = int(mesh.n_cells)
-        self._node = _cell_nodes(mesh, joint)
-        self._multiplicity = joint.multiplicity
-        self._broken_images = np.zeros(joint.n_nodes, dtype=np.int64)
-        self._flexibility = _intact_flexibility(joint)
-        # Capacitance entries, scaled by 2 k_n: C'_ij = (S H)_ij / a_i (symmetric).
-        transfer = joint.condensed_stiffness @ self._flexibility
-        self._capacitance = transfer / joint.contact_areas[:, None]
-        self._factor = IncrementalLU(symmetric=True, capacity=capacity)
-        self._order = np.zeros(0, dtype=np.int64)
-        self._broken_nodes = np.zeros(0, dtype=np.int64)
-        self._forces: np.ndarray | None = None
-
-    @property
-    def broken_order(self) -> np.ndarray:
-        return self._order
-
-    @property
-    def nbytes(self) -> int:
-        return int(
-            self._factor.nbytes
-            + self._flexibility.nbytes
-            + self._capacitance.nbytes
-            + self.joint.nbytes
-        )
-
-    def add_broken(self, cells: np.ndarray) -> None:
-        cells = np.asarray(cells, dtype=np.int64)
-        if cells.size == 0:
-            return
-        if np.unique(cells).size != cells.size or np.any(np.isin(cells, self._order)):
-            raise InputError("cells", "repeated", "each cell can break only once")
-        nodes = self._node[cells]
-        images = self._broken_images.copy()
-        np.add.at(images, nodes, 1)
-        touched = np.unique(nodes)
-        partial = touched[images[touched] < self._multiplicity[touched]]
-        if partial.size:
-            raise SolverError(
-                f"the quarter-symmetric block model needs a broken set symmetric about the "
-                f"injection point's x and y axes; joint node {self.joint.node_steps[partial[0]]} "
-                "has broken and intact mirror images (use symmetry='none')"
-            )
-        self._broken_images = images
-        new_nodes = touched
-        old = self._broken_nodes
-        column = self._capacitance[np.ix_(old, new_nodes)] if old.size else None
-        corner = self._capacitance[np.ix_(new_nodes, new_nodes)]
-        self._factor.extend(column, None, 0.5 * (corner + corner.T))
-        self._broken_nodes = np.concatenate((old, new_nodes))
-        self._order = np.concatenate((self._order, cells))
-        self._forces = None
-
-    def _unit_forces(self) -> np.ndarray:
-        """F (N/Pa) at the broken nodes, in their order of breaking."""
-        if self._forces is None:
-            # C' F = 1 with C' = 2 k_n C, since D_B^-1 a_B = 1/(2 k_n).
-            self._forces = self._factor.solve_ones()
-        return self._forces
-
-    def node_openings(self) -> np.ndarray:
-        """Openings (m/Pa) of the broken joint nodes, in their order of breaking."""
-        forces = self._unit_forces()
-        areas = self.joint.contact_areas[self._broken_nodes]
-        return (forces / areas - 1.0) / self.joint.settings.joint_stiffness
-
-    def unit_openings(self) -> np.ndarray:
-        if self._order.size == 0:
-            return np.zeros(0)
-        full = np.zeros(self.joint.n_nodes)
-        full[self._broken_nodes] = self.node_openings()
-        return full[self._node[self._order]]
-
-    def unit_stress(self, cells: np.ndarray) -> np.ndarray:
-        cells = np.asarray(cells, dtype=np.int64)
-        nodes = self._node[cells]
-        if self._order.size == 0:
-            return np.zeros(cells.size)
-        displacement = self._flexibility[np.ix_(nodes, self._broken_nodes)] @ self._unit_forces()
-        return 2.0 * self.joint.settings.joint_stiffness * displacement
-
-
-def _cell_nodes(mesh, joint: BlockJoint) -> np.ndarray:
-    """Joint node (index into ``joint``) of every cell of a square-grid mesh; checks the match."""
-    grid = getattr(mesh, "grid", None)
-    d = joint.settings.element_size
-    if grid is None or abs(grid.rotation) > 1e-12:
-        raise InputError(
-            "mesh",
-            getattr(mesh, "kind", type(mesh).__name__),
-            "the block model's structured tetrahedral mesh needs an axis-aligned square grid",
-        )
-    if not math.isclose(grid.spacing, d, rel_tol=1e-9):
-        raise InputError(
-            "element_size", grid.spacing, f"must equal the block's joint spacing {d:g} m"
-        )
-    nx, ny = grid.shape
-    steps_x, steps_y = nx // 2, ny // 2
-    if (steps_x, steps_y) != joint.settings.fine_steps or nx % 2 == 0 or ny % 2 == 0:
-        raise InputError(
-            "mesh",
-            grid.shape,
-            f"must be the odd grid of {2 * joint.settings.fine_steps[0] + 1} x "
-            f"{2 * joint.settings.fine_steps[1] + 1} cells the block was built for",
-        )
-    i, j = grid.cell_ij(np.arange(mesh.n_cells))
-    i = i - steps_x
-    j = j - steps_y
-    if joint.settings.symmetry == "quarter":
-        i, j = np.abs(i), np.abs(j)
-    lookup = {(int(a), int(b)): k for k, (a, b) in enumerate(joint.node_steps)}
-    try:
-        nodes = np.fromiter((lookup[(int(a), int(b))] for a, b in zip(i, j, strict=True)), np.int64)
-    except KeyError as missing:
-        raise InputError("mesh", f"cell at steps {missing}", "has no joint node") from None
-    if not np.allclose(mesh.areas, d * d, rtol=1e-9):
-        raise InputError("mesh", "areas", "cells must be squares of side element_size")
-    return nodes
 
 
 @dataclass(frozen=True, eq=False)
@@ -627,58 +494,6 @@ def pressurised_penny_openings(
         volume=volume,
         net_pressure=pressure,
     )
-
-
-def _k_vertex_radius(case) -> float:
-    """K-vertex radius (E' Q0 t/K')^(2/5) (3/(sqrt 2 pi))^(2/5) (PHYSICS.md section 2)."""
-    from toughcal.materials import plane_strain_modulus, scaled_toughness
-
-    group = plane_strain_modulus(case.rock) * case.injection.injection_rate * case.time
-    return (3.0 / (math.sqrt(2.0) * math.pi)) ** 0.4 * (group / scaled_toughness(case.rock)) ** 0.4
-
-
-def build_block_response(
-    mesh,
-    case,
-    block_size: float | None = None,
-    joint_stiffness: float | None = None,
-    *,
-    growth_ratio: float = DEFAULT_GROWTH_RATIO,
-    symmetry: str = "quarter",
-    tetrahedra: str = "mirrored",
-) -> BlockResponse:
-    """The block-and-joint back end for ``mesh`` (a square grid) and ``case``, for the CLI.
-
-    block_size (m): full width of the block (default 16 times the K-vertex radius at the case's
-    final time, i.e. far faces 8 radii away, and at least 4 times the fracture-plane mesh width);
-    joint_stiffness k_n (Pa/m; default :data:`DEFAULT_JOINT_STIFFNESS_RATIO` E'/d). ``symmetry``
-    must be ``"none"`` unless the injection point is the grid's central cell and the strength
-    field is symmetric about its axes (the response raises ``SolverError`` otherwise).
-    """
-    from toughcal.materials import plane_strain_modulus
-
-    grid = getattr(mesh, "grid", None)
-    if grid is None:
-        raise InputError("mesh", getattr(mesh, "kind", "?"), "the block model needs a square grid")
-    d = float(grid.spacing)
-    nx, ny = grid.shape
-    modulus = plane_strain_modulus(case.rock)
-    if block_size is None:
-        block_size = max(DEFAULT_BLOCK_SIZE_RATIO * _k_vertex_radius(case), 4.0 * max(nx, ny) * d)
-    if joint_stiffness is None:
-        joint_stiffness = DEFAULT_JOINT_STIFFNESS_RATIO * modulus / d
-    settings = BlockSettings(
-        element_size=d,
-        fine_steps=(nx // 2, ny // 2),
-        block_size=block_size,
-        youngs_modulus=case.rock.youngs_modulus,
-        poisson_ratio=case.rock.poisson_ratio,
-        joint_stiffness=joint_stiffness,
-        growth_ratio=growth_ratio,
-        symmetry=symmetry,
-        tetrahedra=tetrahedra,
-    )
-    return BlockResponse(mesh, cached_block_joint(settings))
 
 
 @lru_cache(maxsize=2)

@@ -39,13 +39,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
-import scipy.fft
 
-from toughcal.elasticity import solvers
+from toughcal.elasticity import linalg as solvers
 from toughcal.elasticity.operators import GridOperator
+from toughcal.elasticity.toeplitz import ToeplitzConvolver
 from toughcal.validation import InputError, check_positive
 
 __all__ = [
@@ -95,51 +94,6 @@ def single_layer_table(shape: tuple[int, int], spacing: float) -> np.ndarray:
     quadrant = single_layer_square_factor(np.stack(np.broadcast_arrays(di, dj), axis=-1), spacing)
     full_x = np.concatenate([quadrant[:0:-1], quadrant], axis=0)
     return np.concatenate([full_x[:, :0:-1], full_x], axis=1)
-
-
-class _EvenConvolver:
-    """y = T * x on boxes of a lattice for an even table T (T(-di, dj) = T(di, dj) = T(di, -dj)).
-
-    Unlike :class:`~toughcal.elasticity.toeplitz.ToeplitzConvolver`, the kernel transforms are
-    cached per *padded* FFT shape, holding every offset that fits: a fracture whose bounding box
-    grows one cell at a time reuses them until the padded size steps up. The transform of an even
-    kernel is real, so only its real part is kept (in the working precision ``dtype``).
-    """
-
-    def __init__(self, table: np.ndarray, dtype=np.float64, workers: int | None = None):
-        self.table = np.asarray(table, dtype=np.float64)
-        self.shape = ((self.table.shape[0] + 1) // 2, (self.table.shape[1] + 1) // 2)
-        self.dtype = np.dtype(dtype)
-        self.workers = workers
-        self._transform = lru_cache(maxsize=4)(self._kernel_transform)
-
-    @staticmethod
-    def padded_shape(box: tuple[int, int]) -> tuple[int, int]:
-        return tuple(scipy.fft.next_fast_len(2 * b - 1, real=True) for b in box)
-
-    def _kernel_transform(self, padded: tuple[int, int]) -> np.ndarray:
-        nx, ny = self.shape
-        mx, my = padded
-        kx = min((mx - 1) // 2, nx - 1)  # largest offset that fits without wrapping onto another
-        ky = min((my - 1) // 2, ny - 1)
-        local = self.table[nx - 1 - kx : nx + kx, ny - 1 - ky : ny + ky]
-        circulant = np.zeros((mx, my))
-        circulant[: kx + 1, : ky + 1] = local[kx:, ky:]
-        circulant[: kx + 1, my - ky :] = local[kx:, :ky]
-        circulant[mx - kx :, : ky + 1] = local[:kx, ky:]
-        circulant[mx - kx :, my - ky :] = local[:kx, :ky]
-        transform = scipy.fft.rfft2(circulant, workers=self.workers)
-        return np.ascontiguousarray(transform.real, dtype=self.dtype)
-
-    def __call__(self, values: np.ndarray) -> np.ndarray:
-        bx, by = values.shape
-        padded = self.padded_shape((bx, by))
-        transform = self._transform(padded)
-        spectrum = scipy.fft.rfft2(
-            values.astype(self.dtype, copy=False), s=padded, workers=self.workers
-        )
-        spectrum *= transform
-        return scipy.fft.irfft2(spectrum, s=padded, workers=self.workers)[:bx, :by]
 
 
 @dataclass(frozen=True)
@@ -208,22 +162,26 @@ class CalderonGridSolver:
         self.preconditioner = preconditioner
         self.preconditioner_precision = preconditioner_precision
         self.workers = operator.workers if workers is None else workers
-        self._traction = _EvenConvolver(operator.table, np.float64, self.workers)
+        self._traction = ToeplitzConvolver(
+            operator.table, self.workers, even=True, dtype=np.float64
+        )
         self._self = float(operator.diagonal()[0])
         if preconditioner == "calderon":
             scale = 2.0 / (math.pi * operator.plane_strain_modulus)
             table = scale * single_layer_table(self.grid.shape, self.grid.spacing)
             dtype = np.float32 if preconditioner_precision == "single" else np.float64
-            self._single_layer = _EvenConvolver(table, dtype, self.workers)
+            self._single_layer = ToeplitzConvolver(table, self.workers, even=True, dtype=dtype)
 
     def sibling(self) -> CalderonGridSolver:
         """A solver sharing this one's tables but with its own FFT caches (for other box sizes)."""
         other = object.__new__(CalderonGridSolver)
         other.__dict__.update(self.__dict__)
-        other._traction = _EvenConvolver(self._traction.table, np.float64, self.workers)
+        other._traction = ToeplitzConvolver(
+            self._traction.table, self.workers, even=True, dtype=np.float64
+        )
         if self.preconditioner == "calderon":
-            other._single_layer = _EvenConvolver(
-                self._single_layer.table, self._single_layer.dtype, self.workers
+            other._single_layer = ToeplitzConvolver(
+                self._single_layer.table, self.workers, even=True, dtype=self._single_layer.dtype
             )
         return other
 

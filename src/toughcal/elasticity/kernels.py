@@ -199,7 +199,7 @@ def cell_factor_matrix(
     -------
     (m, n) float64 matrix of G (1/m).
     """
-    from toughcal.elasticity import _compiled
+    from toughcal.elasticity import _compiled  # optional: numba kernels
 
     targets = np.asarray(targets, dtype=np.float64).reshape(-1, 2)
     edge_mask = np.asarray(edge_mask, dtype=bool)
@@ -229,7 +229,7 @@ def cell_factor_pairs(
     chunk_pairs: int = 1_000_000,
 ) -> np.ndarray:
     """G(targets[rows[p]]; cell cols[p]) for a list of (row, col) pairs -> (n_pairs,)."""
-    from toughcal.elasticity import _compiled
+    from toughcal.elasticity import _compiled  # optional: numba kernels
 
     rows = np.asarray(rows, dtype=np.int64)
     cols = np.asarray(cols, dtype=np.int64)

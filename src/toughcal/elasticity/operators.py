@@ -26,8 +26,12 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable
 
 import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
+import scipy.spatial
 
-from toughcal.elasticity import kernels, solvers
+from toughcal.elasticity import kernels
+from toughcal.elasticity import linalg as solvers
 from toughcal.elasticity.toeplitz import ToeplitzConvolver
 from toughcal.mesh.core import Mesh
 from toughcal.validation import InputError, check_positive
@@ -155,9 +159,6 @@ class ElasticityOperator(ABC):
         Cuts GMRES iterations by about 2.5 against Jacobi on triangles (measured: 73 -> 30 on
         7 800 cells). Returns None (Jacobi is then used) if the incomplete factorisation fails.
         """
-        import scipy.sparse
-        import scipy.sparse.linalg
-        import scipy.spatial
 
         centroids = self.mesh.centroids[subset]
         tree = scipy.spatial.cKDTree(centroids)

@@ -34,23 +34,67 @@ def box_kernel_transform(table: np.ndarray, box: tuple[int, int], workers: int |
 
 
 class ToeplitzConvolver:
-    """y = T * x for boxes of up to the full (nx, ny) lattice; ``workers`` goes to scipy.fft."""
+    """y = T * x for boxes of up to the full (nx, ny) lattice; ``workers`` goes to scipy.fft.
 
-    def __init__(self, table: np.ndarray, workers: int | None = None):
+    Two ways of caching the kernel's transform, one product:
+
+    - ``even=False`` (any table): the transform of the circulant for each box shape
+      (:func:`box_kernel_transform`), the last eight kept;
+    - ``even=True`` (a table with T(-di, dj) = T(di, dj) = T(di, -dj)): the transform per *padded*
+      FFT shape, holding every offset that fits, so a fracture whose bounding box grows one cell
+      at a time reuses it until the padded size steps up; the transform of an even kernel is
+      real, so only its real part is kept, in the working precision ``dtype``.
+    """
+
+    def __init__(
+        self,
+        table: np.ndarray,
+        workers: int | None = None,
+        *,
+        even: bool = False,
+        dtype=np.float64,
+    ):
         table = np.asarray(table, dtype=np.float64)
         if table.ndim != 2 or table.shape[0] % 2 == 0 or table.shape[1] % 2 == 0:
             raise ValueError("the table must have odd shape (2 nx - 1, 2 ny - 1)")
         self.table = table
         self.shape = ((table.shape[0] + 1) // 2, (table.shape[1] + 1) // 2)
         self.workers = workers
-        self._transform = lru_cache(maxsize=8)(self._kernel_transform)
+        self.even = bool(even)
+        self.dtype = np.dtype(dtype)
+        if self.even:
+            self._transform = lru_cache(maxsize=4)(self._even_kernel_transform)
+        else:
+            self._transform = lru_cache(maxsize=8)(self._kernel_transform)
+
+    @staticmethod
+    def padded_shape(box: tuple[int, int]) -> tuple[int, int]:
+        return tuple(scipy.fft.next_fast_len(2 * b - 1, real=True) for b in box)
 
     def _kernel_transform(self, box: tuple[int, int]):
         return box_kernel_transform(self.table, box, self.workers)
 
+    def _even_kernel_transform(self, box: tuple[int, int]):
+        nx, ny = self.shape
+        mx, my = padded = self.padded_shape(box)
+        kx = min((mx - 1) // 2, nx - 1)  # largest offset that fits without wrapping onto another
+        ky = min((my - 1) // 2, ny - 1)
+        local = self.table[nx - 1 - kx : nx + kx, ny - 1 - ky : ny + ky]
+        circulant = np.zeros((mx, my))
+        circulant[: kx + 1, : ky + 1] = local[kx:, ky:]
+        circulant[: kx + 1, my - ky :] = local[kx:, :ky]
+        circulant[mx - kx :, : ky + 1] = local[:kx, ky:]
+        circulant[mx - kx :, my - ky :] = local[:kx, :ky]
+        transform = scipy.fft.rfft2(circulant, workers=self.workers)
+        return np.ascontiguousarray(transform.real, dtype=self.dtype), padded
+
     def __call__(self, values: np.ndarray) -> np.ndarray:
         """Product on a (bx, by) box of lattice values (bx <= nx, by <= ny) -> same shape."""
         bx, by = values.shape
-        transform, shape = self._transform((bx, by))
-        padded = scipy.fft.rfft2(values, s=shape, workers=self.workers)
-        return scipy.fft.irfft2(padded * transform, s=shape, workers=self.workers)[:bx, :by]
+        key = self.padded_shape((bx, by)) if self.even else (bx, by)
+        transform, shape = self._transform(key)
+        spectrum = scipy.fft.rfft2(
+            values.astype(self.dtype, copy=False), s=shape, workers=self.workers
+        )
+        spectrum *= transform
+        return scipy.fft.irfft2(spectrum, s=shape, workers=self.workers)[:bx, :by]

@@ -6,7 +6,7 @@
 - :mod:`.mesh_strengths`: the ``toughcal strength --mesh FILE`` mode that joins them.
 """
 
-from toughcal.export.fracture_mesh import read_csv_mesh, read_fracture_mesh
 from toughcal.export.outputs import write_strength_outputs
+from toughcal.mesh.files import read_csv_mesh, read_fracture_mesh
 
 __all__ = ["read_fracture_mesh", "read_csv_mesh", "write_strength_outputs"]

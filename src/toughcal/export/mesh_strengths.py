@@ -1,6 +1,6 @@
 """``toughcal strength --mesh FILE``: per-element strengths for a user's fracture-plane mesh.
 
-Reads the mesh (:func:`~toughcal.export.fracture_mesh.read_fracture_mesh`), checks that the
+Reads the mesh (:func:`~toughcal.mesh.files.read_fracture_mesh`), checks that the
 injection point lies in one of its elements, computes the per-element strength (``corrected``,
 the default: the calibrated factor times the geometric correction; or ``calibrated``), and
 writes the CSV, the VTU and the 3DEC script (:func:`~toughcal.export.outputs.
@@ -13,18 +13,17 @@ global coordinates for a mesh in 3-D (the point must lie on the plane, within 1e
 
 from __future__ import annotations
 
-import argparse
 import math
-import types
 
 import numpy as np
 
-from toughcal.export.fracture_mesh import read_fracture_mesh
 from toughcal.export.outputs import output_paths, write_strength_outputs
-from toughcal.geometric_correction import containing_cell, distance_from_injection, geometric_factor
+from toughcal.mesh.files import read_fracture_mesh
+from toughcal.strength.correction import containing_cell, distance_from_injection, geometric_factor
+from toughcal.strength.rules import strength_field
 from toughcal.validation import InputError
 
-__all__ = ["run", "parse_injection_point", "mesh_strength_document"]
+__all__ = ["write_mesh_strengths", "parse_injection_point", "mesh_strength_document"]
 
 
 def parse_injection_point(text, mesh) -> tuple[float, float]:
@@ -59,19 +58,8 @@ def parse_injection_point(text, mesh) -> tuple[float, float]:
     return float(local[0]), float(local[1])
 
 
-def _rock(args):
-    from toughcal.cli.strength import _case_values
-
-    toughness, confining, pore, _ = _case_values(args)
-    return types.SimpleNamespace(
-        toughness=toughness, confining_stress=confining, pore_pressure=pore
-    )
-
-
 def mesh_strength_document(mesh, ids, point, rock, rule, ahead_pressure, relation):
     """(strength, geometric factor, distance, summary) for a mesh and an injection point."""
-    from toughcal.strength import strength_field
-
     cell = containing_cell(mesh, point)
     strength = strength_field(
         mesh, rock, point, ahead_pressure, corrected=rule == "corrected", relation=relation
@@ -96,21 +84,24 @@ def mesh_strength_document(mesh, ids, point, rock, rule, ahead_pressure, relatio
     return strength, factor, distance, summary
 
 
-def run(args: argparse.Namespace, point=None) -> int:
-    """The CLI handler of the mesh mode (``point`` is ignored: the text is parsed here)."""
-    from toughcal.calibration.relation import load_relation
-    from toughcal.cli.common import print_json
+def write_mesh_strengths(
+    mesh_path, output, injection_point, rock, rule: str, ahead_pressure: str, relation
+) -> dict:
+    """Read a user's mesh, compute its per-element strengths and write the CSV, the VTU and the
+    3DEC script (all or nothing); return the summary (with ``outputs``: the paths written).
 
-    if not args.output:
+    ``injection_point`` is the text ``X,Y`` or ``X,Y,Z`` (parsed against the mesh);
+    ``rock`` has ``toughness``, ``confining_stress`` and ``pore_pressure`` (Pa); ``rule`` is
+    ``corrected`` or ``calibrated``. A negative strength (pore convention) is refused before
+    anything is written.
+    """
+    if not output:
         raise InputError("output", None, "is required with --mesh FILE: give --output FILE.csv")
-    paths = output_paths(args.output)
-    mesh, ids = read_fracture_mesh(args.mesh)
-    point = parse_injection_point(args.injection_point, mesh)
-    rule = args.strength or "corrected"
-    rock = _rock(args)
-    relation = load_relation(args.relation)
+    paths = output_paths(output)
+    mesh, ids = read_fracture_mesh(mesh_path)
+    point = parse_injection_point(injection_point, mesh)
     strength, factor, distance, summary = mesh_strength_document(
-        mesh, ids, point, rock, rule, args.ahead_pressure, relation
+        mesh, ids, point, rock, rule, ahead_pressure, relation
     )
     if summary["tensile_strength_min"] < 0:
         raise InputError(
@@ -132,16 +123,4 @@ def run(args: argparse.Namespace, point=None) -> int:
         toughness=rock.toughness,
     )
     summary["outputs"] = {key: str(path) for key, path in paths.items()}
-    if args.json:
-        print_json(summary)
-    else:
-        print(
-            f"{summary['elements']} elements, d = {summary['element_size']:.4g} m, "
-            f"{rule} strength: {summary['tensile_strength_min']:.6g} .. "
-            f"{summary['tensile_strength_max']:.6g} Pa (median "
-            f"{summary['tensile_strength_median']:.6g})"
-        )
-        for key, path in paths.items():
-            print(f"  {key}: {path}")
-        print("  the 3DEC script has not been run in 3DEC yet: see its header")
-    return 0
+    return summary

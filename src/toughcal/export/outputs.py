@@ -3,7 +3,7 @@
 :func:`write_strength_outputs` writes, for ``FILE.csv``:
 
 - ``FILE.csv``: ``element_id,x,y,area,tensile_strength`` (mesh order, in-plane coordinates;
-  :func:`toughcal.strength.write_strength_csv`), what ``toughcal grow --mesh MESH
+  :func:`toughcal.strength.files.write_strength_csv`), what ``toughcal grow --mesh MESH
   --strength-field FILE.csv`` reads back. A mesh imported in 3-D adds the global centroid
   ``x_global,y_global,z_global`` (extra columns the reader ignores).
 - ``FILE.vtu``: the mesh in global coordinates with cell data ``tensile_strength`` (Pa),
@@ -22,20 +22,20 @@ from __future__ import annotations
 import io
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from toughcal import __version__
-from toughcal.strength import strength_csv_text
+from toughcal._io import new_temporary
+from toughcal._version import __version__
+from toughcal.mesh.vtu import vtu_bytes
+from toughcal.strength.files import strength_csv_text
 from toughcal.validation import InputError
 
 __all__ = [
     "output_paths",
     "global_points",
     "strength_csv",
-    "vtu_bytes",
     "threedec_script",
     "write_strength_outputs",
 ]
@@ -83,29 +83,6 @@ def strength_csv(mesh, strength) -> str:
     for line, centre in zip(lines[1:], centres, strict=True):
         out.append(line + "," + ",".join(f"{float(v):.12g}" for v in centre))
     return "\n".join(out) + "\n"
-
-
-def vtu_bytes(mesh, cell_data: dict[str, np.ndarray]) -> bytes:
-    """A VTU (meshio's binary VTU) of the mesh in global coordinates with the given cell data."""
-    import meshio
-
-    points = global_points(mesh, mesh.vertices)
-    corners = mesh.corner_counts
-    blocks, data = [], {name: [] for name in cell_data}
-    for count in np.unique(corners):
-        rows = np.flatnonzero(corners == count)
-        kind = {3: "triangle", 4: "quad"}.get(int(count), "polygon")
-        blocks.append((kind, mesh.cells[rows, :count]))
-        for name, values in cell_data.items():
-            data[name].append(np.asarray(values)[rows])
-    output = meshio.Mesh(points, blocks, cell_data=data)
-    handle, temporary = tempfile.mkstemp(suffix=".vtu")
-    os.close(handle)
-    try:
-        meshio.write(temporary, output, file_format="vtu")
-        return Path(temporary).read_bytes()
-    finally:
-        os.unlink(temporary)
 
 
 _SCRIPT_HEADER = '''\
@@ -318,7 +295,7 @@ def write_strength_outputs(
     }
     contents = {
         "csv": strength_csv(mesh, strength).encode(),
-        "vtu": vtu_bytes(mesh, cell_data),
+        "vtu": vtu_bytes(global_points(mesh, mesh.vertices), mesh.cells, cell_data),
         "script": threedec_script(
             mesh,
             strength,
@@ -334,18 +311,16 @@ def write_strength_outputs(
     try:
         for key, data in contents.items():
             target = paths[key]
-            target.parent.mkdir(parents=True, exist_ok=True)
-            handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
-            temporaries[key] = temporary
-            with os.fdopen(handle, "wb") as stream:
+            temporary = new_temporary(target)  # the mode of an ordinary new file
+            temporaries[key] = str(temporary)
+            with open(temporary, "wb") as stream:
                 stream.write(data)
                 stream.flush()
                 os.fsync(stream.fileno())
         for key, temporary in temporaries.items():
             target = paths[key]
             if target.exists():
-                handle, backup = tempfile.mkstemp(prefix=f".{target.name}.old.", dir=target.parent)
-                os.close(handle)
+                backup = str(new_temporary(target))
                 os.replace(target, backup)
                 backups[key] = backup
             os.replace(temporary, target)

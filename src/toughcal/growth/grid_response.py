@@ -34,7 +34,8 @@ import scipy.sparse
 import scipy.sparse.csgraph
 import scipy.spatial
 
-from toughcal.elasticity.calderon import CalderonGridSolver, _EvenConvolver
+from toughcal.elasticity.calderon import CalderonGridSolver
+from toughcal.elasticity.toeplitz import ToeplitzConvolver
 from toughcal.validation import InputError, SolverError, check_positive
 
 __all__ = ["GridResponse"]
@@ -118,7 +119,7 @@ class GridResponse:
         self._pending = False  # local updates since the last global solve
         self._local_cells = 0  # cells added by them
         self._local_tractions = np.zeros(self.n_cells)
-        self._local_convolver = _EvenConvolver(operator.table, np.float64, operator.workers)
+        self._local_convolver = ToeplitzConvolver(operator.table, operator.workers, even=True)
         self._small_table: np.ndarray | None = None
         self._local_solver = self.solver.sibling()
         #: iterations of every global solve, and the number of local updates (for benchmarks)

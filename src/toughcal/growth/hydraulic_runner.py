@@ -17,10 +17,11 @@ import numpy as np
 from scipy.optimize import brentq
 
 from toughcal.elasticity import make_operator
-from toughcal.growth.hydraulic import HydraulicGrowthSettings, HydraulicInitialState, grow_hydraulic
+from toughcal.growth.history import HydraulicHistory
+from toughcal.growth.hydraulic import grow_hydraulic
+from toughcal.growth.hydraulic_settings import HydraulicGrowthSettings, HydraulicInitialState
 from toughcal.growth.runner import _STRENGTH_BUILDERS, StrengthSpec, run_metadata
 from toughcal.growth.toughness import AHEAD_PRESSURE_CONVENTIONS, initial_broken_disc
-from toughcal.hydraulic_results import HydraulicHistory
 from toughcal.materials import (
     Case,
     dimensionless_time,

@@ -18,13 +18,13 @@ import scipy.fft
 import scipy.linalg
 import scipy.sparse
 
-from toughcal.elasticity.toeplitz import box_kernel_transform
-from toughcal.growth.bordered_lu import BorderedLU
-from toughcal.growth.krylov import right_preconditioned_gmres
+from toughcal.elasticity.growing_lu import BorderedLU
+from toughcal.elasticity.linalg import right_preconditioned_gmres
+from toughcal.elasticity.toeplitz import ToeplitzConvolver
 from toughcal.validation import SolverError
 
 if TYPE_CHECKING:  # pragma: no cover - typing only (the driver imports this module)
-    from toughcal.growth.hydraulic import HydraulicGrowthSettings
+    from toughcal.growth.hydraulic_settings import HydraulicGrowthSettings
 
 __all__ = [
     "NEGATIVE_OPENING",
@@ -67,8 +67,8 @@ class GridConvolution:
         self.margin = int(margin)
         self.origin = (0, 0)
         self.box = (0, 0)
-        self.transform = None
-        self.fft_shape = (0, 0)
+        self.convolver = ToeplitzConvolver(self.table)
+        self.boxed = False
         self.positions = np.zeros(0, dtype=np.int64)  # broken cells, in break order
         self.cells = np.zeros(0, dtype=np.int64)
 
@@ -89,7 +89,7 @@ class GridConvolution:
         i1 = min(int(i.max()) + self.margin + 1, nx)
         j1 = min(int(j.max()) + self.margin + 1, ny)
         self.origin, self.box = (i0, j0), (i1 - i0, j1 - j0)
-        self.transform, self.fft_shape = box_kernel_transform(self.table, self.box)
+        self.boxed = True
         self.positions = self.position(self.cells)
 
     def position(self, cells) -> np.ndarray:
@@ -100,7 +100,7 @@ class GridConvolution:
         """Append broken cells (break order) and make the box cover them and the front."""
         self.cells = np.concatenate((self.cells, cells))
         both = np.concatenate((self.cells, front))
-        if self.transform is None or not self._covers(both):
+        if not self.boxed or not self._covers(both):
             self._rebox(both)
         else:
             self.positions = np.concatenate((self.positions, self.position(cells)))
@@ -110,8 +110,7 @@ class GridConvolution:
         bx, by = self.box
         values = np.zeros(bx * by)
         values[self.positions] = openings
-        spectrum = scipy.fft.rfft2(values.reshape(bx, by), s=self.fft_shape)
-        product = scipy.fft.irfft2(spectrum * self.transform, s=self.fft_shape)[:bx, :by].ravel()
+        product = self.convolver(values.reshape(bx, by)).ravel()
         ahead = product[front_positions] if front_positions is not None else None
         return product[self.positions], ahead
 
@@ -277,7 +276,7 @@ class NewtonSolver:
 
     Linear algebra. J is dense (C couples every pair of broken cells), so a fresh LU per Newton
     iteration costs O(n^3) (0.15-0.3 s at n = 2000 here) and would dominate. Instead each Newton
-    system is solved by GMRES (right-preconditioned, :mod:`toughcal.growth.krylov`) with the
+    system is solved by GMRES (right-preconditioned, :mod:`toughcal.elasticity.linalg`) with the
     exact, matrix-free J (C x by the operator: FFT on grids; L_k and S sparse) and a *stale*
     preconditioner, improved by a fresh local block:
 

@@ -14,7 +14,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from toughcal.elasticity.incremental import IncrementalLU
+from toughcal.elasticity.growing_lu import IncrementalLU
 
 __all__ = ["ElasticResponse", "DirectResponse", "IterativeResponse"]
 

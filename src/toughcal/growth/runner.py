@@ -16,7 +16,9 @@ import numpy as np
 
 from toughcal.cases import case_as_parameters
 from toughcal.elasticity import GridOperator, make_operator
+from toughcal.growth.block_response import build_block_response
 from toughcal.growth.grid_response import GridResponse
+from toughcal.growth.history import GrowthHistory
 from toughcal.growth.response import DirectResponse, IterativeResponse
 from toughcal.growth.toughness import (
     AHEAD_PRESSURE_CONVENTIONS,
@@ -26,7 +28,10 @@ from toughcal.growth.toughness import (
 from toughcal.materials import Case, plane_strain_modulus, scaled_toughness
 from toughcal.mesh.factory import MeshSpec, build_mesh
 from toughcal.reference.radial import KVertex
-from toughcal.results import GrowthHistory
+from toughcal.strength.correction import geometric_factor
+from toughcal.strength.files import read_strength_field
+from toughcal.strength.relation import load_relation, relation_family
+from toughcal.strength.rules import strength_field, uniform_strength
 from toughcal.validation import InputError, check_choice, check_float_array, check_positive
 
 __all__ = [
@@ -134,7 +139,6 @@ class ToughnessRunSpec:
 
 
 def _field_strength(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
-    from toughcal.strength import read_strength_field
 
     strength = read_strength_field(spec.field_path, mesh)
     if run.ahead_pressure == "fracture" and np.any(strength <= 0.0):
@@ -150,7 +154,6 @@ def _field_strength(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec)
 
 
 def _uniform(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
-    from toughcal.strength import uniform_strength
 
     return uniform_strength(mesh, case.rock.toughness, spec.factor)
 
@@ -164,8 +167,6 @@ def _corrected(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> n
 
 
 def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
-    from toughcal.calibration.relation import load_relation, relation_family
-    from toughcal.strength import strength_field
 
     relation = load_relation(spec.relation_path)
     return strength_field(
@@ -182,7 +183,6 @@ def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
 def _geometric(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
     """factor x g_j x K_Ic/sqrt(d) without the centring term: what the calibration fits the
     corrected model's A(d/r) from (square grids, fracture convention)."""
-    from toughcal.geometric_correction import geometric_factor
 
     factor = geometric_factor(mesh, run.injection_point, centring=False)
     return spec.factor * factor * case.rock.toughness / math.sqrt(mesh.element_size)
@@ -311,7 +311,6 @@ def mirror_symmetric_strength(mesh, strength: np.ndarray, injection_point) -> np
 def _block_response(mesh, case: Case, spec: ToughnessRunSpec, symmetric: bool):
     """The block-and-joint back end; the quarter model when the problem has the grid's mirror
     symmetry (see :func:`mirror_symmetric_strength`)."""
-    from toughcal.elasticity.blocks import build_block_response
 
     return build_block_response(
         mesh,

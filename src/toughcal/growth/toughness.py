@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from toughcal._runtime import single_threaded
+from toughcal.growth.history import GrowthHistory, equivalent_radius
 from toughcal.growth.response import ElasticResponse
-from toughcal.results import GrowthHistory, equivalent_radius
-from toughcal.threads import single_threaded
 from toughcal.validation import (
     InputError,
     SolverError,
@@ -216,7 +216,7 @@ def grow_toughness_dominated(
     every ``checkpoint_interval`` seconds of wall time, so that a killed run leaves its finished
     events on disk.
 
-    BLAS and numba run on one thread here (``toughcal.threads.single_threaded``): the work is a
+    BLAS and numba run on one thread here (``toughcal._runtime.single_threaded``): the work is a
     sequence of small memory-bound operations, for which threads only add contention, and one
     thread makes the result bit-for-bit reproducible whatever the machine's core count.
     """

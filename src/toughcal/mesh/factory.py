@@ -14,6 +14,7 @@ from pathlib import Path
 
 from toughcal.mesh.builders import perturbed_grid, rotated_grid, square_grid
 from toughcal.mesh.core import Mesh
+from toughcal.mesh.files import read_csv_mesh
 from toughcal.mesh.io import read_mesh
 from toughcal.mesh.unstructured import triangle_mesh, voronoi_mesh
 from toughcal.validation import InputError, check_in_range, check_integer, check_positive
@@ -95,8 +96,6 @@ def build_mesh(spec: MeshSpec, center: tuple[float, float] = (0.0, 0.0)) -> Mesh
     (generated families) or anywhere inside it (files)."""
     if spec.is_file:
         if Path(spec.kind).suffix.lower() == ".csv":  # the element-table layout of the export
-            from toughcal.export.fracture_mesh import read_csv_mesh
-
             return read_csv_mesh(spec.kind)[0]
         return read_mesh(spec.kind)
     if spec.element_size is None or spec.domain_size is None:

@@ -23,6 +23,7 @@ import io
 import warnings
 from pathlib import Path
 
+import meshio
 import numpy as np
 
 from toughcal.mesh.core import LENGTH_RANGE, Mesh, PlaneTransform
@@ -165,7 +166,6 @@ def read_mesh(path, *, planarity_tolerance: float = 1e-6, file_format: str | Non
     ``planarity_tolerance``: accepted out-of-plane distance as a fraction of the mesh extent.
     ``file_format``: meshio's format name when the extension does not tell.
     """
-    import meshio
 
     path = Path(path)
     if not path.is_file():

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from toughcal.results import atomic_savefig  # noqa: E402
+from toughcal._io import atomic_savefig
 
 __all__ = ["plot_strength_factor", "plot_radius_errors", "plot_calibration"]
 

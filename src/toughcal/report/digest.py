@@ -16,6 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from toughcal.cases import build_case
+from toughcal.growth.history import GrowthHistory, HydraulicHistory
+from toughcal.growth.runner import toughness_summary
+from toughcal.reference.radial import DontsovSolution, KVertex
 from toughcal.validation import InputError
 
 __all__ = [
@@ -56,7 +60,6 @@ def fluid_model() -> dict[str, Any] | None:
 def load_history(path: str | Path):
     """A saved history: fluid-driven ones as ``HydraulicHistory`` when that model is installed,
     everything else (and fluid-driven files without it) as :class:`GrowthHistory`."""
-    from toughcal.results import GrowthHistory
 
     path = Path(path)
     try:
@@ -70,17 +73,12 @@ def load_history(path: str | Path):
             f"{type(error).__name__}: {error}",
         ) from None
     if kind == "hydraulic":
-        try:
-            from toughcal.hydraulic_results import HydraulicHistory
-        except ModuleNotFoundError:
-            return GrowthHistory.load(path)
         return HydraulicHistory.load(path)
     return GrowthHistory.load(path)
 
 
 def history_case(history):
     """The case a history was run on (from its metadata)."""
-    from toughcal.cases import build_case
 
     parameters = history.metadata.get("case_parameters")
     if not parameters:
@@ -138,7 +136,6 @@ def binned_profile(distance: np.ndarray, values: np.ndarray, width: float) -> di
 
 
 def _reference_of(history, case):
-    from toughcal.reference.radial import DontsovSolution, KVertex
 
     if history.metadata.get("model") == "hydraulic":
         return "dontsov", DontsovSolution(case)
@@ -147,8 +144,6 @@ def _reference_of(history, case):
 
 def _summary_of(history, case, kind: str) -> dict[str, Any]:
     if kind == "k_vertex":
-        from toughcal.growth.runner import toughness_summary
-
         return toughness_summary(history, case)
     model = fluid_model()
     if model is not None and hasattr(history, "step_time"):

@@ -16,9 +16,14 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
+import textwrap
+
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
+from toughcal._io import atomic_savefig
+from toughcal.report.calibration import plot_radius_errors, plot_strength_factor
 from toughcal.report.plots import plot_front  # noqa: E402
 
 __all__ = [
@@ -57,7 +62,6 @@ def _style(digest: dict[str, Any]) -> dict[str, Any]:
 
 def _plain_log_axis(axis) -> None:
     """Log-scale axis labelled 1, 2, 5, 10, 20, ... in plain numbers (not 2 x 10^1)."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
     axis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
@@ -65,7 +69,6 @@ def _plain_log_axis(axis) -> None:
 
 
 def save_figure(figure, path: str | Path) -> Path:
-    from toughcal.results import atomic_savefig
 
     path = atomic_savefig(figure, path, dpi=DPI)  # a killed report never leaves half a PNG
     plt.close(figure)
@@ -73,7 +76,6 @@ def save_figure(figure, path: str | Path) -> Path:
 
 
 def _empty_panel(axes, title: str, text: str) -> None:
-    import textwrap
 
     axes.set_title(title, fontsize=9)
     axes.text(
@@ -375,7 +377,6 @@ def figure_calibration_factor(relation, pooled, path: str | Path, extra_relation
     """a against d/r: the factor that centres each break level of the a = 1 runs on the K vertex
     (dots) and the fitted relation per mesh family (lines); ``extra_relations`` = [(label,
     relation)] adds other relations dashed (e.g. the packaged one beside this run's fit)."""
-    from toughcal.report.calibration import plot_strength_factor
 
     figure, axes = plt.subplots(figsize=(7.0, 4.6), layout="constrained")
     plot_strength_factor(relation, pooled, axes)
@@ -400,7 +401,6 @@ def figure_calibration_factor(relation, pooled, path: str | Path, extra_relation
 
 def figure_calibration_errors(table, windows, path: str | Path) -> Path:
     """Radius error against the K vertex by window of R/d: a = 1, best constant a, relation."""
-    from toughcal.report.calibration import plot_radius_errors
 
     pore = any(row.get("ahead_pressure") == "pore" for row in table)
     figure, axes = plt.subplots(

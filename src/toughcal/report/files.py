@@ -20,6 +20,11 @@ from typing import Any
 
 import numpy as np
 
+from toughcal._io import atomic_write_bytes, to_jsonable
+from toughcal.calibration.pipeline import CalibrationPlan, fit_from_rows, verification_table
+from toughcal.calibration.points import POINT_DEFAULTS
+from toughcal.calibration.store import SweepStore
+from toughcal.growth.history import RADIUS_WINDOWS
 from toughcal.report.digest import growth_digest, load_history
 from toughcal.report.figures import (
     figure_apparent_toughness,
@@ -39,7 +44,6 @@ from toughcal.report.tables import (
     window_table,
 )
 from toughcal.report.vtu import write_history_vtu
-from toughcal.results import RADIUS_WINDOWS, atomic_write_bytes
 from toughcal.validation import InputError
 
 __all__ = ["SWEEP_SUFFIXES", "read_sweep_records", "write_files_report"]
@@ -99,8 +103,6 @@ def read_sweep_records(path: str | Path) -> list[dict[str, Any]]:
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix in (".sqlite", ".db"):
-        from toughcal.calibration.store import SweepStore
-
         with SweepStore(path, readonly=True) as store:
             try:
                 return [
@@ -115,7 +117,7 @@ def read_sweep_records(path: str | Path) -> list[dict[str, Any]]:
                     f"{type(error).__name__}: {error}",
                 ) from None
     if suffix == ".parquet":
-        import pyarrow.parquet as pq
+        import pyarrow.parquet as pq  # heavy: only for parquet files
 
         try:
             rows = pq.read_table(path).to_pylist()
@@ -272,8 +274,6 @@ class _FilesReport:
         self.sections.append(section)
 
     def sweeps(self, paths: list[Path]) -> None:
-        from toughcal.calibration.pipeline import CalibrationPlan, fit_from_rows, verification_table
-        from toughcal.calibration.points import POINT_DEFAULTS
 
         for index, path in enumerate(paths):
             records = read_sweep_records(path)
@@ -392,7 +392,6 @@ def _short(value: Any) -> str:
 
 def write_files_report(inputs: list[str | Path], output: str | Path) -> dict[str, Any]:
     """Write ``index.html``, ``summary.json``, ``figures/`` and ``vtu/`` for the inputs."""
-    from toughcal.cli.common import to_jsonable
 
     if not inputs:
         raise InputError("inputs", inputs, "give at least one history (.npz) or sweep")

@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
 from toughcal.report.plots import plot_front, plot_radius_history  # noqa: E402
 
 __all__ = ["plot_hydraulic", "plot_profiles"]
@@ -22,7 +23,6 @@ def _reference_times(history) -> np.ndarray:
 
 def plot_hydraulic(history, case, path: str | Path) -> Path:
     """Front over the mesh, R(t), and w and p at the injection point against Dontsov."""
-    from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
 
     reference = DontsovSolution(case)
     figure, axes = plt.subplots(2, 2, figsize=(11, 9))
@@ -65,7 +65,6 @@ def plot_hydraulic(history, case, path: str | Path) -> Path:
 def plot_profiles(history, case, path: str | Path) -> Path:
     """Openings and net pressures of the broken elements against r at the snapshot times, with
     the Dontsov profiles at the same times."""
-    from toughcal.reference.radial import DontsovSolution
 
     reference = DontsovSolution(case)
     figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))

@@ -11,6 +11,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 
+from toughcal._io import atomic_savefig
+from toughcal.reference.radial import KVertex
+
 __all__ = ["plot_front", "plot_radius_history", "plot_growth"]
 
 
@@ -88,7 +91,6 @@ def plot_radius_history(history, axes, reference=None, label="model R_eq"):
 
 def plot_growth(history, case, path: str | Path) -> Path:
     """Front shape over the mesh and R(t) against the K vertex, side by side."""
-    from toughcal.reference.radial import KVertex
 
     vertex = KVertex(case)
     figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.8))
@@ -98,7 +100,6 @@ def plot_growth(history, case, path: str | Path) -> Path:
     plot_radius_history(history, right, vertex.radius)
     right.set_title("R_eq(t) against the K vertex")
     figure.tight_layout()
-    from toughcal.results import atomic_savefig
 
     path = atomic_savefig(figure, path, dpi=110)
     plt.close(figure)

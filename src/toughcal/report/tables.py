@@ -10,9 +10,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from toughcal.growth.history import RADIUS_WINDOWS
 from toughcal.report.figures import rule_label
 from toughcal.report.html import Cell, Markup, Table
-from toughcal.results import RADIUS_WINDOWS
 
 __all__ = [
     "percent",

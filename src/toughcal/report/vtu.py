@@ -11,17 +11,14 @@ back to mesh order.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from toughcal.results import _default_file_mode
+from toughcal._io import atomic_write_bytes
+from toughcal.mesh.vtu import vtu_bytes
 
 __all__ = ["history_cell_data", "write_history_vtu"]
-
-_BLOCK_TYPES = {3: "triangle", 4: "quad"}
 
 
 def history_cell_data(history) -> dict[str, np.ndarray]:
@@ -50,31 +47,5 @@ def history_cell_data(history) -> dict[str, np.ndarray]:
 
 def write_history_vtu(history, path: str | Path) -> Path:
     """Write the history's mesh and final state as a VTU file, atomically; returns the path."""
-    import meshio
-
-    cells = np.asarray(history.cells)
-    counts = np.count_nonzero(cells >= 0, axis=1)
-    points = np.column_stack((history.vertices, np.zeros(len(history.vertices))))
     data = history_cell_data(history)
-    blocks = []
-    block_data: dict[str, list[np.ndarray]] = {name: [] for name in data}
-    for count in np.unique(counts):
-        members = np.flatnonzero(counts == count)
-        blocks.append((_BLOCK_TYPES.get(int(count), "polygon"), cells[members, :count]))
-        for name, values in data.items():
-            block_data[name].append(values[members])
-    mesh = meshio.Mesh(points, blocks, cell_data=block_data)
-    # meshio writes to a path: write a temporary file beside the target, then rename (atomic).
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".vtu", dir=path.parent)
-    os.close(handle)
-    try:
-        meshio.write(temporary, mesh, file_format="vtu", binary=True, compression="zlib")
-        os.chmod(temporary, _default_file_mode())
-        os.replace(temporary, path)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-        raise
-    return path
+    return atomic_write_bytes(path, vtu_bytes(history.vertices, history.cells, data))

@@ -11,6 +11,12 @@ from __future__ import annotations
 import sys
 import time as clock
 
+from rich.console import Console
+from rich.live import Live
+from rich.progress_bar import ProgressBar
+from rich.table import Table
+from rich.text import Text
+
 from toughcal.study.scheduler import PieceState, _speed, estimate_remaining, piece_remaining
 
 __all__ = ["LiveTableDisplay", "LineDisplay", "SilentDisplay", "make_display", "format_duration"]
@@ -133,8 +139,6 @@ class LiveTableDisplay:
     """A rich live table of the pieces on stderr (refreshed four times a second)."""
 
     def __init__(self, title: str = "toughcal study"):
-        from rich.console import Console
-        from rich.live import Live
 
         self.title = title
         self.started = clock.monotonic()
@@ -148,9 +152,6 @@ class LiveTableDisplay:
         self._live.start()
 
     def _render(self):
-        from rich.progress_bar import ProgressBar
-        from rich.table import Table
-        from rich.text import Text
 
         states = self._states
         table = Table(

@@ -11,6 +11,7 @@ resumed study can check they are still there. A piece interrupted half-way raise
 from __future__ import annotations
 
 import hashlib
+import json
 import time as clock
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -18,10 +19,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
+from toughcal._io import atomic_write_bytes, to_jsonable
+from toughcal.calibration.pipeline import CalibrationPlan, fit_from_rows, provenance
+from toughcal.calibration.points import growth_point
 from toughcal.cases import BUILTIN_CASES, build_case
-from toughcal.materials import Case
+from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness, toughness_summary
+from toughcal.materials import Case, Rock, case_regime, dimensionless_time, transition_time
+from toughcal.mesh.builders import square_grid
+from toughcal.mesh.factory import MeshSpec
+from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
 from toughcal.report.digest import fluid_model
+from toughcal.strength.relation import FamilyRelation, LinearFactor, StrengthRelation, load_relation
+from toughcal.strength.rules import strength_field
 from toughcal.study.plan import RELATION_FROM_STUDY, RELATION_PACKAGED
 from toughcal.validation import InputError
 
@@ -103,7 +114,6 @@ def code_fingerprint() -> str:
 def relation_status() -> tuple[str, str]:
     """(``@packaged`` or ``@study``, why): the packaged relation is used when it is there and
     covers the square and triangle families, otherwise the study fits its own."""
-    from toughcal.calibration.relation import load_relation
 
     try:
         relation = load_relation()
@@ -128,10 +138,6 @@ def correction_status() -> tuple[bool, str]:
     Probed on a 9 x 9 grid with a made-up relation (the probe's numbers are thrown away): the
     version without the correction refuses it with ``InputError("strength", "corrected", ...)``.
     """
-    from toughcal.calibration.relation import FamilyRelation, LinearFactor, StrengthRelation
-    from toughcal.materials import Rock
-    from toughcal.mesh.builders import square_grid
-    from toughcal.strength import strength_field
 
     families = {
         family: FamilyRelation(family, LinearFactor(0.8, 0.5), LinearFactor(1.0, 0.0), {})
@@ -175,8 +181,6 @@ def _solution_fields(solution, time: float) -> dict[str, float]:
 
 def reference_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """The reference solutions of each case: final-time fields, R(t), w(rho) and p(rho)."""
-    from toughcal.materials import case_regime, dimensionless_time, transition_time
-    from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
 
     cases = {}
     count = len(parameters["cases"])
@@ -226,8 +230,6 @@ def _snapshot_times(reference, final_time: float, fractions) -> tuple[float, ...
 def _mesh_and_strength(parameters: dict[str, Any], radius: float, context: PieceContext) -> dict:
     """The ``mesh`` and ``strength`` specs of a growth piece: ``cells`` elements across the
     reference radius, the domain ``domain_factor`` radii wide, the piece's strength rule."""
-    from toughcal.growth.runner import StrengthSpec
-    from toughcal.mesh.factory import MeshSpec
 
     return {
         "mesh": MeshSpec(
@@ -245,9 +247,6 @@ def _mesh_and_strength(parameters: dict[str, Any], radius: float, context: Piece
 
 def toughness_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """The toughness-dominated model on a case (K vertex as the reference)."""
-    from toughcal.cli.common import to_jsonable
-    from toughcal.growth.runner import ToughnessRunSpec, run_toughness, toughness_summary
-    from toughcal.reference.radial import KVertex
 
     case = study_case(parameters["case"])
     vertex = KVertex(case)
@@ -272,7 +271,6 @@ def toughness_piece(name: str, parameters: dict[str, Any], context: PieceContext
 
 def calibration_point_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """One calibration sweep point (``toughcal.calibration.points.growth_point``)."""
-    from toughcal.calibration.points import growth_point
 
     resolved = dict(parameters)
     if "relation" in resolved:
@@ -288,9 +286,6 @@ def calibration_point_piece(name: str, parameters: dict[str, Any], context: Piec
 
 def relation_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """Fit a(d/r) (and the breaking-pressure factor) per mesh family from the a = 1 runs."""
-    from toughcal.calibration.pipeline import CalibrationPlan, fit_from_rows, provenance
-    from toughcal.cli.common import to_jsonable
-    from toughcal.results import atomic_write_bytes
 
     records = [
         dependency
@@ -302,7 +297,6 @@ def relation_piece(name: str, parameters: dict[str, Any], context: PieceContext)
         windows=tuple(tuple(window) for window in parameters["windows"]),
     )
     relation, pooled = fit_from_rows(records, plan, provenance("toughcal study"))
-    import json
 
     document = to_jsonable(relation.as_dict())
     atomic_write_bytes(
@@ -317,8 +311,6 @@ def relation_piece(name: str, parameters: dict[str, Any], context: PieceContext)
 
 def fluid_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """The fluid-driven model on a case (Dontsov 2016 as the reference)."""
-    from toughcal.cli.common import to_jsonable
-    from toughcal.reference.radial import DontsovSolution
 
     model = fluid_model()
     if model is None:
@@ -359,9 +351,6 @@ def run_piece(
     dependencies: dict[str, dict[str, Any]],
 ) -> dict[str, Any]:
     """Run one piece (the function submitted to worker processes); returns its JSON result."""
-    from threadpoolctl import threadpool_limits
-
-    from toughcal.cli.common import to_jsonable
 
     context = PieceContext(name=name, directory=Path(directory), dependencies=dependencies)
     with threadpool_limits(limits=1):

@@ -15,7 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from toughcal.cli.common import to_jsonable
+from toughcal._io import atomic_write_bytes, to_jsonable
+from toughcal.calibration.pipeline import verification_table
+from toughcal.growth.history import RADIUS_WINDOWS
 from toughcal.report.digest import APPARENT_TOUGHNESS_MINIMUM_CELLS, growth_digest, load_history
 from toughcal.report.figures import (
     figure_apparent_toughness,
@@ -38,7 +40,8 @@ from toughcal.report.tables import (
     window_table,
 )
 from toughcal.report.vtu import write_history_vtu
-from toughcal.results import RADIUS_WINDOWS, atomic_write_bytes
+from toughcal.strength.relation import StrengthRelation, load_relation
+from toughcal.study.display import format_duration
 from toughcal.study.plan import MESH_KINDS, RELATION_FROM_STUDY, STRENGTH_RULES, StudyPlan
 from toughcal.study.scheduler import PieceState
 
@@ -57,7 +60,6 @@ GALLERY_FIGURES = (
 
 
 def _duration(seconds: float | None) -> str:
-    from toughcal.study.display import format_duration
 
     return format_duration(seconds)
 
@@ -341,8 +343,6 @@ class _Report:
         return section
 
     def calibration_section(self) -> Section:
-        from toughcal.calibration.pipeline import verification_table
-        from toughcal.calibration.relation import StrengthRelation, load_relation
 
         section = Section("calibration", "The calibration: a universal relation for sigma_t")
         self.summary["calibration"] = {}

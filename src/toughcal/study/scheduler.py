@@ -22,6 +22,7 @@ import contextlib
 import hashlib
 import heapq
 import json
+import multiprocessing
 import os
 import queue as queue_module
 import signal
@@ -32,7 +33,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from toughcal.results import atomic_write_bytes
+from toughcal._io import atomic_write_bytes
+from toughcal._runtime import initialise_worker_process
 from toughcal.study import pieces as piece_functions
 from toughcal.study.plan import Piece
 
@@ -163,9 +165,8 @@ _worker_queue = None
 def _initialise_worker(coordinator: int, progress_queue) -> None:
     """One BLAS thread, SIGINT/SIGTERM ignored, exit when orphaned (the sweep engine's worker
     set-up), and a progress sink that forwards to the coordinator's queue."""
-    from toughcal.calibration.sweep import _initialise_worker_process
 
-    _initialise_worker_process(coordinator)
+    initialise_worker_process(coordinator)
     global _worker_queue
     _worker_queue = progress_queue
 
@@ -367,8 +368,6 @@ def run_pieces(
                     if len(running) >= workers:
                         break
                     if executor is None:
-                        import multiprocessing
-
                         context = multiprocessing.get_context("spawn")
                         progress_queue = context.Queue()
                         executor = cf.ProcessPoolExecutor(

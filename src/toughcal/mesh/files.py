@@ -33,6 +33,8 @@ import re
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse
+import scipy.sparse.csgraph
 from scipy.spatial import cKDTree
 
 from toughcal.mesh.core import LENGTH_RANGE, Mesh
@@ -227,9 +229,6 @@ def _merge_corners(polygons: list[np.ndarray]) -> tuple[np.ndarray, list[list[in
     pairs = tree.query_pairs(_MERGE_TOLERANCE * extent, output_type="ndarray")
     label = np.arange(len(stacked))
     if len(pairs):
-        import scipy.sparse
-        import scipy.sparse.csgraph
-
         graph = scipy.sparse.coo_matrix(
             (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(stacked),) * 2
         )

@@ -232,7 +232,7 @@ def _safe_distance(distance: np.ndarray, element_size: float) -> np.ndarray:
 
 
 def relation_data_path() -> Path:
-    return Path(str(resources.files("toughcal") / "data" / "strength_relation.json"))
+    return Path(str(resources.files("toughcal.strength") / "data" / "strength_relation.json"))
 
 
 @lru_cache(maxsize=4)

@@ -58,6 +58,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from toughcal.elasticity import kernels
+from toughcal.strength.relation import MODEL_FAMILIES, load_relation, mesh_family
 from toughcal.validation import InputError, check_in_range, check_nonnegative, check_positive
 
 __all__ = [
@@ -312,7 +313,6 @@ def corrected_family(family: str) -> str:
     for the displacement-discontinuity model's mesh families (one A for all of them), and
     ``<family>-corrected`` for another elasticity model's family (``blocks-corrected``: the
     block model samples the stress ahead differently, so its level differs)."""
-    from toughcal.calibration.relation import MODEL_FAMILIES
 
     return f"{family}-corrected" if family in MODEL_FAMILIES.values() else CORRECTED_FAMILY
 
@@ -322,8 +322,6 @@ def corrected_strength_factor(relation, family: str, element_size: float, distan
     A relation without it is refused (InputError): there is no fallback level, and the DDM's
     must not stand in for another model's (on the block model it is 21 % too low)."""
     if relation is None:
-        from toughcal.calibration.relation import load_relation
-
         relation = load_relation()
     name = corrected_family(family)
     if name not in relation.families:
@@ -356,7 +354,6 @@ def corrected_strength(
     calibrated relation, ``- (sigma0 - p_pore) - p_c(r_j)`` (docs/calibration.md); the values
     may then be negative, which is the honest strength of that convention.
     """
-    from toughcal.calibration.relation import mesh_family
 
     toughness = check_positive("toughness", rock.toughness, "Pa m^1/2")
     containing_cell(mesh, injection_point)
@@ -364,8 +361,6 @@ def corrected_strength(
     distance = distance_from_injection(mesh, injection_point)
     family = family or mesh_family(mesh)
     if relation is None:
-        from toughcal.calibration.relation import load_relation
-
         relation = load_relation()
     factor = corrected_strength_factor(relation, family, d, distance)
     strength = factor * geometric_factor(mesh, injection_point, centring=centring)

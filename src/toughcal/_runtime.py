@@ -1,0 +1,122 @@
+"""One-thread sections: BLAS (threadpoolctl) and numba kernels together.
+
+The growth models are long sequences of small memory-bound operations (triangular sweeps, kernel
+blocks of a few thousand entries). Thread pools only add start-up cost and contention there —
+measured: a 2 x 2000 kernel block takes 0.7 ms on one numba thread and 19 ms on the default pool
+when the two cores are shared — and one thread keeps results bit-for-bit reproducible.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import threading
+import time
+from collections.abc import Iterator
+
+from threadpoolctl import threadpool_limits
+
+__all__ = [
+    "COORDINATOR_SIGNALS",
+    "THREAD_LIMIT_VARIABLES",
+    "initialise_worker_process",
+    "pin_thread_environment",
+    "single_threaded",
+    "terminate_as_interrupt",
+]
+
+
+@contextlib.contextmanager
+def single_threaded() -> Iterator[None]:
+    """Run the block with one BLAS thread and one numba thread (restored afterwards)."""
+    try:
+        import numba  # optional extra (fast)
+    except ImportError:  # pragma: no cover - numba is an optional extra
+        numba = None
+    previous = numba.get_num_threads() if numba is not None else None
+    with threadpool_limits(limits=1, user_api="blas"):
+        if numba is not None:
+            numba.set_num_threads(1)
+        try:
+            yield
+        finally:
+            if numba is not None:
+                numba.set_num_threads(previous)
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt(received: list[int]):
+    """SIGTERM (batch schedulers, ``kill``) ends the run like Ctrl-C: the driver stops between
+    events and the history so far is written. The signal number is appended to ``received``.
+    Outside the main thread (no signal handlers there) this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        received.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+#: Environment variables set to "1" in every worker process before any numeric library loads.
+THREAD_LIMIT_VARIABLES = (
+    "OMP_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "BLIS_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+    "NUMBA_NUM_THREADS",
+)
+
+
+def pin_thread_environment() -> None:
+    for variable in THREAD_LIMIT_VARIABLES:
+        os.environ[variable] = "1"
+
+
+#: Seconds between two checks, in a local worker process, that its coordinator is alive.
+_PARENT_CHECK_INTERVAL = 0.5
+
+
+def _exit_when_orphaned(parent: int) -> None:
+    while True:
+        time.sleep(_PARENT_CHECK_INTERVAL)
+        if os.getppid() != parent:  # re-parented: the coordinator died (e.g. SIGKILL)
+            os._exit(1)
+
+
+#: The signals the coordinator handles for its workers (see initialise_worker_process).
+COORDINATOR_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+def initialise_worker_process(coordinator: int) -> None:
+    """Process-pool initializer: one BLAS thread; signals and lifetime owned by the coordinator.
+
+    Runs before the point function's module (and numpy) is imported in the fresh spawned
+    process, so the environment variables take effect when the libraries load. SIGINT (a
+    terminal's Ctrl-C reaches the whole process group) and SIGTERM (a batch system's cancel
+    does too) are ignored: the coordinator receives them, records what is done and kills its
+    workers. A watchdog thread ends the worker within a second if the coordinator is killed
+    outright, so a SIGKILLed sweep leaves no orphan processes behind.
+    """
+    pin_thread_environment()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # Started with both blocked (_ProcessBackend): one that arrived meanwhile is discarded now.
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, COORDINATOR_SIGNALS)
+    if os.getppid() != coordinator:  # the coordinator died while this process started
+        os._exit(1)
+    threading.Thread(
+        target=_exit_when_orphaned,
+        args=(coordinator,),
+        daemon=True,
+        name="toughcal-orphan-watchdog",
+    ).start()

@@ -1,0 +1,67 @@
+"""The import contract (tests/import_contract.py) holds and catches planted breaks."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from import_contract import violations
+
+SOURCE = Path(__file__).resolve().parents[1] / "src"
+
+
+def test_the_package_keeps_its_import_contract():
+    problems = violations(SOURCE)
+    assert problems == [], "\n".join(problems)
+
+
+@pytest.fixture
+def planted(tmp_path):
+    """A copy of the package to plant violations in; returns (root, plant(module, line))."""
+    shutil.copytree(SOURCE / "toughcal", tmp_path / "toughcal")
+
+    def plant(module: str, line: str, *, local: bool = False) -> None:
+        path = tmp_path / (module.replace(".", "/") + ".py")
+        if not path.exists():
+            path = tmp_path / module.replace(".", "/") / "__init__.py"
+        text = path.read_text()
+        if local:
+            text += f"\n\ndef _planted():\n    {line}\n"
+        else:
+            text += f"\n{line}\n"
+        path.write_text(text)
+
+    return tmp_path, plant
+
+
+@pytest.mark.parametrize(
+    ("module", "line", "local", "message"),
+    [
+        ("toughcal.mesh.core", "from toughcal.cli.common import print_json", False, "higher"),
+        ("toughcal.mesh.core", "from toughcal.growth import history", True, "function-local"),
+        ("toughcal.report.html", "from toughcal.export import outputs", False, "sibling"),
+        ("toughcal.growth.toughness", "from toughcal.study.plan import _Piece", False, "private"),
+        ("toughcal.growth.runner", "from toughcal.elasticity import _compiled", False, "private"),
+        ("toughcal.strength.rules", "import toughcal", False, "package root"),
+        ("toughcal.validation", "from toughcal.materials import Rock", False, "higher"),
+    ],
+)
+def test_a_planted_violation_is_caught(planted, module, line, local, message):
+    root, plant = planted
+    assert violations(root) == []
+    plant(module, line, local=local)
+    found = violations(root)
+    assert any(message in problem for problem in found), found
+
+
+def test_a_planted_cycle_is_caught(planted):
+    """A cycle within one layer package (allowed by the layer rule) is still refused."""
+    root, plant = planted
+    plant("toughcal.growth.history", "from toughcal.growth import toughness")
+    found = violations(root)
+    assert any(
+        problem.startswith("import cycle") and "toughcal.growth.history" in problem
+        for problem in found
+    ), found
