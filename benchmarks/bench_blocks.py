@@ -333,7 +333,7 @@ def _markdown(penny, stiffness, growth, command) -> str:
     ]
     if penny:
         lines += [
-            "### Static check: uniformly pressurised penny (Sneddon, PHYSICS.md section 3)",
+            "### Static check: uniformly pressurised penny (Sneddon, docs/physics.md section 3)",
             "",
             "Disc of joint nodes within (N + 1/2) d; fracture region 1.25 N + 2 nodes; block "
             "17 R_eq wide (far faces about 8.5 R_eq away). Errors of the centre opening and the "

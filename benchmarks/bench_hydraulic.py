@@ -123,7 +123,7 @@ def main(argv=None) -> int:
         "centre closer in, so it reads higher). R error is the final R_eq, which sits on the "
         "staircase (+-1.5 % at this size depending on where t = 1000 s falls between breaks); "
         "'R/d 15-20' and '20-30' are the means of R_eq/R_ref - 1 over the break levels in those "
-        "windows (PHYSICS.md section 4), the smoother measure. Target: < 120 s per case, aim "
+        "windows (docs/physics.md section 4), the smoother measure. Target: < 120 s per case, aim "
         "15 s.",
         "",
         "| case | tau | strength | broken | events | steps | attempts | Newton | GMRES | LU "

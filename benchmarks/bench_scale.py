@@ -550,7 +550,7 @@ def report(results: dict, sweep: list[dict] | None, load: tuple[float, float]) -
         "",
         "Per window of R/d: the time-averaged ratio R_eq(t)/R_eq,exact(t) - 1 over 2 000 "
         "log-spaced times (the staircases compared at equal injected volume), and the change of "
-        "the calibration's window mean of R_eq/R_K - 1 (PHYSICS.md section 4), in %.",
+        "the calibration's window mean of R_eq/R_K - 1 (docs/physics.md section 4), in %.",
         "",
         "| mode | R/d | " + " | ".join(f"{lo}-{hi}" for lo, hi in WINDOWS) + " | max |",
         "|---|---|" + "---|" * (len(WINDOWS) + 1),

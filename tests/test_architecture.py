@@ -65,3 +65,12 @@ def test_a_planted_cycle_is_caught(planted):
         problem.startswith("import cycle") and "toughcal.growth.history" in problem
         for problem in found
     ), found
+
+
+def test_every_public_name_resolves():
+    """Each name of ``toughcal.__all__`` loads from the module the public API says."""
+    import toughcal
+
+    assert [name for name in toughcal.__all__ if not hasattr(toughcal, name)] == []
+    with pytest.raises(AttributeError):
+        toughcal.not_a_public_name  # noqa: B018

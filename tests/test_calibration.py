@@ -1,4 +1,5 @@
-"""The calibration: the strength scaling law, the relation and its CLI (PHYSICS.md section 5)."""
+"""The calibration: the strength scaling law, the relation and its CLI (docs/physics.md section
+5)."""
 
 from __future__ import annotations
 
@@ -170,7 +171,7 @@ def test_strength_cli_prints_the_interface_fields(capsys):
 
 
 def test_strength_cli_says_so_when_the_honest_strength_is_negative(capsys):
-    """The paper's set-up in the pore convention: about -9 MPa (PHYSICS.md section 4)."""
+    """The paper's set-up in the pore convention: about -9 MPa (docs/physics.md section 4)."""
     code = main(
         [
             "strength",

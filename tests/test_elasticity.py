@@ -341,7 +341,7 @@ def _rate(series, key):
 
 def test_disc_opening_and_volume_converge_at_first_order(disc_series):
     at_17 = disc_series[1]
-    # PHYSICS.md section 6: within 1.5% (centre) and 4% (volume) at R = 17 d.
+    # docs/physics.md section 6: within 1.5% (centre) and 4% (volume) at R = 17 d.
     assert abs(at_17["centre"]) < 0.015
     assert abs(at_17["volume"]) < 0.04
     # First order: fitted exponent of |error| ~ (d/R)^k over 4 sizes (R = 12 d .. 34 d; R = 8 d is
@@ -353,7 +353,7 @@ def test_disc_opening_and_volume_converge_at_first_order(disc_series):
 
 def test_stress_ahead_of_the_disc_matches_sneddon(disc_series):
     for entry in disc_series:
-        # PHYSICS.md section 6: within 2.5 d/R (relative) at r/R = 1.2 .. 3.
+        # docs/physics.md section 6: within 2.5 d/R (relative) at r/R = 1.2 .. 3.
         assert entry["stress"] < 2.5 * entry["d_over_R"]
     # ... and decreasing at first order (fitted exponent, same +-0.2 band).
     assert 0.8 < _rate(disc_series, "stress") < 1.2

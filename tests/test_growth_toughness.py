@@ -1,4 +1,5 @@
-"""Event-driven uniform-pressure growth with the tensile-strength rule (PHYSICS.md section 4)."""
+"""Event-driven uniform-pressure growth with the tensile-strength rule (docs/physics.md section
+4)."""
 
 from __future__ import annotations
 

@@ -186,7 +186,7 @@ def test_runs_are_bit_identical():
 
 # ----------------------------------------------------------------------------- initial state
 def test_initial_state_is_the_reference_at_three_elements():
-    """PHYSICS.md section 4: the 29 cells within 3 d, at the time the Dontsov radius is 3 d
+    """docs/physics.md section 4: the 29 cells within 3 d, at the time the Dontsov radius is 3 d
     (to 1e-12), holding the reference's stored volume Q0 t0 exactly; the cell averages of the
     profile need a rescaling of a few % (the cells' staircase against the disc), and the source
     cell's opening is then within 1 % of the reference's w(0) (its average over one cell of

@@ -1,4 +1,4 @@
-"""Materials, scaled groups, regimes and case files (PHYSICS.md section 1)."""
+"""Materials, scaled groups, regimes and case files (docs/physics.md section 1)."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def paper_case(name: str) -> Case:
 
 @pytest.mark.parametrize("name", sorted(PAPER_TAU))
 def test_paper_tau_to_four_digits(name):
-    # PHYSICS.md section 6: tau = 0.1216, 217.5, 1.782e6 "to 4 digits" -- compared as printed.
+    # docs/physics.md section 6: tau = 0.1216, 217.5, 1.782e6 "to 4 digits" -- compared as printed.
     case = paper_case(name)
     assert f"{dimensionless_time(case):.4g}" == PAPER_TAU[name]
 
@@ -86,7 +86,7 @@ def test_regime_boundaries_without_leak_off():
 
 
 def test_leak_off_regime_map():
-    # Points a factor 1e3 inside each region of the (tau, phi) map (PHYSICS.md section 1).
+    # Points a factor 1e3 inside each region of the (tau, phi) map (docs/physics.md section 1).
     phi = 1e12
     # M~: tau phi^(9/14) >= 7.20e2 and tau phi^(-1/2) <= 4.18.
     tau = 4.18e-3 * phi**0.5
@@ -129,7 +129,7 @@ def test_transition_time_does_not_overflow(rock_kwargs):
 
 
 def test_scaled_groups():
-    # K' = (32/pi)^(1/2) K_Ic, so K' = 3e6 is K_Ic = 0.940 MPa m^1/2 (PHYSICS.md section 1).
+    # K' = (32/pi)^(1/2) K_Ic, so K' = 3e6 is K_Ic = 0.940 MPa m^1/2 (docs/physics.md section 1).
     assert toughness_from_scaled(3e6) / 1e6 == pytest.approx(0.940, abs=5e-4)
     rock = Rock(youngs_modulus=1e10, toughness=1e6, poisson_ratio=0.25)
     assert plane_strain_modulus(rock) == pytest.approx(1e10 / (1 - 0.25**2), rel=1e-15)

@@ -1,4 +1,4 @@
-"""Static penny crack under uniform pressure (Sneddon; PHYSICS.md section 3)."""
+"""Static penny crack under uniform pressure (Sneddon; docs/physics.md section 3)."""
 
 from __future__ import annotations
 

@@ -122,7 +122,7 @@ def toml_text(document: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-#: The paper's toughness case as a case file (PHYSICS.md section 1).
+#: The paper's toughness case as a case file (docs/physics.md section 1).
 VALID_CASE = {
     "name": "fuzz",
     "rock": {
@@ -760,7 +760,7 @@ def test_generated_command_lines_never_give_a_traceback():
 # --------------------------------------------------------------------------------------------
 # Physics: the reference solutions over the parameter space
 
-#: The paper's toughness case (PHYSICS.md section 1): the centre of the eight decades.
+#: The paper's toughness case (docs/physics.md section 1): the centre of the eight decades.
 PAPER = {
     "plane_strain_modulus": 5e9,
     "scaled_toughness": 3e6,
@@ -860,7 +860,7 @@ def test_reference_solutions_are_finite_and_ordered_over_eight_decades(
     radii (each vertex neglects one of the two dissipations, so its fracture runs further:
     R <= min(R_M, R_K) to 1e-9) and above half of the smaller (measured minimum 0.92 over
     tau = 1e-40..1e40); it is within 0.1% of the K vertex for tau >= 1e9 and of 0.6944 L_m for
-    tau <= 1e-9 (PHYSICS.md section 6), and alpha = d ln R / d ln t stays in [2/5, 4/9].
+    tau <= 1e-9 (docs/physics.md section 6), and alpha = d ln R / d ln t stays in [2/5, 4/9].
     """
     from toughcal.materials import dimensionless_time
     from toughcal.reference.radial import DontsovSolution, KVertex, MVertex

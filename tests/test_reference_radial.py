@@ -1,4 +1,4 @@
-"""Radial hydraulic fracture reference solutions (PHYSICS.md sections 2 and 6)."""
+"""Radial hydraulic fracture reference solutions (docs/physics.md sections 2 and 6)."""
 
 from __future__ import annotations
 
@@ -72,7 +72,7 @@ def groups(case):
 
 
 def test_vertex_prefactors_against_closed_forms():
-    # PHYSICS.md section 2 gives the K-vertex prefactors to 4 digits: the closed forms must
+    # docs/physics.md section 2 gives the K-vertex prefactors to 4 digits: the closed forms must
     # round to them (|diff| < 5e-5, half a unit of the last printed digit).
     assert K_VERTEX_RADIUS_COEFFICIENT == pytest.approx(0.8546, abs=5e-5)
     assert K_VERTEX_OPENING_COEFFICIENT == pytest.approx(0.6537, abs=5e-5)
@@ -142,10 +142,10 @@ def test_m_vertex_volume_balance():
 
 def test_m_vertex_pressure_pair():
     # The elasticity integral of the published W against the published Pi. They are a truncated
-    # pair. PHYSICS.md's 0.2% holds for the width computed from Pi (test below, slow); the
+    # pair. docs/physics.md's 0.2% holds for the width computed from Pi (test below, slow); the
     # pressure computed from W amplifies the truncation (the operator differentiates): measured
     # 0.9% for rho in [0.05, 0.8] with an integral exact to 1e-14 on closed-form widths, so the
-    # bound is 1%; near the tip they part (2.6% at 0.9, 8% at 0.95), as PHYSICS.md warns.
+    # bound is 1%; near the tip they part (2.6% at 0.9, 8% at 0.95), as docs/physics.md warns.
     rho = np.linspace(0.05, 0.8, 16)
     from_width = net_pressure_from_opening_slope(
         rho, lambda s, oms: m_vertex_opening_shape_slope(s, oms)
@@ -158,7 +158,7 @@ def test_m_vertex_pressure_pair():
 def test_m_vertex_width_from_pressure():
     # The other direction: W from Pi by Sneddon's two Abel integrals (w = (8R/(pi E')) Int_rho^1
     # G(xi)/(xi^2 - rho^2)^(1/2) dxi, G(xi) = Int_0^xi t p(t)/(xi^2 - t^2)^(1/2) dt), by adaptive
-    # quadrature. PHYSICS.md: "about 0.2% in the bulk"; measured 0.12-0.18% at rho = 0.1..0.7.
+    # quadrature. docs/physics.md: "about 0.2% in the bulk"; measured 0.12-0.18% at rho = 0.1..0.7.
     def pressure(t):
         return float(m_vertex_pressure_shape(np.array([t]))[0])
 
@@ -283,7 +283,7 @@ def test_tip_function_vertices():
     assert float(tip_exponent_parameter(np.log1p(-1e-12), 0.0)) < 1e-11
     assert float(tip_coefficient_toughness(0.0)) == pytest.approx(4 * np.pi, rel=1e-15)
     assert float(tip_coefficient_leak_off(0.0)) == pytest.approx(4 * np.pi, rel=1e-15)
-    assert LEAK_OFF_SCALING == pytest.approx(0.9912, abs=5e-5)  # PHYSICS.md: "about 0.9912"
+    assert LEAK_OFF_SCALING == pytest.approx(0.9912, abs=5e-5)  # docs/physics.md: "about 0.9912"
 
 
 def test_opening_shape_integral_against_quadrature():
@@ -444,7 +444,7 @@ LEAK_OFF_CASES = {"weak": 1e-7, "K~ path": 1e-4, "M~ path": 1e-1}
 
 @pytest.mark.parametrize("leak_off", sorted(LEAK_OFF_CASES.values()))
 def test_leak_off_solution_satisfies_scaled_equations(leak_off):
-    # Dontsov's scaled form (PHYSICS.md section 2), written here independently of the solver's
+    # Dontsov's scaled form (docs/physics.md section 2), written here independently of the solver's
     # own parametrisation: E1, E2 and the output formulas for R, w(0) and the efficiency hold
     # to the Newton tolerance (residual 1e-12 in logs -> 1e-10 relative).
     case = paper_case(leak_off=leak_off)

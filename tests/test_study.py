@@ -123,7 +123,7 @@ def test_quick_study_numbers(quick_report):
     summary = quick_report["summary"]
     case = study_case("toughness")
     k_radius = float(KVertex(case).radius(1000.0))
-    # The K vertex in closed form (PHYSICS.md section 2): R = 0.8546 (E' Q0 t / K')^(2/5); the
+    # The K vertex in closed form (docs/physics.md section 2): R = 0.8546 (E' Q0 t / K')^(2/5); the
     # prefactor is given to 4 digits, hence 1e-4.
     closed_form = 0.8546 * (5e9 * 0.01 * 1000.0 / 3e6) ** 0.4
     assert summary["reference"]["toughness"]["solutions"]["K"]["radius"] == pytest.approx(
@@ -137,7 +137,7 @@ def test_quick_study_numbers(quick_report):
     uniform = runs["toughness-square-uniform"]
     calibrated = runs["toughness-square-calibrated"]
     assert uniform["summary"]["reference_radius"] == pytest.approx(k_radius, rel=1e-12)
-    # a = 1 is too strong: the centring factor is about 0.8 (PHYSICS.md section 5 lead: between
+    # a = 1 is too strong: the centring factor is about 0.8 (docs/physics.md section 5 lead: between
     # 1/sqrt(2) and 1), and R scales as a^(-2/5), so R_eq/R_K - 1 ~ (1/0.8)^(-0.4) - 1 = -8.5 %;
     # the staircase at R/d = 20 moves a single sample by about +-3 %: -4 % to -13 %.
     assert -0.13 < uniform["summary"]["radius_error"] < -0.04

@@ -29,13 +29,14 @@ __all__ = [
 
 @contextlib.contextmanager
 def single_threaded() -> Iterator[None]:
-    """Run the block with one BLAS thread and one numba thread (restored afterwards)."""
+    """Run the block with one thread in every native pool (BLAS, OpenMP: threadpoolctl) and one
+    numba thread, restored afterwards. The one place toughcal pins threads in-process."""
     try:
         import numba  # optional extra (fast)
     except ImportError:  # pragma: no cover - numba is an optional extra
         numba = None
     previous = numba.get_num_threads() if numba is not None else None
-    with threadpool_limits(limits=1, user_api="blas"):
+    with threadpool_limits(limits=1):
         if numba is not None:
             numba.set_num_threads(1)
         try:

@@ -7,7 +7,8 @@ or ``scaled_toughness``, ``confining_stress``, ``pore_pressure`` under ``[rock]`
 ``viscosity`` or ``scaled_viscosity``, ``leak_off`` under ``[fluid]``; ``injection_rate`` and
 ``time`` under ``[injection]``.
 
-The paper's three cases (PHYSICS.md section 1) are built in as ``viscosity``, ``transition`` and
+The paper's three cases (docs/physics.md section 1) are built in as ``viscosity``, ``transition``
+and
 ``toughness``.
 """
 
@@ -58,7 +59,7 @@ SECTIONS = ("rock", "fluid", "injection", "mesh", "strength")
 
 # The paper's set-up (seed Section 2): E' and mu' as printed, K' = 3e6 (K_Ic = 0.940 MPa m^1/2),
 # nu = 0.3, 20 MPa confining stress, 10 MPa pore pressure. The transition case uses mu' = 0.01,
-# the only value that reproduces its stated tau = 217 (PHYSICS.md section 1).
+# the only value that reproduces its stated tau = 217 (docs/physics.md section 1).
 _PAPER_COMMON = {
     "poisson_ratio": 0.3,
     "scaled_toughness": 3.0e6,

@@ -1,7 +1,7 @@
 """Material, fluid and injection parameters, their scaled groups and the propagation regime.
 
 Inputs are frozen dataclasses validated in ``__post_init__``; derived groups are named functions
-(PHYSICS.md section 1). All quantities are SI. Stresses and pressures given to a :class:`Rock`
+(docs/physics.md section 1). All quantities are SI. Stresses and pressures given to a :class:`Rock`
 are positive magnitudes: ``confining_stress = 20e6`` is 20 MPa of compression.
 """
 
@@ -49,7 +49,7 @@ STRICT_TOUGHNESS_BOUNDARY = 2.59e6
 PRACTICAL_VISCOSITY_BOUNDARY = 4.54e-1
 PRACTICAL_TOUGHNESS_BOUNDARY = 2.59e5
 
-# Leak-off edges of the (tau, phi) map, PHYSICS.md section 1: (exponent of phi, low, high).
+# Leak-off edges of the (tau, phi) map, docs/physics.md section 1: (exponent of phi, low, high).
 _K_TO_KTILDE = (5.0 / 6.0, 5.96e-8, 4.81e2)
 _M_TO_MTILDE = (9.0 / 14.0, 7.41e-6, 7.20e2)
 _MTILDE_TO_KTILDE = (-0.5, 4.18, 2.01e11)

@@ -65,13 +65,13 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
-from threadpoolctl import threadpool_limits
 
 from toughcal._runtime import (
     COORDINATOR_SIGNALS,
     THREAD_LIMIT_VARIABLES,
     initialise_worker_process,
     pin_thread_environment,
+    single_threaded,
 )
 from toughcal.calibration.store import (
     PointOutcome,
@@ -295,7 +295,7 @@ def _run_point(
 ) -> PointOutcome:
     """Run one point on a worker and describe the outcome; never raises for a point's error.
 
-    The point function runs under ``threadpoolctl.threadpool_limits(1)`` (entered after its
+    The point function runs under :func:`toughcal._runtime.single_threaded` (entered after its
     module is imported, so that the libraries it loads are covered). Its return value is
     validated here, so a NaN or a non-JSON value fails this point with a clear message.
     """
@@ -312,7 +312,7 @@ def _run_point(
                 target = _resolved_in_worker[function] = resolve_function(function)[1]
         else:
             target = function
-        with threadpool_limits(limits=1):
+        with single_threaded():
             returned = target(dict(parameters))
         results = results_json(returned)
         status = "finished"

@@ -8,18 +8,20 @@ what the console script calls and what tests call in-process.
 from __future__ import annotations
 
 import argparse
-import importlib
 import re
 import sys
 from collections.abc import Sequence
 
 from toughcal._version import __version__
+from toughcal.cli import calibrate, grow, radial, report, strength, study
 from toughcal.validation import InputError, SolverError
 
 __all__ = ["main", "SUBCOMMANDS"]
 
 #: Subcommand modules, in the order ``toughcal --help`` lists them.
-SUBCOMMANDS = ("radial", "grow", "strength", "calibrate", "study", "report")
+#: One module a subcommand, each with ``register(subparsers)``; they never import each other.
+_SUBCOMMAND_MODULES = (radial, grow, strength, calibrate, study, report)
+SUBCOMMANDS = tuple(module.__name__.rsplit(".", 1)[1] for module in _SUBCOMMAND_MODULES)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -77,13 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"toughcal {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in SUBCOMMANDS:
-        try:
-            module = importlib.import_module(f"{__name__}.{name}")
-        except ModuleNotFoundError as error:  # a subcommand not built yet
-            if error.name != f"{__name__}.{name}":
-                raise
-            continue
+    for module in _SUBCOMMAND_MODULES:
         module.register(subparsers)
     return parser
 

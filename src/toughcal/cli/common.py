@@ -20,7 +20,6 @@ from toughcal.validation import InputError
 __all__ = [
     "add_case_arguments",
     "resolve_case",
-    "case_sections",
     "print_json",
     "parse_point",
 ]
@@ -53,7 +52,7 @@ class _FloatFlag(argparse.Action):
 
 
 def add_case_arguments(parser: argparse.ArgumentParser, *, time_flag: bool = True) -> None:
-    """Add ``--case`` and the physical flags of PHYSICS.md section 1 to ``parser``."""
+    """Add ``--case`` and the physical flags of docs/physics.md section 1 to ``parser``."""
     group = parser.add_argument_group("case (flags override --case)")
     group.add_argument(
         "--case",
@@ -71,11 +70,6 @@ def add_case_arguments(parser: argparse.ArgumentParser, *, time_flag: bool = Tru
             metavar="X",
             help=help_text,
         )
-
-
-def case_sections(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
-    """The raw TOML sections of ``--case`` (empty for a built-in case or none)."""
-    return case_parameters(getattr(args, "case", None))[1]
 
 
 def resolve_case(args: argparse.Namespace, *, require_time: bool = True) -> Case:

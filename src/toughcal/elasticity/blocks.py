@@ -459,7 +459,7 @@ def pressurised_penny_openings(
     of the centre, load them with ``net_pressure`` and solve (S + D_intact) u = p a_B directly
     (dense Cholesky; independent of the Woodbury path of :class:`BlockResponse`).
 
-    Compare with Sneddon (PHYSICS.md section 3) at the returned equivalent radius.
+    Compare with Sneddon (docs/physics.md section 3) at the returned equivalent radius.
     """
     radius = check_positive("radius", radius, "m")
     pressure = check_positive("net_pressure", net_pressure, "Pa")

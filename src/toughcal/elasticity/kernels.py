@@ -70,7 +70,6 @@ __all__ = [
     "polygon_factor",
     "rectangle_factor",
     "rectangle_factor_by_corners",
-    "square_self_factor",
     "cell_factor_matrix",
     "cell_factor_pairs",
 ]
@@ -79,11 +78,6 @@ __all__ = [
 def traction_prefactor(plane_strain_modulus: float) -> float:
     """E' / (8 pi): traction (Pa) = prefactor * opening (m) * G (1/m)."""
     return plane_strain_modulus / (8.0 * math.pi)
-
-
-def square_self_factor(side: float) -> float:
-    """G of a square of side ``side`` at its centre: 8 sqrt(2) / side (1/m)."""
-    return 8.0 * math.sqrt(2.0) / side
 
 
 def edge_factor(targets, starts, ends) -> np.ndarray:

@@ -18,18 +18,9 @@ import scipy.sparse.linalg
 
 from toughcal.validation import SolverError
 
-__all__ = ["conjugate_gradient", "gmres", "direct_solve", "relative_residual"]
+__all__ = ["conjugate_gradient", "gmres", "direct_solve"]
 
 Apply = Callable[[np.ndarray], np.ndarray]
-
-
-def relative_residual(apply: Apply, solution: np.ndarray, rhs: np.ndarray) -> float:
-    """||apply(solution) - rhs|| / ||rhs|| (0 for a zero right-hand side solved by zero)."""
-    norm = float(np.linalg.norm(rhs))
-    residual = float(np.linalg.norm(apply(solution) - rhs))
-    if norm == 0.0:
-        return residual
-    return residual / norm
 
 
 def conjugate_gradient(

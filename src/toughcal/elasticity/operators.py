@@ -1,7 +1,8 @@
 """Elasticity operators: one protocol, several back ends.
 
 An operator represents the collocation influence matrix C (Pa/m) of a mesh: ``t = C w`` is the
-normal traction (compression-positive, PHYSICS.md section 4) needed at every cell centroid to hold
+normal traction (compression-positive, docs/physics.md section 4) needed at every cell centroid to
+hold
 the piecewise-constant openings ``w`` (m). ``C[j, i] = E'/(8 pi) G(x_j; cell i)`` with G from
 :mod:`toughcal.elasticity.kernels`; the induced tensile stress at an intact cell is ``-t``.
 

@@ -157,7 +157,7 @@ def _cell_nodes(mesh, joint: BlockJoint) -> np.ndarray:
 
 
 def _k_vertex_radius(case) -> float:
-    """K-vertex radius (E' Q0 t/K')^(2/5) (3/(sqrt 2 pi))^(2/5) (PHYSICS.md section 2)."""
+    """K-vertex radius (E' Q0 t/K')^(2/5) (3/(sqrt 2 pi))^(2/5) (docs/physics.md section 2)."""
 
     group = plane_strain_modulus(case.rock) * case.injection.injection_rate * case.time
     return (3.0 / (math.sqrt(2.0) * math.pi)) ** 0.4 * (group / scaled_toughness(case.rock)) ** 0.4

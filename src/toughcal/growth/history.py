@@ -4,7 +4,7 @@ A :class:`GrowthHistory` stores the break sequence compactly: for every cell the
 event at which it broke (``-1``: intact, ``0``: the initial disc) and the net pressure at which
 it broke; for every event its injected volume, time and net pressures. Everything else (the
 broken set at any event, R_eq, sector radii, circularity, apparent toughness, radius errors
-against a reference) is derived from those arrays (PHYSICS.md section 4).
+against a reference) is derived from those arrays (docs/physics.md section 4).
 
 Files are ``.npz`` archives of plain arrays plus one JSON string (``metadata``), written
 atomically (temporary file, then rename) and read with ``allow_pickle=False``.
@@ -34,7 +34,7 @@ __all__ = [
 ]
 
 SCHEMA_VERSION = 1
-#: Windows of R/d over which calibration radius errors are averaged (PHYSICS.md section 4).
+#: Windows of R/d over which calibration radius errors are averaged (docs/physics.md section 4).
 RADIUS_WINDOWS: tuple[tuple[float, float], ...] = (
     (10.0, 15.0),
     (15.0, 20.0),

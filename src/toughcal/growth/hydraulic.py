@@ -1,6 +1,7 @@
 """Fluid-driven growth by the tensile-strength rule: lubrication flow + displacement discontinuity.
 
-The distinct-element-like model of PHYSICS.md section 4 with a viscous fluid. Broken cells B carry
+The distinct-element-like model of docs/physics.md section 4 with a viscous fluid. Broken cells B
+carry
 a uniform opening w_i >= 0 and a fluid pressure p_i; elasticity ties them through the collocation
 matrix, ``p_i - sigma0 = (C[B, B] w)_i``, so the openings are the unknowns and the net pressure
 ``p_net = C[B, B] w`` follows. Fluid flows between broken cells that share an edge.
@@ -82,8 +83,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
+from toughcal._runtime import single_threaded
 from toughcal.growth.history import HydraulicHistory, equivalent_radius
 from toughcal.growth.hydraulic_settings import (
     MASS_BALANCE_TOLERANCE,
@@ -206,7 +207,7 @@ def grow_hydraulic(
     BLAS runs on one thread (as in the toughness driver): reproducible bit for bit, and the
     machine's other cores stay free for other runs.
     """
-    with threadpool_limits(limits=1, user_api="blas"):
+    with single_threaded():
         run = _Run(mesh, operator, tensile_strength, settings, initial, metadata)
         return run.run(progress, checkpoint, checkpoint_interval)
 

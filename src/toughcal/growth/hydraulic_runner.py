@@ -2,7 +2,8 @@
 
 The assembly shared by ``toughcal grow --fluid``, the benchmark and the tests: build the mesh and
 its elasticity operator, the strength field (the same rules as the toughness model), the initial
-state from the reference solution (PHYSICS.md section 4), run :func:`grow_hydraulic` and compare
+state from the reference solution (docs/physics.md section 4), run :func:`grow_hydraulic` and
+compare
 with the Dontsov (2016) solution. The compute core stays in :mod:`toughcal.growth.hydraulic`.
 """
 
@@ -170,7 +171,7 @@ def _time_of_radius(reference, radius: float, upper: float) -> float:
 def reference_initial_state(
     mesh, reference, injection_rate: float, injection_point, radius: float, *, levels: int = 4
 ) -> HydraulicInitialState:
-    """PHYSICS.md section 4: the broken disc of centroids within ``radius`` of the injection
+    """docs/physics.md section 4: the broken disc of centroids within ``radius`` of the injection
     point, with the reference solution's openings at the time t0 its radius equals ``radius``.
 
     Openings are the cell averages of the reference profile w(t0, r/R) (zero beyond R); they

@@ -1,6 +1,6 @@
 """Event-driven, volume-controlled growth of a uniformly pressurised fracture (tensile rule).
 
-The distinct-element-like model of PHYSICS.md section 4 in the toughness-dominated limit: the
+The distinct-element-like model of docs/physics.md section 4 in the toughness-dominated limit: the
 fluid pressure is uniform in the fracture, the injected volume Q0 t equals the fracture volume,
 and an intact cell sharing an edge with the fracture breaks when its effective tensile stress
 reaches its tensile strength.
@@ -128,7 +128,8 @@ class ToughnessGrowthSettings:
 
 
 def initial_broken_disc(mesh, injection_point, radius: float) -> np.ndarray:
-    """Cells whose centroid lies within ``radius`` of the injection point (PHYSICS.md section 4).
+    """Cells whose centroid lies within ``radius`` of the injection point (docs/physics.md section
+    4).
 
     A relative allowance of 1e-9 keeps cells exactly on the circle (grid symmetry) inside.
     """

@@ -1,7 +1,7 @@
 """Planar fracture meshes: the :class:`Mesh` dataclass, its builders and the meshio reader."""
 
 from toughcal.mesh.builders import grid_cell_count, perturbed_grid, rotated_grid, square_grid
-from toughcal.mesh.core import MESH_KINDS, GridInfo, Mesh, PlaneTransform
+from toughcal.mesh.core import GridInfo, Mesh, PlaneTransform
 from toughcal.mesh.io import fit_plane, mesh_from_points_and_cells, read_mesh
 from toughcal.mesh.unstructured import TRIANGLE_BACKENDS, triangle_mesh, voronoi_mesh
 
@@ -9,7 +9,6 @@ __all__ = [
     "Mesh",
     "GridInfo",
     "PlaneTransform",
-    "MESH_KINDS",
     "TRIANGLE_BACKENDS",
     "square_grid",
     "rotated_grid",

@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from toughcal.mesh.core import GridInfo, Mesh, check_length
+from toughcal.mesh.registry import register_mesh_family
 from toughcal.validation import InputError, check_finite, check_in_range
 
 __all__ = ["square_grid", "rotated_grid", "perturbed_grid", "grid_cell_count"]
@@ -127,3 +128,20 @@ def perturbed_grid(
     central = grid_mesh.cells[grid_mesh.grid.cell_index(nx // 2, ny // 2)]
     shift[central] = 0.0
     return Mesh(vertices=grid_mesh.vertices + shift, cells=grid_mesh.cells, kind="perturbed")
+
+
+def _square(spec, center) -> Mesh:
+    return square_grid(spec.element_size, spec.domain_size, center)
+
+
+def _rotated(spec, center) -> Mesh:
+    return rotated_grid(spec.element_size, spec.domain_size, math.radians(spec.rotation), center)
+
+
+def _perturbed(spec, center) -> Mesh:
+    return perturbed_grid(spec.element_size, spec.domain_size, spec.perturbation, spec.seed, center)
+
+
+register_mesh_family("square", _square)
+register_mesh_family("rotated", _rotated)
+register_mesh_family("perturbed", _perturbed)

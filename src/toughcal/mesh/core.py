@@ -23,17 +23,15 @@ from scipy.spatial import cKDTree
 
 from toughcal.validation import (
     InputError,
-    check_choice,
     check_finite,
     check_float_array,
     check_integer,
     check_positive,
 )
 
-__all__ = ["Mesh", "GridInfo", "PlaneTransform", "MESH_KINDS", "LENGTH_RANGE", "check_length"]
+__all__ = ["Mesh", "GridInfo", "PlaneTransform", "LENGTH_RANGE", "check_length"]
 
 #: The builders that can have made a mesh (``Mesh.kind``).
-MESH_KINDS = ("square", "rotated", "perturbed", "triangles", "polygons", "imported")
 
 # Relative tolerances of the geometric checks. A cell is degenerate when its area is below
 # _AREA_TOLERANCE times the square of its longest edge (a sliver whose centroid sits on an edge)
@@ -166,7 +164,8 @@ class Mesh:
     ----------
     vertices : (n_vertices, 2) float64, local in-plane coordinates (m).
     cells : (n_cells, max_corners) int64, counter-clockwise vertex indices padded with -1.
-    kind : one of :data:`MESH_KINDS`.
+    kind : the mesh family's name (:data:`toughcal.mesh.registry.MESH_FAMILIES`), or
+        ``"imported"`` for a mesh read from a file.
     grid : :class:`GridInfo` for uniform square grids ("square" and "rotated"), else None.
     transform : :class:`PlaneTransform` for meshes imported from 3-D, else None.
 
@@ -195,7 +194,8 @@ class Mesh:
 
     def __post_init__(self):
         vertices, cells = _check_arrays(self.vertices, self.cells)
-        check_choice("mesh.kind", self.kind, MESH_KINDS)
+        if not isinstance(self.kind, str) or not self.kind:
+            raise InputError("mesh.kind", self.kind, "must be a family name (a non-empty string)")
         if self.grid is not None and not isinstance(self.grid, GridInfo):
             raise InputError("mesh.grid", type(self.grid).__name__, "must be a GridInfo or None")
         if self.transform is not None and not isinstance(self.transform, PlaneTransform):
@@ -247,7 +247,7 @@ class Mesh:
 
     @property
     def element_size(self) -> float:
-        """d = sqrt(mean cell area) (PHYSICS.md section 4; the side for squares)."""
+        """d = sqrt(mean cell area) (docs/physics.md section 4; the side for squares)."""
         return float(math.sqrt(self.areas.mean()))
 
     @property

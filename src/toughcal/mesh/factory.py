@@ -7,16 +7,14 @@ through a registry of builders, one per family.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from toughcal.mesh.builders import perturbed_grid, rotated_grid, square_grid
+from toughcal.mesh import builders, unstructured  # noqa: F401  (they register their families)
 from toughcal.mesh.core import Mesh
 from toughcal.mesh.files import read_csv_mesh
 from toughcal.mesh.io import read_mesh
-from toughcal.mesh.unstructured import triangle_mesh, voronoi_mesh
+from toughcal.mesh.registry import MESH_FAMILIES
 from toughcal.validation import InputError, check_in_range, check_integer, check_positive
 
 __all__ = ["MeshSpec", "MESH_FAMILIES", "build_mesh"]
@@ -59,36 +57,6 @@ class MeshSpec:
             raise InputError(
                 "mesh", self.kind, f"must be one of {', '.join(MESH_FAMILIES)} or an existing file"
             )
-
-
-def _square(spec: MeshSpec, center) -> Mesh:
-    return square_grid(spec.element_size, spec.domain_size, center)
-
-
-def _rotated(spec: MeshSpec, center) -> Mesh:
-    return rotated_grid(spec.element_size, spec.domain_size, math.radians(spec.rotation), center)
-
-
-def _perturbed(spec: MeshSpec, center) -> Mesh:
-    return perturbed_grid(spec.element_size, spec.domain_size, spec.perturbation, spec.seed, center)
-
-
-def _triangles(spec: MeshSpec, center) -> Mesh:
-    return triangle_mesh(spec.element_size, spec.domain_size, center, seed=spec.seed)
-
-
-def _polygons(spec: MeshSpec, center) -> Mesh:
-    return voronoi_mesh(spec.element_size, spec.domain_size, center, seed=spec.seed)
-
-
-#: Generated mesh families and their builders ``(spec, center) -> Mesh``.
-MESH_FAMILIES: dict[str, Callable[[MeshSpec, tuple[float, float]], Mesh]] = {
-    "square": _square,
-    "rotated": _rotated,
-    "perturbed": _perturbed,
-    "triangles": _triangles,
-    "polygons": _polygons,
-}
 
 
 def build_mesh(spec: MeshSpec, center: tuple[float, float] = (0.0, 0.0)) -> Mesh:

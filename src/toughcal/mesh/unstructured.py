@@ -35,6 +35,7 @@ import scipy.spatial
 
 from toughcal.mesh.builders import _center, _domain_sizes
 from toughcal.mesh.core import Mesh, check_length
+from toughcal.mesh.registry import register_mesh_family
 from toughcal.validation import InputError, check_choice, check_in_range
 
 __all__ = ["triangle_mesh", "voronoi_mesh", "TRIANGLE_BACKENDS"]
@@ -287,3 +288,15 @@ def _merge_groups(points, tolerance):
     # Compact to 0..n_groups-1 in order of first appearance.
     _, compact = np.unique(labels, return_inverse=True)
     return compact
+
+
+def _triangles(spec, center) -> Mesh:
+    return triangle_mesh(spec.element_size, spec.domain_size, center, seed=spec.seed)
+
+
+def _polygons(spec, center) -> Mesh:
+    return voronoi_mesh(spec.element_size, spec.domain_size, center, seed=spec.seed)
+
+
+register_mesh_family("triangles", _triangles)
+register_mesh_family("polygons", _polygons)

@@ -1,6 +1,6 @@
 """Net pressure of an axisymmetric (penny-shaped) crack from its opening profile.
 
-The axisymmetric elasticity integral (PHYSICS.md section 2; e.g. Savitski and Detournay 2002):
+The axisymmetric elasticity integral (docs/physics.md section 2; e.g. Savitski and Detournay 2002):
 
     p(rho) = -(E' / (2 pi R)) PV Int_0^1 M(rho, s) dw/ds ds,
 

@@ -1,6 +1,6 @@
 """Static penny-shaped crack of radius R under a uniform net pressure p (Sneddon 1946).
 
-PHYSICS.md section 3. Pure array functions (numpy broadcasting); SI units. ``net_pressure`` is
+docs/physics.md section 3. Pure array functions (numpy broadcasting); SI units. ``net_pressure`` is
 the fluid pressure minus the confining stress (positive opens the crack); the induced stress is
 tension-positive and excludes the far-field stress (add ``-sigma0`` for the total).
 

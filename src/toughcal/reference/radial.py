@@ -1,6 +1,6 @@
 """Reference solutions for a radial (penny-shaped) hydraulic fracture driven at a constant rate.
 
-Three solutions share one interface (PHYSICS.md section 2):
+Three solutions share one interface (docs/physics.md section 2):
 
 * :class:`KVertex` -- toughness-dominated vertex, exact (Savitski and Detournay 2002, Int. J.
   Solids Struct. 39:6311; the uniform-pressure penny crack of Sneddon 1946 at K_I = K_Ic).
@@ -66,7 +66,7 @@ __all__ = [
 ]
 
 #: rho at which a solution's "net pressure at the injection point" is sampled: the M and Dontsov
-#: pressure profiles are log-singular at rho = 0 (PHYSICS.md section 2).
+#: pressure profiles are log-singular at rho = 0 (docs/physics.md section 2).
 PRESSURE_SAMPLE_RHO = 0.1
 
 #: K vertex: R = (3/(sqrt(2) pi))^(2/5) (E' Q0 t/K')^(2/5) ~ 0.8546 (...)^(2/5).
@@ -458,7 +458,8 @@ def opening_shape_integral(tip_exponent, shape_exponent) -> np.ndarray:
     """``B0 = 2^(-lambda) Int_0^1 rho (1 - rho)^delta (1 + rho)^lambda drho`` (closed form).
 
     Equal to ``2^(1+delta) [B0(1/2; lambda+2, 1+delta) - B0(1/2; lambda+1, 2+delta)]`` with the
-    upper incomplete beta ``B0(x; a, b) = Int_x^1 u^(a-1) (1-u)^(b-1) du`` (PHYSICS.md section 2),
+    upper incomplete beta ``B0(x; a, b) = Int_x^1 u^(a-1) (1-u)^(b-1) du`` (docs/physics.md section
+    2),
     evaluated by scipy's regularised incomplete beta. For delta = lambda = 1/2: 2^(-1/2)/3.
     """
     delta = np.asarray(tip_exponent, dtype=float)
@@ -556,7 +557,7 @@ def _evaluate(z, log_leak_off_number, alpha) -> _Evaluation:
     precision (``1 - K^3 = 1/(1 + exp(z))``). With ``l = R/L*``, ``L* = mu' E'^3 Q0/K'^4``, the
     tip relation at s = R, ``alpha l^(3/2)/tau = g/K^3``, and the volume balance
     ``l^(5/2) = tau K^/(2 pi B)`` give ``tau = alpha^(5/2) K^9 / ((2 pi B)^(3/2) g^(5/2))`` and
-    ``l = alpha K^4/(2 pi B g)`` (so R = l^/(16 phi) L* with l^ = C^4 g^2/K^10, PHYSICS.md
+    ``l = alpha K^4/(2 pi B g)`` (so R = l^/(16 phi) L* with l^ = C^4 g^2/K^10, docs/physics.md
     section 2), and the leak-off number obeys ``C^4 2 pi B g^3 = 16 phi alpha K^14``, whose log
     residual (without ln phi) is ``leak_off_residual``. The storage efficiency and lambda are
     solved together (lambda depends on the efficiency, which depends on B).
@@ -633,7 +634,7 @@ class _TransitionTable:
 _GRID_STEP = 0.2  # of the path parameter (z or ln C^): alpha to ~1e-7 with 4th-order differences
 _ALPHA_TOLERANCE = 1e-8  # below the ~1e-7 discretisation error of alpha
 _MAX_PASSES = 40
-#: The solver's range of tau without leak-off (PHYSICS.md section 2); the vertex power laws
+#: The solver's range of tau without leak-off (docs/physics.md section 2); the vertex power laws
 #: continue the solution outside it.
 VALID_LOG_TAU = (math.log(1e-30), math.log(1e30))
 _MARGIN = math.log(10.0)  # the table reaches one decade beyond the range it serves

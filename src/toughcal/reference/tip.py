@@ -2,7 +2,8 @@
 
 Sources: the vertex asymptotes (K: Rice 1968; M: Desroches et al. 1994; M~: Lenoach 1995) and the
 approximate tip solution with toughness, viscosity and Carter leak-off of Dontsov and Peirce
-(2015) as used by Dontsov (2016), R. Soc. Open Sci. 3:160737, in the form of PHYSICS.md section 2.
+(2015) as used by Dontsov (2016), R. Soc. Open Sci. 3:160737, in the form of docs/physics.md
+section 2.
 
 The tip solution relates, at a distance ``s`` behind a front moving at speed ``V``, the opening
 ``w`` through ``mu' V s^2 / (E' w^3) = g(K^, C^)`` with the toughness number
@@ -54,7 +55,7 @@ def tip_volume_function(log_toughness_number, leak_off_number) -> np.ndarray:
     """``F(K, C) = 3 Int_K^1 x^3/(C + x) dx``, the bracket of Dontsov's ``f(K, C, c1)``.
 
     Expanded it is ``1 - K^3 - (3/2) C (1 - K^2) + 3 C^2 (1 - K) - 6 C^3 artanh((1 - K)/(2C + 1 +
-    K))`` (PHYSICS.md section 2); ``F(K, 0) = 1 - K^3``. For ``C > 10`` the equivalent series
+    K))`` (docs/physics.md section 2); ``F(K, 0) = 1 - K^3``. For ``C > 10`` the equivalent series
     ``3 sum_{n>=1} (-1)^(n+1) (1 - K^(n+3)) / ((n+3) C^n)`` is used.
 
     ``log_toughness_number``: ln K (<= 0); ``leak_off_number``: C (>= 0). Arrays broadcast.

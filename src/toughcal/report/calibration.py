@@ -4,13 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from toughcal._io import atomic_savefig
+from toughcal.report.canvas import subplots
 
 __all__ = ["plot_strength_factor", "plot_radius_errors", "plot_calibration"]
 
@@ -125,16 +122,14 @@ def plot_radius_errors(table, windows, axes_fracture, axes_pore=None) -> None:
 def plot_calibration(relation, pooled, fit_records, table, plan, output) -> list[Path]:
     output = Path(output)
     paths = []
-    figure, axes = plt.subplots(figsize=(6.5, 4.5))
+    figure, axes = subplots(figsize=(6.5, 4.5))
     plot_strength_factor(relation, pooled, axes)
     figure.tight_layout()
     paths.append(output / "strength_factor.png")
     atomic_savefig(figure, paths[-1], dpi=110)
-    plt.close(figure)
-    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
+    figure, (left, right) = subplots(1, 2, figsize=(11, 4.5))
     plot_radius_errors(table, plan.windows, left, right)
     figure.tight_layout()
     paths.append(output / "radius_error.png")
     atomic_savefig(figure, paths[-1], dpi=110)
-    plt.close(figure)
     return paths

@@ -9,21 +9,18 @@ square grids solid lines, triangles dashed.
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import matplotlib
-
-matplotlib.use("Agg")
-import textwrap
-
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from toughcal._io import atomic_savefig
 from toughcal.report.calibration import plot_radius_errors, plot_strength_factor
+from toughcal.report.canvas import subplots
 from toughcal.report.plots import plot_front  # noqa: E402
 
 __all__ = [
@@ -71,7 +68,6 @@ def _plain_log_axis(axis) -> None:
 def save_figure(figure, path: str | Path) -> Path:
 
     path = atomic_savefig(figure, path, dpi=DPI)  # a killed report never leaves half a PNG
-    plt.close(figure)
     return path
 
 
@@ -107,7 +103,7 @@ def figure_fronts(
     nor note is left blank.
     """
     rows, columns = len(grid), max(len(row) for row in grid)
-    figure, axes = plt.subplots(
+    figure, axes = subplots(
         rows, columns, figsize=(4.5 * columns, 4.1 * rows), squeeze=False, layout="constrained"
     )
     for i, row in enumerate(grid):
@@ -147,7 +143,7 @@ def figure_fronts(
 def figure_radius(digests: Sequence[dict[str, Any]], path: str | Path, windows) -> Path:
     """Left: R_eq(t) of each run against its reference; right: R_eq/R_ref - 1 at each break level
     against R/d, with the +-1 % band and the calibration windows."""
-    figure, (left, right) = plt.subplots(1, 2, figsize=(11.5, 4.4), layout="constrained")
+    figure, (left, right) = subplots(1, 2, figsize=(11.5, 4.4), layout="constrained")
     drawn_reference = set()
     for digest in digests:
         levels = digest["levels"]
@@ -214,14 +210,14 @@ def figure_profiles(digests: Sequence[dict[str, Any]], path: str | Path) -> Path
     """Opening and net pressure profiles at the snapshot times: the model's cells binned by
     distance (line: mean; band: min-max) against the reference profile (black)."""
     rows = len(digests)
-    figure, axes = plt.subplots(
+    figure, axes = subplots(
         rows, 2, figsize=(11.5, 3.6 * rows), squeeze=False, layout="constrained"
     )
     for row, digest in enumerate(digests):
         opening_axes, pressure_axes = axes[row]
         snapshots = digest["snapshots"]
         for index, snap in enumerate(snapshots):
-            colour = plt.cm.viridis(index / max(len(snapshots) - 1, 1))
+            colour = matplotlib.colormaps["viridis"](index / max(len(snapshots) - 1, 1))
             binned = snap["opening"]
             r = np.asarray(binned["r"], dtype=float)
             opening_axes.fill_between(
@@ -293,7 +289,7 @@ def figure_profiles(digests: Sequence[dict[str, Any]], path: str | Path) -> Path
 
 def figure_apparent_toughness(digests: Sequence[dict[str, Any]], path: str | Path) -> Path:
     """Apparent toughness K_app/K_Ic of the breaks by angular sector (R_eq >= 10 d)."""
-    figure, axes = plt.subplots(figsize=(7.5, 4.2), layout="constrained")
+    figure, axes = subplots(figsize=(7.5, 4.2), layout="constrained")
     for digest in digests:
         data = digest["apparent_toughness"]
         ratio = np.array([np.nan if v is None else v for v in data["ratio"]], dtype=float)
@@ -319,7 +315,7 @@ def figure_apparent_toughness(digests: Sequence[dict[str, Any]], path: str | Pat
 
 def figure_reference(reference: dict[str, Any], path: str | Path) -> Path:
     """R(t), w(rho) and p(rho) at the final time of the reference solutions of each case."""
-    figure, (radius_axes, opening_axes, pressure_axes) = plt.subplots(
+    figure, (radius_axes, opening_axes, pressure_axes) = subplots(
         1, 3, figsize=(13.5, 4.0), layout="constrained"
     )
     for case_name, case in reference["cases"].items():
@@ -378,7 +374,7 @@ def figure_calibration_factor(relation, pooled, path: str | Path, extra_relation
     (dots) and the fitted relation per mesh family (lines); ``extra_relations`` = [(label,
     relation)] adds other relations dashed (e.g. the packaged one beside this run's fit)."""
 
-    figure, axes = plt.subplots(figsize=(7.0, 4.6), layout="constrained")
+    figure, axes = subplots(figsize=(7.0, 4.6), layout="constrained")
     plot_strength_factor(relation, pooled, axes)
     for label, other in extra_relations:
         top = axes.get_xlim()[1]
@@ -403,7 +399,7 @@ def figure_calibration_errors(table, windows, path: str | Path) -> Path:
     """Radius error against the K vertex by window of R/d: a = 1, best constant a, relation."""
 
     pore = any(row.get("ahead_pressure") == "pore" for row in table)
-    figure, axes = plt.subplots(
+    figure, axes = subplots(
         1,
         2 if pore else 1,
         figsize=(11.5 if pore else 6.5, 4.4),
@@ -417,7 +413,7 @@ def figure_calibration_errors(table, windows, path: str | Path) -> Path:
 
 def figure_fluid(digests: Sequence[dict[str, Any]], path: str | Path) -> Path:
     """Fluid-driven runs against Dontsov (2016): R(t), opening and net pressure at the source."""
-    figure, (radius_axes, opening_axes, pressure_axes) = plt.subplots(
+    figure, (radius_axes, opening_axes, pressure_axes) = subplots(
         1, 3, figsize=(13.5, 4.0), layout="constrained"
     )
     drawn = set()

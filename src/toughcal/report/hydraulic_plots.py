@@ -5,12 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from toughcal._io import atomic_savefig
 from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
+from toughcal.report.canvas import subplots
 from toughcal.report.plots import plot_front, plot_radius_history  # noqa: E402
 
 __all__ = ["plot_hydraulic", "plot_profiles"]
@@ -25,7 +24,7 @@ def plot_hydraulic(history, case, path: str | Path) -> Path:
     """Front over the mesh, R(t), and w and p at the injection point against Dontsov."""
 
     reference = DontsovSolution(case)
-    figure, axes = plt.subplots(2, 2, figsize=(11, 9))
+    figure, axes = subplots(2, 2, figsize=(11, 9))
     front, radius, opening, pressure = axes.ravel()
     collection = plot_front(history, front, float(reference.radius(history.final_time)))
     figure.colorbar(collection, ax=front, label="break event")
@@ -57,8 +56,7 @@ def plot_hydraulic(history, case, path: str | Path) -> Path:
     pressure.set_title("net pressure at the injection point")
     figure.tight_layout()
     path = Path(path)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    atomic_savefig(figure, path, dpi=110)
     return path
 
 
@@ -67,10 +65,12 @@ def plot_profiles(history, case, path: str | Path) -> Path:
     the Dontsov profiles at the same times."""
 
     reference = DontsovSolution(case)
-    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
+    figure, (left, right) = subplots(1, 2, figsize=(11, 4.5))
     offsets = history.centroids - history.injection_point
     distance = np.hypot(offsets[:, 0], offsets[:, 1])
-    colours = plt.cm.viridis(np.linspace(0.0, 0.9, max(len(history.snapshot_times), 1)))
+    colours = matplotlib.colormaps["viridis"](
+        np.linspace(0.0, 0.9, max(len(history.snapshot_times), 1))
+    )
     rho = np.linspace(0.0, 0.999, 300)
     for index, time in enumerate(history.snapshot_times):
         openings = history.snapshot_openings[index]
@@ -106,6 +106,5 @@ def plot_profiles(history, case, path: str | Path) -> Path:
     right.legend(fontsize=8)
     figure.tight_layout()
     path = Path(path)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    atomic_savefig(figure, path, dpi=110)
     return path

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 
 from toughcal._io import atomic_savefig
 from toughcal.reference.radial import KVertex
+from toughcal.report.canvas import subplots
 
 __all__ = ["plot_front", "plot_radius_history", "plot_growth"]
 
@@ -93,7 +90,7 @@ def plot_growth(history, case, path: str | Path) -> Path:
     """Front shape over the mesh and R(t) against the K vertex, side by side."""
 
     vertex = KVertex(case)
-    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.8))
+    figure, (left, right) = subplots(1, 2, figsize=(11, 4.8))
     collection = plot_front(history, left, float(vertex.radius(history.final_time)))
     figure.colorbar(collection, ax=left, label="break event")
     left.set_title(f"front (circularity {history.circularity():.3f})")
@@ -102,5 +99,4 @@ def plot_growth(history, case, path: str | Path) -> Path:
     figure.tight_layout()
 
     path = atomic_savefig(figure, path, dpi=110)
-    plt.close(figure)
     return path

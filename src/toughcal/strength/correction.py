@@ -2,7 +2,8 @@ r"""Per-element geometric correction of the tensile strength (docs/correction.md
 
 The tensile-strength rule samples the effective stress ``sigma + p`` at the centroid of an intact
 element next to the fracture. For a smooth front that stress is ``K_I/(2 pi s)^(1/2)``
-(PHYSICS.md section 3), but on a mesh the fracture is a set of whole elements, and the stress at
+(docs/physics.md section 3), but on a mesh the fracture is a set of whole elements, and the stress
+at
 the next centroid depends on where that centroid sits relative to the broken elements around it:
 its own size and shape, its orientation against the front, and which of its neighbours are
 already broken (a cell ending a flat facet of a square grid sees 15-20 % less stress than one in
@@ -71,7 +72,6 @@ __all__ = [
     "square_reference_factor",
     "geometric_factor",
     "centring_factor",
-    "corrected_factor",
     "CORRECTED_FAMILY",
     "corrected_family",
     "corrected_strength_factor",
@@ -295,11 +295,6 @@ def centring_factor(
     outer = np.power(np.maximum(scaled, core) / settings.reference_radius, settings.gradient)
     inner = np.power(np.minimum(scaled, core) / core, settings.core_gradient)
     return outer * inner
-
-
-def corrected_factor(mesh, injection_point=(0.0, 0.0)) -> np.ndarray:
-    """Alias of ``geometric_factor(mesh, injection_point)`` with the default centring."""
-    return geometric_factor(mesh, injection_point)
 
 
 #: Name of the relation family of the corrected model: A(d/r) fitted by ``toughcal calibrate`` on

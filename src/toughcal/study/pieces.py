@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from toughcal._io import atomic_write_bytes, to_jsonable
+from toughcal._runtime import single_threaded
 from toughcal.calibration.pipeline import CalibrationPlan, fit_from_rows, provenance
 from toughcal.calibration.points import growth_point
 from toughcal.cases import BUILTIN_CASES, build_case
@@ -353,6 +353,6 @@ def run_piece(
     """Run one piece (the function submitted to worker processes); returns its JSON result."""
 
     context = PieceContext(name=name, directory=Path(directory), dependencies=dependencies)
-    with threadpool_limits(limits=1):
+    with single_threaded():
         result = PIECE_FUNCTIONS[kind](name, parameters, context)
     return to_jsonable(result)

@@ -22,6 +22,8 @@ from toughcal.calibration.pipeline import (
     verification_points,
 )
 from toughcal.calibration.store import point_key
+from toughcal.growth.runner import STRENGTH_RULES
+from toughcal.mesh.factory import MESH_FAMILIES
 
 __all__ = [
     "CASES",
@@ -32,14 +34,20 @@ __all__ = [
     "study_pieces",
 ]
 
-#: The paper's three cases (PHYSICS.md section 1), in the order of the report.
+#: The paper's three cases (docs/physics.md section 1), in the order of the report.
 CASES = ("viscosity", "transition", "toughness")
 #: Placeholders for the relation a calibrated piece uses, resolved when it runs.
 RELATION_PACKAGED = "@packaged"
 RELATION_FROM_STUDY = "@study"
 #: Strength rules of the toughness-dominated runs, in the order of the report's columns.
-STRENGTH_RULES = ("uniform", "calibrated", "corrected")
-MESH_KINDS = ("square", "triangles")
+#: The study's selection from the registries (the growth runner's strength rules and the mesh
+#: families): a subset, checked here so that a renamed rule or family fails at import.
+STUDY_STRENGTH_RULES = ("uniform", "calibrated", "corrected")
+STUDY_MESH_FAMILIES = ("square", "triangles")
+if not set(STUDY_STRENGTH_RULES) <= set(STRENGTH_RULES) or not set(STUDY_MESH_FAMILIES) <= set(
+    MESH_FAMILIES
+):  # pragma: no cover - a programming error
+    raise ImportError("the study names a strength rule or mesh family that is not registered")
 
 
 @dataclass(frozen=True)
@@ -179,9 +187,9 @@ def study_pieces(
     from_study = relation_source == RELATION_FROM_STUDY
     relation_dependency = ("calibration-relation",) if from_study else ()
     # Toughness-dominated model on the paper's toughness case.
-    for mesh in MESH_KINDS:
+    for mesh in STUDY_MESH_FAMILIES:
         cells = plan.square_cells if mesh == "square" else plan.triangle_cells
-        for rule in STRENGTH_RULES:
+        for rule in STUDY_STRENGTH_RULES:
             available, note = (True, "")
             if rule == "corrected":
                 available, note = correction
@@ -216,7 +224,7 @@ def study_pieces(
     # Calibration evidence: a = 1 runs per family (the fit), the relation, verification runs.
     calibration = CalibrationPlan(
         final_radius_cells=plan.calibration_cells,
-        families=MESH_KINDS,
+        families=STUDY_MESH_FAMILIES,
         seeds=(0,),
         combinations=plan.combinations,
         pore_groups=plan.pore_groups,

@@ -42,7 +42,12 @@ from toughcal.report.tables import (
 from toughcal.report.vtu import write_history_vtu
 from toughcal.strength.relation import StrengthRelation, load_relation
 from toughcal.study.display import format_duration
-from toughcal.study.plan import MESH_KINDS, RELATION_FROM_STUDY, STRENGTH_RULES, StudyPlan
+from toughcal.study.plan import (
+    RELATION_FROM_STUDY,
+    STUDY_MESH_FAMILIES,
+    STUDY_STRENGTH_RULES,
+    StudyPlan,
+)
 from toughcal.study.scheduler import PieceState
 
 __all__ = ["assemble_report", "GALLERY_FIGURES"]
@@ -216,9 +221,9 @@ class _Report:
         section = Section("toughness", "The tensile-strength model, toughness-dominated")
         self.summary["toughness"] = {}
         grid, digests = [], []
-        for mesh in MESH_KINDS:
+        for mesh in STUDY_MESH_FAMILIES:
             row = []
-            for rule in STRENGTH_RULES:
+            for rule in STUDY_STRENGTH_RULES:
                 name = f"toughness-{mesh}-{rule}"
                 history, digest = self.history_of(name, self.toughness_label(mesh, rule))
                 if digest is not None:
