@@ -47,7 +47,6 @@ LOCAL_IMPORTS = (
     "skfem",
     "distributed",
     "pyarrow",
-    "toughcal.elasticity._compiled",
 )
 
 

@@ -283,16 +283,9 @@ def test_interrupted_calibration_keeps_finished_points_and_resumes(tmp_path, sig
 
 
 # --------------------------------------------------------------------------------------------
-# toughcal study (written on branch `study`; skipped where it is not merged)
+# toughcal study
 
 
-def _study_available() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec("toughcal.cli.study") is not None
-
-
-@pytest.mark.skipif(not _study_available(), reason="toughcal study is not on this branch yet")
 def test_interrupted_and_killed_study_resume_from_finished_pieces(tmp_path):
     """`toughcal study --quick` as a user runs it (about 30 s): SIGINT once two pieces are on
     disk, exit 130, every finished piece's record loads; SIGKILL of the re-run, the same; the

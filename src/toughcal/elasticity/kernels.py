@@ -64,6 +64,8 @@ import math
 
 import numpy as np
 
+from toughcal.elasticity import _compiled
+
 __all__ = [
     "traction_prefactor",
     "edge_factor",
@@ -193,8 +195,6 @@ def cell_factor_matrix(
     -------
     (m, n) float64 matrix of G (1/m).
     """
-    from toughcal.elasticity import _compiled  # optional: numba kernels
-
     targets = np.asarray(targets, dtype=np.float64).reshape(-1, 2)
     edge_mask = np.asarray(edge_mask, dtype=bool)
     if (_compiled.AVAILABLE if compiled is None else compiled) and targets.size:
@@ -223,8 +223,6 @@ def cell_factor_pairs(
     chunk_pairs: int = 1_000_000,
 ) -> np.ndarray:
     """G(targets[rows[p]]; cell cols[p]) for a list of (row, col) pairs -> (n_pairs,)."""
-    from toughcal.elasticity import _compiled  # optional: numba kernels
-
     rows = np.asarray(rows, dtype=np.int64)
     cols = np.asarray(cols, dtype=np.int64)
     edge_mask = np.asarray(edge_mask, dtype=bool)

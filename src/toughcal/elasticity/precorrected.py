@@ -47,7 +47,7 @@ import numpy as np
 import scipy.sparse
 import scipy.spatial
 
-from toughcal.elasticity import kernels
+from toughcal.elasticity import _compiled, kernels
 from toughcal.elasticity.operators import ElasticityOperator, register_operator
 from toughcal.elasticity.toeplitz import ToeplitzConvolver
 from toughcal.mesh.core import Mesh
@@ -204,8 +204,6 @@ class PrecorrectedFFTOperator(ElasticityOperator):
 
     def _grid_pair_values(self, indptr, rows, cols, *, compiled: bool | None = None):
         """The grid's (far-field) approximation of G for near pairs (CSR order by rows)."""
-        from toughcal.elasticity import _compiled  # optional: numba kernels
-
         if _compiled.AVAILABLE if compiled is None else compiled:
             return _compiled.grid_near_values(
                 indptr,

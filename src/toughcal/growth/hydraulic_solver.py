@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.fft
@@ -21,10 +20,8 @@ import scipy.sparse
 from toughcal.elasticity.growing_lu import BorderedLU
 from toughcal.elasticity.linalg import right_preconditioned_gmres
 from toughcal.elasticity.toeplitz import ToeplitzConvolver
+from toughcal.growth.hydraulic_settings import HydraulicGrowthSettings
 from toughcal.validation import SolverError
-
-if TYPE_CHECKING:  # pragma: no cover - typing only (the driver imports this module)
-    from toughcal.growth.hydraulic_settings import HydraulicGrowthSettings
 
 __all__ = [
     "NEGATIVE_OPENING",

@@ -1,13 +1,11 @@
 """The registry of generated mesh families: name -> builder ``(spec, center) -> Mesh``.
 
-A family registers itself where it is implemented (as meshio registers formats)::
+A family registers itself where it is implemented (as meshio registers formats):
 
-    from toughcal.mesh.registry import register_mesh_family
-
-    def _hexagons(spec, center):
-        return hexagon_mesh(spec.element_size, spec.domain_size, center, seed=spec.seed)
-
-    register_mesh_family("hexagons", _hexagons)
+>>> from toughcal.mesh.registry import register_mesh_family
+>>> def _hexagons(spec, center):
+...     return hexagon_mesh(spec.element_size, spec.domain_size, center, seed=spec.seed)
+>>> register_mesh_family("hexagons", _hexagons)
 
 and :mod:`toughcal.mesh.factory` imports the module. ``spec`` is a
 :class:`~toughcal.mesh.factory.MeshSpec` (element_size, domain_size, rotation, perturbation,

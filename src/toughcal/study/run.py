@@ -7,11 +7,11 @@ geometric correction, the fluid-driven model), lays out the pieces of the plan
 (:mod:`toughcal.study.report`): ``index.html``, ``summary.json``, ``figures/``, ``vtu/`` and the
 pieces' own files in ``pieces/``.
 
-Example::
+Example:
 
-    from toughcal.study.plan import StudyPlan
-    from toughcal.study.run import run_study
-    summary = run_study(StudyPlan.quick(), "quick-report", workers=2)
+>>> from toughcal.study.plan import StudyPlan
+>>> from toughcal.study.run import run_study
+>>> summary = run_study(StudyPlan.quick(), "quick-report", workers=2)
 """
 
 from __future__ import annotations
