@@ -1423,7 +1423,7 @@ def test_generated_report_inputs_give_records_or_input_errors(tmp_path, report_i
     """Sweep CSV exports edited row by row and as text, damaged sweep stores and damaged
     histories: the readers behind `toughcal report` return records / a history, or raise
     InputError; a damaged file through `toughcal report` itself is exit 2."""
-    from toughcal.report.digest import load_history
+    from toughcal.growth.history import load_history
     from toughcal.report.files import read_sweep_records
     from toughcal.validation import InputError
 

@@ -104,7 +104,7 @@ def test_vtu_files_carry_the_final_state(quick_report):
     strength), in mesh order through element_id: equal to the history's arrays exactly."""
     import meshio
 
-    from toughcal.report.digest import load_history
+    from toughcal.growth.history import load_history
 
     output, summary = quick_report["output"], quick_report["summary"]
     for name in ("toughness-square-uniform", "toughness-triangles-calibrated"):
@@ -183,7 +183,8 @@ def test_quick_study_numbers(quick_report):
 def test_summary_numbers_are_those_of_the_saved_runs(quick_report):
     """Every run number in summary.json is recomputed here from the run's own history file:
     the summary holds what this run produced, not constants."""
-    from toughcal.report.digest import growth_digest, load_history
+    from toughcal.growth.history import load_history
+    from toughcal.report.digest import growth_digest
 
     output, summary = quick_report["output"], quick_report["summary"]
     for name, digest in summary["toughness"].items():
@@ -390,7 +391,7 @@ def _wait_for_records(process: subprocess.Popen, pieces: Path, count: int) -> li
 
 def _check_finished_pieces(pieces: Path) -> dict[str, dict]:
     """Every record is complete JSON and every file it names loads."""
-    from toughcal.report.digest import load_history
+    from toughcal.growth.history import load_history
 
     records = {p.stem: json.loads(p.read_text()) for p in pieces.glob("*.json")}
     for record in records.values():

@@ -25,6 +25,8 @@ from toughcal._io import atomic_savez
 from toughcal.validation import InputError, SolverError
 
 __all__ = [
+    "load_history",
+    "read_history_archive",
     "SCHEMA_VERSION",
     "GrowthHistory",
     "RADIUS_WINDOWS",
@@ -349,22 +351,12 @@ class GrowthHistory:
 
     @classmethod
     def load(cls, path: str | Path) -> GrowthHistory:
-        """Read a history written by :meth:`save`."""
+        """Read a history written by :meth:`save` (a hydraulic file loads as its base part)."""
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as archive:
-                if not hasattr(archive, "files"):  # a bare .npy array, not an archive
-                    raise ValueError("not an .npz archive")
-                content = {name: archive[name] for name in archive.files}
-        except Exception as error:  # a damaged archive raises many kinds of error
-            # (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError
-            # for a flipped version byte, ...): all are a file that is not a history.
-            raise InputError(
-                "history",
-                str(path),
-                "must be a toughcal history .npz file",
-                f"{type(error).__name__}: {error}",
-            ) from None
+        return cls._from_content(read_history_archive(path), path)
+
+    @classmethod
+    def _from_content(cls, content: dict[str, np.ndarray], path: Path) -> GrowthHistory:
         try:
             return cls._from_arrays(content, path)
         except (TypeError, ValueError) as error:  # arrays of the wrong shape or kind
@@ -509,19 +501,17 @@ class HydraulicHistory(GrowthHistory):
     def load(cls, path: str | Path) -> HydraulicHistory:
         """Read a history written by :meth:`save` (checks both schema versions and the kind)."""
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as archive:
-                content = {name: archive[name] for name in archive.files}
-        except (OSError, ValueError) as error:
-            raise InputError(
-                "history", str(path), "must be a toughcal history .npz file", str(error)
-            ) from None
+        return cls._from_content(read_history_archive(path), path)
+
+    @classmethod
+    def _from_content(cls, content: dict[str, np.ndarray], path: Path) -> HydraulicHistory:
         kind = str(content.get("history_kind", ""))
         if kind != "hydraulic":
             raise InputError(
                 "history", str(path), "must be a hydraulic growth history", f"kind {kind!r}"
             )
-        base = GrowthHistory.load(path)  # checks the base schema version and arrays
+        # The base schema version and arrays first.
+        base = GrowthHistory._from_content(content, path)
         version = int(content.get("hydraulic_schema_version", -1))
         if version != HYDRAULIC_SCHEMA_VERSION:
             raise InputError(
@@ -572,3 +562,32 @@ class HydraulicHistory(GrowthHistory):
             else 0.0,
         )
         return summary
+
+
+def read_history_archive(path: Path) -> dict[str, np.ndarray]:
+    """Every array of a history ``.npz`` file, read once (no pickles); a file that is not an
+    archive raises :class:`~toughcal.validation.InputError`."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            if not hasattr(archive, "files"):  # a bare .npy array, not an archive
+                raise ValueError("not an .npz archive")
+            return {name: archive[name] for name in archive.files}
+    except Exception as error:  # a damaged archive raises many kinds of error
+        # (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError
+        # for a flipped version byte, ...): all are a file that is not a history.
+        raise InputError(
+            "history",
+            str(path),
+            "must be a toughcal history .npz file",
+            f"{type(error).__name__}: {error}",
+        ) from None
+
+
+def load_history(path: str | Path) -> GrowthHistory:
+    """A saved history of either model, read once: fluid-driven files (``history_kind``
+    ``hydraulic``) as :class:`HydraulicHistory`, everything else as :class:`GrowthHistory`."""
+    path = Path(path)
+    content = read_history_archive(path)
+    if str(content.get("history_kind", "")) == "hydraulic":
+        return HydraulicHistory._from_content(content, path)
+    return GrowthHistory._from_content(content, path)

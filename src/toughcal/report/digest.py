@@ -11,13 +11,11 @@ from __future__ import annotations
 
 import importlib
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from toughcal.cases import build_case
-from toughcal.growth.history import GrowthHistory, HydraulicHistory
 from toughcal.growth.runner import toughness_summary
 from toughcal.reference.radial import DontsovSolution, KVertex
 from toughcal.validation import InputError
@@ -26,7 +24,6 @@ __all__ = [
     "APPARENT_TOUGHNESS_MINIMUM_CELLS",
     "growth_digest",
     "history_case",
-    "load_history",
     "net_pressure_sawtooth",
     "binned_profile",
     "fluid_model",
@@ -55,26 +52,6 @@ def fluid_model() -> dict[str, Any] | None:
         if all(hasattr(module, name) for name in _FLUID_NAMES):
             return {name: getattr(module, name) for name in _FLUID_NAMES}
     return None
-
-
-def load_history(path: str | Path):
-    """A saved history: fluid-driven ones as ``HydraulicHistory`` when that model is installed,
-    everything else (and fluid-driven files without it) as :class:`GrowthHistory`."""
-
-    path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            kind = str(archive["history_kind"]) if "history_kind" in archive.files else ""
-    except Exception as error:  # a damaged archive raises many kinds of error (zip, zlib, ...)
-        raise InputError(
-            "history",
-            str(path),
-            "must be a toughcal history .npz file",
-            f"{type(error).__name__}: {error}",
-        ) from None
-    if kind == "hydraulic":
-        return HydraulicHistory.load(path)
-    return GrowthHistory.load(path)
 
 
 def history_case(history):

@@ -24,8 +24,8 @@ from toughcal._io import atomic_write_bytes, to_jsonable
 from toughcal.calibration.pipeline import CalibrationPlan, fit_from_rows, verification_table
 from toughcal.calibration.points import POINT_DEFAULTS
 from toughcal.calibration.store import SweepStore
-from toughcal.growth.history import RADIUS_WINDOWS
-from toughcal.report.digest import growth_digest, load_history
+from toughcal.growth.history import RADIUS_WINDOWS, load_history
+from toughcal.report.digest import growth_digest
 from toughcal.report.figures import (
     figure_apparent_toughness,
     figure_calibration_errors,

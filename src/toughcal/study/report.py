@@ -17,8 +17,8 @@ import numpy as np
 
 from toughcal._io import atomic_write_bytes, to_jsonable
 from toughcal.calibration.pipeline import verification_table
-from toughcal.growth.history import RADIUS_WINDOWS
-from toughcal.report.digest import APPARENT_TOUGHNESS_MINIMUM_CELLS, growth_digest, load_history
+from toughcal.growth.history import RADIUS_WINDOWS, load_history
+from toughcal.report.digest import APPARENT_TOUGHNESS_MINIMUM_CELLS, growth_digest
 from toughcal.report.figures import (
     figure_apparent_toughness,
     figure_calibration_errors,
