@@ -199,7 +199,7 @@ def task_warm_start(radius: float) -> dict:
     """Exact growth (GridResponse, every event solved) with different warm starts of the new
     cells: CG iterations per event at solve tolerances 1e-12 and 1e-6."""
     from toughcal.elasticity import make_operator
-    from toughcal.growth.grid_response import GridResponse
+    from toughcal.growth.grid_response import GridResponse, GridResponseSettings
     from toughcal.growth.toughness import ToughnessGrowthSettings, grow_toughness_dominated
     from toughcal.mesh import square_grid
 
@@ -218,7 +218,9 @@ def task_warm_start(radius: float) -> dict:
             ("cold start (zero everywhere)", lambda t: ColdResponse(operator, t)),
             (
                 "previous openings, zero on new cells",
-                lambda t: GridResponse(operator, t, tip_fraction=0.0),
+                lambda t: GridResponse(
+                    operator, t, settings=GridResponseSettings(tip_fraction=0.0)
+                ),
             ),
             (
                 "previous openings, 0.6 x neighbours on new cells",
@@ -226,7 +228,9 @@ def task_warm_start(radius: float) -> dict:
             ),
             (
                 "previous openings, 1.0 x neighbours on new cells",
-                lambda t: GridResponse(operator, t, tip_fraction=1.0),
+                lambda t: GridResponse(
+                    operator, t, settings=GridResponseSettings(tip_fraction=1.0)
+                ),
             ),
         ):
             response = build(tolerance)

@@ -15,7 +15,7 @@ from toughcal.elasticity.calderon import (
     single_layer_square_factor,
     single_layer_table,
 )
-from toughcal.growth.grid_response import GridResponse
+from toughcal.growth.grid_response import GridResponse, GridResponseSettings
 from toughcal.growth.response import DirectResponse
 from toughcal.growth.runner import BATCHED_SOLVE_TOLERANCE, make_response
 from toughcal.growth.toughness import (
@@ -220,9 +220,9 @@ def test_batched_growth_stays_within_two_per_mille_of_exact(exact_run, budget):
             return GridResponse(
                 operator,
                 tolerance=BATCHED_SOLVE_TOLERANCE,
-                local_updates=True,
-                local_threshold=0,
-                level_budget=budget,
+                settings=GridResponseSettings(
+                    local_updates=True, local_threshold=0, level_budget=budget
+                ),
             )
 
     history, response = _grow(24, factory, batch=1e-3)
@@ -256,7 +256,9 @@ def test_local_update_approximates_a_global_solve():
     decided on a global solve); refine() then gives the global solution (as a fresh response).
     """
     operator, disc = _disc(20.0)
-    response = GridResponse(operator, local_updates=True, local_threshold=0)
+    response = GridResponse(
+        operator, settings=GridResponseSettings(local_updates=True, local_threshold=0)
+    )
     response.add_broken(disc)
     response.unit_openings()
     front = np.setdiff1d(_neighbours(operator.mesh, disc), disc)
@@ -281,7 +283,7 @@ def test_batch_tolerance_is_validated_and_the_exact_default_is_zero():
     with pytest.raises(InputError, match="batch_tolerance"):
         ToughnessGrowthSettings(injection_rate=RATE, final_radius=1.0, batch_tolerance=0.2)
     with pytest.raises(InputError, match="patch_radius"):
-        GridResponse(_disc(5.0)[0], patch_radius=0)
+        GridResponse(_disc(5.0)[0], settings=GridResponseSettings(patch_radius=0))
 
 
 def test_grow_cli_runs_batched_and_iterative(capsys):

@@ -13,12 +13,13 @@ The public API, by layer (each name is loaded from its module on first use, so t
   :func:`build_mesh`, :func:`register_mesh_family`;
 - operators: :func:`make_operator`, :func:`register_operator`;
 - strength fields: :func:`uniform_strength`, :func:`strength_field`, :func:`geometric_factor`,
+  :func:`register_strength_rule`,
   :func:`corrected_strength`, :func:`read_strength_field`, :func:`write_strength_csv`;
 - the relation: :func:`load_relation`, :class:`StrengthRelation`;
 - the two run functions: :func:`run_toughness` (with :class:`ToughnessRunSpec`,
   :class:`StrengthSpec`) and :func:`run_hydraulic` (with :class:`HydraulicRunSpec`), and their
-  summaries :func:`toughness_summary`, :func:`hydraulic_summary`;
-- histories: :class:`GrowthHistory`, :class:`HydraulicHistory`.
+  summaries :func:`toughness_summary`, :func:`hydraulic_summary`; :func:`register_response`;
+- histories: :class:`GrowthHistory`, :class:`HydraulicHistory`, :func:`load_history`.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ _API = {
     "toughcal.mesh.factory": ("MeshSpec", "build_mesh"),
     "toughcal.mesh.registry": ("register_mesh_family",),
     "toughcal.elasticity.operators": ("make_operator", "register_operator"),
-    "toughcal.strength.rules": ("uniform_strength", "strength_field"),
+    "toughcal.strength.rules": ("uniform_strength", "strength_field", "register_strength_rule"),
     "toughcal.strength.correction": ("geometric_factor", "corrected_strength"),
     "toughcal.strength.files": ("read_strength_field", "write_strength_csv"),
     "toughcal.strength.relation": ("load_relation", "StrengthRelation"),
@@ -63,7 +64,8 @@ _API = {
         "toughness_summary",
     ),
     "toughcal.growth.hydraulic_runner": ("HydraulicRunSpec", "run_hydraulic", "hydraulic_summary"),
-    "toughcal.growth.history": ("GrowthHistory", "HydraulicHistory"),
+    "toughcal.growth.history": ("GrowthHistory", "HydraulicHistory", "load_history"),
+    "toughcal.growth.response": ("register_response",),
 }
 _WHERE = {name: module for module, names in _API.items() for name in names}
 

@@ -19,6 +19,9 @@ from threadpoolctl import threadpool_limits
 
 __all__ = [
     "COORDINATOR_SIGNALS",
+    "Interrupted",
+    "TerminationRequest",
+    "signal_name",
     "THREAD_LIMIT_VARIABLES",
     "initialise_worker_process",
     "pin_thread_environment",
@@ -46,24 +49,51 @@ def single_threaded() -> Iterator[None]:
                 numba.set_num_threads(previous)
 
 
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by SIGINT (Ctrl-C) or SIGTERM whose finished work is kept.
+
+    A ``KeyboardInterrupt``, so code that does not know it still stops. ``signal_name`` is
+    ``"SIGINT"`` or ``"SIGTERM"``; the sweep and the study subclass it with what they kept.
+    """
+
+    def __init__(self, message: str, signal_name: str):
+        self.signal_name = signal_name
+        super().__init__(message)
+
+
+class TerminationRequest(KeyboardInterrupt):
+    """Raised by the SIGTERM handler of :func:`terminate_as_interrupt`: SIGTERM takes the
+    Ctrl-C path, and ``signal_name(error)`` tells the two apart."""
+
+
+def signal_name(error: BaseException) -> str:
+    """``"SIGTERM"`` for a :class:`TerminationRequest` (or an interrupt raised from one),
+    ``"SIGINT"`` for any other ``KeyboardInterrupt``."""
+    if isinstance(error, Interrupted):
+        return error.signal_name
+    return "SIGTERM" if isinstance(error, TerminationRequest) else "SIGINT"
+
+
 @contextlib.contextmanager
-def terminate_as_interrupt(received: list[int]):
-    """SIGTERM (batch schedulers, ``kill``) ends the run like Ctrl-C: the driver stops between
-    events and the history so far is written. The signal number is appended to ``received``.
-    Outside the main thread (no signal handlers there) this does nothing."""
+def terminate_as_interrupt(received: list[int] | None = None) -> Iterator[None]:
+    """SIGTERM (batch schedulers, ``kill``) ends the block like Ctrl-C, by raising
+    :class:`TerminationRequest`: drivers stop between events and keep what they finished. The
+    signal number is appended to ``received`` when given. Outside the main thread (no signal
+    handlers there) this does nothing."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def handler(signum, frame):
-        received.append(signum)
-        raise KeyboardInterrupt
+        if received is not None:
+            received.append(signum)
+        raise TerminationRequest()
 
     previous = signal.signal(signal.SIGTERM, handler)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
 
 
 #: Environment variables set to "1" in every worker process before any numeric library loads.

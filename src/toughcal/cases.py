@@ -27,7 +27,12 @@ from toughcal.materials import (
     toughness_from_scaled,
     youngs_modulus_from_plane_strain,
 )
-from toughcal.validation import InputError, check_finite, check_in_range, check_positive
+from toughcal.validation import (
+    InputError,
+    check_finite,
+    check_poisson_ratio,
+    check_positive,
+)
 
 __all__ = [
     "CASE_PARAMETERS",
@@ -182,9 +187,7 @@ def build_case(
     if unknown:
         raise InputError(unknown[0], parameters[unknown[0]], "is not a case parameter")
     poisson_ratio = parameters.get("poisson_ratio", 0.3)
-    poisson_ratio = check_in_range(
-        "poisson_ratio", poisson_ratio, -1.0, 0.5, low_open=True, high_open=True
-    )
+    poisson_ratio = check_poisson_ratio(poisson_ratio)
     modulus = _pick(
         parameters,
         "youngs_modulus",

@@ -10,7 +10,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from toughcal.validation import InputError, check_in_range, check_nonnegative, check_positive
+from toughcal.validation import (
+    InputError,
+    check_nonnegative,
+    check_poisson_ratio,
+    check_positive,
+)
 
 __all__ = [
     "Rock",
@@ -75,13 +80,7 @@ class Rock:
         object.__setattr__(
             self, "youngs_modulus", check_positive("youngs_modulus", self.youngs_modulus, "Pa")
         )
-        object.__setattr__(
-            self,
-            "poisson_ratio",
-            check_in_range(
-                "poisson_ratio", self.poisson_ratio, -1.0, 0.5, low_open=True, high_open=True
-            ),
-        )
+        object.__setattr__(self, "poisson_ratio", check_poisson_ratio(self.poisson_ratio))
         object.__setattr__(
             self, "toughness", check_positive("toughness", self.toughness, "Pa m^1/2")
         )
@@ -99,9 +98,7 @@ class Rock:
         cls, plane_strain_modulus: float, toughness: float, poisson_ratio: float = 0.3, **kwargs
     ) -> Rock:
         """Build a rock from E' = E/(1-nu^2) instead of E."""
-        poisson_ratio = check_in_range(
-            "poisson_ratio", poisson_ratio, -1.0, 0.5, low_open=True, high_open=True
-        )
+        poisson_ratio = check_poisson_ratio(poisson_ratio)
         modulus = youngs_modulus_from_plane_strain(plane_strain_modulus, poisson_ratio)
         return cls(
             youngs_modulus=modulus, toughness=toughness, poisson_ratio=poisson_ratio, **kwargs

@@ -13,6 +13,9 @@ from numbers import Integral, Real
 import numpy as np
 
 __all__ = [
+    "check_registration",
+    "register",
+    "check_poisson_ratio",
     "InputError",
     "SolverError",
     "check_positive",
@@ -132,3 +135,28 @@ def check_float_array(parameter: str, value: object, shape: tuple[int | None, ..
     if not np.all(np.isfinite(array)):
         raise InputError(parameter, "non-finite entries", "must be finite numbers")
     return array
+
+
+def check_poisson_ratio(value: object, parameter: str = "poisson_ratio") -> float:
+    """Poisson's ratio of an isotropic elastic solid: in the open interval (-1, 0.5)."""
+    return check_in_range(parameter, value, -1.0, 0.5, low_open=True, high_open=True)
+
+
+def check_registration(name: object, item: object, call: str, reserved: tuple[str, ...] = ()):
+    """The checks of every ``register_...`` function: ``name`` an identifier not in
+    ``reserved``, ``item`` callable as ``call`` (a text like ``builder(spec, center)``)."""
+    if not isinstance(name, str) or not name.isidentifier() or name in reserved:
+        other = f" other than {', '.join(map(repr, reserved))}" if reserved else ""
+        raise InputError("name", name, f"must be an identifier{other}")
+    if not callable(item):
+        raise InputError(call.split("(")[0], item, f"must be callable as {call}")
+    return name
+
+
+def register(registry: dict, name: str, item, call: str, reserved: tuple[str, ...] = ()) -> None:
+    """Add ``item`` to a name -> callable ``registry`` (:func:`check_registration`); a name is
+    registered once (registering the same item again, a module imported twice, is allowed)."""
+    check_registration(name, item, call, reserved)
+    if name in registry and registry[name] is not item:
+        raise InputError("name", name, "is registered already")
+    registry[name] = item

@@ -244,33 +244,27 @@ def _ddm_verification_points(plan: CalibrationPlan, relation_path: str) -> list[
         "final_radius_cells": plan.final_radius_cells,
         "relation": relation_path,
     }
+
+    def pore_point(combination, group, **extra):
+        """A pore-convention point whose effective confinement is ``group`` K_Ic/sqrt(d)."""
+        stress = group * combination["toughness"] / math.sqrt(combination["element_size"])
+        return {
+            **common,
+            **combination,
+            "mesh": "square",
+            "ahead_pressure": "pore",
+            "confining_stress": stress,
+            **extra,
+        }
+
     for combination in plan.combinations:
         points.append({**common, **combination, "mesh": "square"})
-        for group in plan.pore_groups:
-            stress = group * combination["toughness"] / math.sqrt(combination["element_size"])
-            points.append(
-                {
-                    **common,
-                    **combination,
-                    "mesh": "square",
-                    "ahead_pressure": "pore",
-                    "confining_stress": stress,
-                }
-            )
+        points += [pore_point(combination, group) for group in plan.pore_groups]
     # The naive use of the fracture relation in a pore-convention code, for contrast.
-    combination = plan.combinations[0]
-    for group in plan.pore_groups:
-        stress = group * combination["toughness"] / math.sqrt(combination["element_size"])
-        points.append(
-            {
-                **common,
-                **combination,
-                "mesh": "square",
-                "ahead_pressure": "pore",
-                "confining_stress": stress,
-                "strength_convention": "fracture",
-            }
-        )
+    points += [
+        pore_point(plan.combinations[0], group, strength_convention="fracture")
+        for group in plan.pore_groups
+    ]
     for family in plan.families:
         if family == "square":
             continue

@@ -49,7 +49,6 @@ import multiprocessing
 import os
 import signal
 import socket
-import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -69,9 +68,12 @@ from rich.progress import (
 from toughcal._runtime import (
     COORDINATOR_SIGNALS,
     THREAD_LIMIT_VARIABLES,
+    Interrupted,
     initialise_worker_process,
     pin_thread_environment,
+    signal_name,
     single_threaded,
+    terminate_as_interrupt,
 )
 from toughcal.calibration.store import (
     PointOutcome,
@@ -483,46 +485,26 @@ class SweepProgress:
     duration: float | None = None
 
 
-class SweepInterrupted(KeyboardInterrupt):
+class SweepInterrupted(Interrupted):
     """A sweep stopped by SIGINT (Ctrl-C) or SIGTERM; every finished point is in the store.
 
-    A ``KeyboardInterrupt``, so code that does not know it still stops. Attributes:
-    ``store_path``, ``signal_name``, ``finished`` (points finished in the store), ``total``.
+    Attributes: ``store_path``, ``signal_name``, ``finished`` (points finished in the store),
+    ``total``.
     """
 
     def __init__(self, store_path: Path, signal_name: str, finished: int, total: int):
         self.store_path = Path(store_path).resolve()
-        self.signal_name = signal_name
         self.finished = finished
         self.total = total
         super().__init__(
             f"sweep interrupted by {signal_name}: {finished} of {total} points "
-            f"finished are kept in {self.store_path}; run it again to resume"
+            f"finished are kept in {self.store_path}; run it again to resume",
+            signal_name,
         )
 
 
 class SweepError(RuntimeError):
     """The sweep could not go on (a worker process died); finished points are in the store."""
-
-
-class _TerminationRequest(KeyboardInterrupt):
-    """Raised by the SIGTERM handler so that SIGTERM takes the Ctrl-C path."""
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    if threading.current_thread() is not threading.main_thread():
-        yield  # signal handlers can only be installed from the main thread
-        return
-
-    def handler(signum, frame):
-        raise _TerminationRequest()
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
 
 
 class _Reporter:
@@ -774,13 +756,13 @@ def run_sweep(
                         callback,
                         f"sweep {store.path.name}",
                     ) as reporter,
-                    _sigterm_as_interrupt(),
+                    terminate_as_interrupt(),
                 ):
                     if todo:
                         with _backend(workers, scheduler) as backend:
                             _drive(backend, todo, payload, store, reporter)
             except KeyboardInterrupt as error:
-                name = "SIGTERM" if isinstance(error, _TerminationRequest) else "SIGINT"
+                name = signal_name(error)
                 statuses = store.statuses()
                 finished = sum(statuses.get(key) == "finished" for key in grid.point_keys)
                 raise SweepInterrupted(store.path, name, finished, total) from error

@@ -68,6 +68,16 @@ def register(subparsers) -> None:
 def add_grow_arguments(parser: argparse.ArgumentParser) -> None:
     """The mesh, strength and convention flags shared by grow, strength and calibrate."""
     group = parser.add_argument_group("model")
+    _add_stop_arguments(group)
+    _add_convention_argument(group)
+    _add_mesh_arguments(group)
+    _add_strength_arguments(group)
+    _add_solver_arguments(group)
+    _add_elasticity_arguments(group)
+
+
+def _add_stop_arguments(group) -> None:
+    """When the run stops: a final time and/or a final radius."""
     group.add_argument(
         "--final-time",
         dest="time",
@@ -79,12 +89,20 @@ def add_grow_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--final-radius", type=float, default=None, metavar="R", help="stop when R_eq reaches R (m)"
     )
+
+
+def _add_convention_argument(group) -> None:
+    """The pressure convention ahead of the front."""
     group.add_argument(
         "--ahead-pressure",
         choices=("fracture", "pore"),
         default="fracture",
         help="fluid pressure acting in the intact element ahead (default fracture)",
     )
+
+
+def _add_mesh_arguments(group) -> None:
+    """The fracture-plane mesh and the injection point."""
     group.add_argument(
         "--mesh",
         default="square",
@@ -123,6 +141,10 @@ def add_grow_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--injection-point", default="0,0", metavar="X,Y", help="injection point (m, default 0,0)"
     )
+
+
+def _add_strength_arguments(group) -> None:
+    """The per-element tensile strength."""
     group.add_argument(
         "--strength",
         default="uniform",
@@ -142,6 +164,10 @@ def add_grow_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE.csv",
         help="per-element strengths (element_id,x,y,area,tensile_strength)",
     )
+
+
+def _add_solver_arguments(group) -> None:
+    """The elastic back end (the registered responses) and batched growth."""
     group.add_argument(
         "--response",
         choices=RESPONSE_KINDS,
@@ -157,6 +183,10 @@ def add_grow_arguments(parser: argparse.ArgumentParser) -> None:
         "(relative) of the next one, per solve (default 0: exact event by event; 1e-3 keeps "
         "R_eq within 0.1%% of exact growth)",
     )
+
+
+def _add_elasticity_arguments(group) -> None:
+    """The elasticity model and the block model's parameters."""
     group.add_argument(
         "--model",
         choices=MODELS,

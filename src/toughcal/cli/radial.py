@@ -31,7 +31,7 @@ from toughcal.materials import (
     scaled_toughness,
     scaled_viscosity,
 )
-from toughcal.reference.radial import PRESSURE_SAMPLE_RHO, reference_solution
+from toughcal.reference.radial import PRESSURE_SAMPLE_RHO, reference_solution, solution_fields
 from toughcal.validation import InputError
 
 __all__ = ["register", "run", "parse_times", "radial_summary"]
@@ -88,18 +88,6 @@ def _check_plot_path(text: str) -> Path:
     return path
 
 
-def _solution_fields(solution, time: float) -> dict[str, float]:
-    state = solution.state(time)
-    return {
-        "radius": float(state.radius[0]),
-        "opening_at_injection": float(state.opening_at_injection[0]),
-        "net_pressure_at_injection": float(state.net_pressure_at_injection[0]),
-        "efficiency": float(state.efficiency[0]),
-        "front_velocity": float(state.front_velocity[0]),
-        "alpha": float(state.alpha[0]),
-    }
-
-
 def radial_summary(case: Case, time: float, solutions: dict[str, Any]) -> dict[str, Any]:
     """The JSON-ready summary at one time: regime, tau, the Dontsov fields and the vertices."""
     log_tau = log_dimensionless_time(case, time)
@@ -111,11 +99,11 @@ def radial_summary(case: Case, time: float, solutions: dict[str, Any]) -> dict[s
         "regime": case_regime(case, time),
         "practical_regime": case_regime(case, time, practical=True),
     }
-    summary.update(_solution_fields(solutions["dontsov"], time))
+    summary.update(solution_fields(solutions["dontsov"], time))
     summary["vertices"] = {
         key: {
             "tau": tau,
-            **_solution_fields(solutions[kind], time),
+            **solution_fields(solutions[kind], time),
             "source": solutions[kind].source,
         }
         for key, kind in _VERTEX_KEYS.items()

@@ -65,7 +65,13 @@ from toughcal.elasticity.blockmesh import (
     nested_dissection_order,
     node_grid_indices,
 )
-from toughcal.validation import InputError, SolverError, check_in_range, check_positive
+from toughcal.validation import (
+    InputError,
+    SolverError,
+    check_in_range,
+    check_poisson_ratio,
+    check_positive,
+)
 
 __all__ = [
     "SYMMETRIES",
@@ -140,13 +146,7 @@ class BlockSettings:
         object.__setattr__(
             self, "youngs_modulus", check_positive("youngs_modulus", self.youngs_modulus, "Pa")
         )
-        object.__setattr__(
-            self,
-            "poisson_ratio",
-            check_in_range(
-                "poisson_ratio", self.poisson_ratio, -1.0, 0.5, low_open=True, high_open=True
-            ),
-        )
+        object.__setattr__(self, "poisson_ratio", check_poisson_ratio(self.poisson_ratio))
         object.__setattr__(
             self,
             "joint_stiffness",

@@ -1,4 +1,15 @@
-"""Incremental LU factors of a growing principal sub-matrix C[B, B].
+"""LU factorisations that grow by bordering, for the two growth models.
+
+Both extend the factors of an n x n matrix by k rows and columns at O(n^2 k) cost instead of a
+fresh O(n^3) factorisation, but they keep different promises, so they are two classes:
+
+- :class:`IncrementalLU` (toughness-dominated growth and the block model): the exact factor of a
+  growing principal sub-matrix C[B, B], without pivoting (stable for the M-matrices below), in
+  float64 with L^{-1} 1 kept for the unit-pressure solve; symmetric matrices store U only.
+- :class:`BorderedLU` (the fluid-driven model): a pivoted factor of a general matrix used as a
+  GMRES preconditioner that may be stale, pivoting restricted to the new block, float32 allowed.
+
+IncrementalLU: incremental LU factors of a growing principal sub-matrix C[B, B].
 
 A fracture only grows: the broken set B gains cells and never loses them. The factors of
 C[B, B] therefore grow by bordering (new rows of L, new columns of U) at O(n^2 k) cost for k new
@@ -74,39 +85,46 @@ class IncrementalLU:
         return total
 
     # ------------------------------------------------------------------ sweeps
-    def _forward_upper_transpose(self, rhs: np.ndarray, n: int) -> np.ndarray:
-        """Solve U[:n,:n]^T z = rhs (lower triangular system), rhs of shape (n,) or (n, k)."""
+    @staticmethod
+    def _forward_sweep(rhs: np.ndarray, n: int, off_diagonal, solve_diagonal) -> np.ndarray:
+        """Blocked forward substitution: ``off_diagonal(start, stop)`` is the block of rows
+        start:stop left of the diagonal, ``solve_diagonal(start, stop, b)`` solves with the
+        diagonal block (views, no copies of the factors)."""
         z = np.array(rhs, dtype=float, copy=True)
-        upper = self._upper
         for start in range(0, n, _BLOCK):
             stop = min(start + _BLOCK, n)
             if start:
-                z[start:stop] -= upper[:start, start:stop].T @ z[:start]
-            z[start:stop] = solve_triangular(
-                upper[start:stop, start:stop],
-                z[start:stop],
-                trans="T",
-                lower=False,
-                check_finite=False,
-            )
+                z[start:stop] -= off_diagonal(start, stop) @ z[:start]
+            z[start:stop] = solve_diagonal(start, stop, z[start:stop])
         return z
+
+    def _forward_upper_transpose(self, rhs: np.ndarray, n: int) -> np.ndarray:
+        """Solve U[:n,:n]^T z = rhs (lower triangular system), rhs of shape (n,) or (n, k)."""
+        upper = self._upper
+        return self._forward_sweep(
+            rhs,
+            n,
+            lambda start, stop: upper[:start, start:stop].T,
+            lambda start, stop, b: solve_triangular(
+                upper[start:stop, start:stop], b, trans="T", lower=False, check_finite=False
+            ),
+        )
 
     def _forward_lower(self, rhs: np.ndarray, n: int) -> np.ndarray:
         """Solve L[:n,:n] y = rhs, L unit lower triangular."""
-        y = np.array(rhs, dtype=float, copy=True)
         lower = self._lower
-        for start in range(0, n, _BLOCK):
-            stop = min(start + _BLOCK, n)
-            if start:
-                y[start:stop] -= lower[start:stop, :start] @ y[:start]
-            y[start:stop] = solve_triangular(
+        return self._forward_sweep(
+            rhs,
+            n,
+            lambda start, stop: lower[start:stop, :start],
+            lambda start, stop, b: solve_triangular(
                 lower[start:stop, start:stop],
-                y[start:stop],
+                b,
                 lower=True,
                 unit_diagonal=True,
                 check_finite=False,
-            )
-        return y
+            ),
+        )
 
     def _backward_upper(self, rhs: np.ndarray, n: int) -> np.ndarray:
         """Solve U[:n,:n] x = rhs."""
@@ -211,7 +229,7 @@ def _unpivoted_lu(matrix: np.ndarray, offset: int) -> tuple[np.ndarray, np.ndarr
     return lower, upper
 
 
-# --- growth/bordered_lu.py
+# -- BorderedLU ---------------------------------------------------------------------------------
 # A pivoted LU factorisation of a general square matrix that grows by bordering.
 #
 # ``BorderedLU`` factorises ``M`` (n x n) with LAPACK (``getrf``, partial pivoting) and, when k

@@ -35,7 +35,7 @@ from toughcal.elasticity import kernels
 from toughcal.elasticity import linalg as solvers
 from toughcal.elasticity.toeplitz import ToeplitzConvolver
 from toughcal.mesh.core import Mesh
-from toughcal.validation import InputError, check_positive
+from toughcal.validation import InputError, check_positive, check_registration
 
 __all__ = [
     "ElasticityOperator",
@@ -351,6 +351,7 @@ DENSE_AUTO_LIMIT = 6000
 
 def register_operator(kind: str, factory: OperatorFactory, auto_rule=None, *, first=False):
     """Add a back end under ``kind``; ``auto_rule(mesh) -> bool`` makes it an "auto" choice."""
+    check_registration(kind, factory, "factory(mesh, **options)", reserved=("auto",))
     _REGISTRY[kind] = factory
     if auto_rule is not None:
         if first:

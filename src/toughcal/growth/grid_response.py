@@ -7,18 +7,22 @@ for square (or rotated) grids of any size:
   single layer (:class:`~toughcal.elasticity.calderon.CalderonGridSolver`), warm-started, on the
   bounding box of B grown by ``margin`` cells. The true-residual check of each solve gives the
   tractions C w on that whole box, so the stress at every front cell comes without another FFT.
-- **Local updates** (``local_updates=True``, for batched growth): when cells K break, the
-  opening correction is solved exactly on a patch, the broken cells within ``patch_radius``
-  cells (Chebyshev) of each cluster of K, against the current tractions; its tractions are added
-  on a box ``stress_radius`` cells wider (a small FFT). What this neglects is the far field of the
-  correction: its 1/r^3 traction tail beyond the stress box and the slow global opening change it
-  drives (the fracture grows by |K| cells out of |B|): a single update leaves errors of 1e-4 to
-  3e-3 in the critical pressures near K and misses about half of the volume increase. The driver
-  asks for a global solve (``refine``) before it raises the volume to the next critical value;
-  the response performs it once the cells added by local updates exceed ``level_budget`` times
-  the broken cells (0: before every level), so cascades (at fixed volume) and nearby levels are
-  decided on local updates. The error this leaves is measured against exact growth in
-  ``benchmarks/results/scale.md``.
+- **Local updates** (:class:`GridResponseSettings` ``local_updates=True``, for batched
+  growth): when cells K break, the opening correction is solved exactly on a patch, the broken
+  cells within ``patch_radius`` cells (Chebyshev) of each cluster of K, against the current
+  tractions; its tractions are added on a box ``stress_radius`` cells wider (a small FFT).
+  What this neglects is the far field of the correction: its 1/r^3 traction tail beyond the
+  stress box and the slow global opening change it drives (the fracture grows by |K| cells out
+  of |B|): a single update leaves errors of 1e-4 to 3e-3 in the critical pressures near K and
+  misses about half of the volume increase. The driver asks for a global solve (``refine``)
+  before it raises the volume to the next critical value; the response performs it once the
+  cells added by local updates exceed ``level_budget`` times the broken cells (0: before every
+  level), so cascades (at fixed volume) and nearby levels are decided on local updates. The
+  error this leaves is measured against exact growth in ``benchmarks/results/scale.md``.
+
+It registers itself as the ``iterative`` response of uniform grids
+(:func:`~toughcal.growth.response.register_response`): exact, or batched with
+:data:`BATCHED_SETTINGS` when the run has a batch window.
 
 Costs: a global solve is (iterations + 1) FFT pairs of the padded box in double precision plus
 ``iterations`` pairs in single precision (about 6 to 15 iterations from a warm start, nearly
@@ -28,6 +32,8 @@ one small FFT per cluster. Memory: a few arrays of the grid's size and the FFT w
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.linalg
 import scipy.sparse
@@ -35,24 +41,44 @@ import scipy.sparse.csgraph
 import scipy.spatial
 
 from toughcal.elasticity.calderon import CalderonGridSolver
+from toughcal.elasticity.operators import GridOperator
 from toughcal.elasticity.toeplitz import ToeplitzConvolver
-from toughcal.validation import InputError, SolverError, check_positive
+from toughcal.growth.response import ResponseRequest, register_response
+from toughcal.validation import (
+    InputError,
+    SolverError,
+    check_choice,
+    check_finite,
+    check_integer,
+    check_nonnegative,
+    check_positive,
+)
 
-__all__ = ["GridResponse"]
+__all__ = [
+    "BATCHED_LEVEL_BUDGET",
+    "BATCHED_SETTINGS",
+    "BATCHED_SOLVE_TOLERANCE",
+    "GridResponse",
+    "GridResponseSettings",
+]
 
 #: Patches up to this many cells, spanning at most _DENSE_REACH cells, are solved by Cholesky.
 _DENSE_LIMIT = 1200
 _DENSE_REACH = 48
 
 
-class GridResponse:
-    """Unit-pressure response on a uniform grid (module docstring).
+#: Relative residual of the global solves of batched growth (``batch_tolerance > 0``): critical
+#: pressures to about 3e-7 (measured), far inside the batch window (benchmarks/results/scale.md).
+BATCHED_SOLVE_TOLERANCE = 1e-6
+#: Batched growth: cells added by local updates (fraction of the broken cells) before a volume
+#: level needs a global solve (:attr:`GridResponseSettings.level_budget`).
+BATCHED_LEVEL_BUDGET = 1e-2
 
-    Parameters
-    ----------
-    operator : the grid's :class:`~toughcal.elasticity.operators.GridOperator`.
-    tolerance : relative residual of every global solve (1e-12 reproduces exact growth's break
-        sequence; batched growth uses 1e-6: critical pressures to ~3e-7).
+
+@dataclass(frozen=True)
+class GridResponseSettings:
+    """The tuning knobs of :class:`GridResponse` (defaults: exact growth, global solves only).
+
     preconditioner, preconditioner_precision : see :class:`CalderonGridSolver`.
     local_updates : decide cascades on local patch updates (approximate; for batched growth),
         once the fracture has ``local_threshold`` broken cells (below, a global solve costs less
@@ -69,45 +95,75 @@ class GridResponse:
     tip_fraction : warm start of a new cell's opening, times its broken neighbours' mean.
     """
 
+    preconditioner: str = "calderon"
+    preconditioner_precision: str = "single"
+    local_updates: bool = False
+    patch_radius: int = 8
+    stress_radius: int = 16
+    margin: int = 3
+    tip_fraction: float = 0.6
+    local_threshold: int = 4000
+    level_budget: float = 0.0
+
+    def __post_init__(self) -> None:
+        def put(name, value):
+            object.__setattr__(self, name, value)
+
+        check_choice("preconditioner", self.preconditioner, CalderonGridSolver.PRECONDITIONERS)
+        check_choice(
+            "preconditioner_precision", self.preconditioner_precision, ("single", "double")
+        )
+        if not isinstance(self.local_updates, bool | np.bool_):
+            raise InputError("local_updates", self.local_updates, "must be True or False")
+        put("local_updates", bool(self.local_updates))
+        for name in ("patch_radius", "stress_radius", "margin"):
+            value = getattr(self, name)
+            number = check_finite(name, value)
+            if int(number) != number or number < 1:
+                raise InputError(name, value, "must be an integer >= 1 (cells)")
+            put(name, int(number))
+        put("tip_fraction", check_nonnegative("tip_fraction", self.tip_fraction))
+        put("local_threshold", check_integer("local_threshold", self.local_threshold, 0))
+        put("level_budget", check_nonnegative("level_budget", self.level_budget))
+
+
+#: The settings of batched growth: local updates, levels within :data:`BATCHED_LEVEL_BUDGET`.
+BATCHED_SETTINGS = GridResponseSettings(local_updates=True, level_budget=BATCHED_LEVEL_BUDGET)
+
+
+class GridResponse:
+    """Unit-pressure response on a uniform grid (module docstring).
+
+    Parameters
+    ----------
+    operator : the grid's :class:`~toughcal.elasticity.operators.GridOperator`.
+    tolerance : relative residual of every global solve (1e-12 reproduces exact growth's break
+        sequence; batched growth uses :data:`BATCHED_SOLVE_TOLERANCE`, 1e-6: critical pressures
+        to ~3e-7).
+    settings : the tuning knobs, a :class:`GridResponseSettings` (default: exact growth).
+    """
+
     def __init__(
         self,
         operator,
         tolerance: float = 1e-12,
         *,
-        preconditioner: str = "calderon",
-        preconditioner_precision: str = "single",
-        local_updates: bool = False,
-        patch_radius: int = 8,
-        stress_radius: int = 16,
-        margin: int = 3,
-        tip_fraction: float = 0.6,
-        local_threshold: int = 4000,
-        level_budget: float = 0.0,
+        settings: GridResponseSettings | None = None,
     ):
+        settings = GridResponseSettings() if settings is None else settings
+        if not isinstance(settings, GridResponseSettings):
+            raise InputError("settings", settings, "must be a GridResponseSettings")
+        self.settings = settings
         self.solver = CalderonGridSolver(
             operator,
-            preconditioner=preconditioner,
-            preconditioner_precision=preconditioner_precision,
+            preconditioner=settings.preconditioner,
+            preconditioner_precision=settings.preconditioner_precision,
         )
         self.operator = operator
         self.mesh = operator.mesh
         self.grid = operator.grid
         self.n_cells = int(self.mesh.n_cells)
         self.tolerance = check_positive("tolerance", tolerance)
-        self.local_updates = bool(local_updates)
-        self.local_threshold = int(local_threshold)
-        self.level_budget = float(level_budget)
-        for name, value in (
-            ("patch_radius", patch_radius),
-            ("stress_radius", stress_radius),
-            ("margin", margin),
-        ):
-            if int(value) != value or value < 1:
-                raise InputError(name, value, "must be an integer >= 1 (cells)")
-        self.patch_radius = int(patch_radius)
-        self.stress_radius = int(stress_radius)
-        self.margin = int(margin)
-        self.tip_fraction = float(tip_fraction)
         capacity = 1024
         self._cells = np.zeros(capacity, dtype=np.int64)  # broken cells in order (a buffer)
         self._openings = np.zeros(capacity)  # their current openings: solved + local + guesses
@@ -130,6 +186,11 @@ class GridResponse:
     def broken_order(self) -> np.ndarray:
         """Broken cells in the order they were added (a view: valid until the next change)."""
         return self._cells[: self._size]
+
+    @property
+    def local_updates(self) -> bool:
+        """True if cascades may be decided on local patch updates (``settings.local_updates``)."""
+        return self.settings.local_updates
 
     @property
     def approximate(self) -> bool:
@@ -159,10 +220,10 @@ class GridResponse:
         i, j = self.grid.cell_ij(cells)
         self._broken[i, j] = True
         if (
-            self.local_updates
+            self.settings.local_updates
             and self._solution is not None
             and not self._stale
-            and stop >= self.local_threshold
+            and stop >= self.settings.local_threshold
             and self._local_update(cells)
         ):
             self._pending = True
@@ -170,7 +231,9 @@ class GridResponse:
             return
         # No local update: a global solve is due; warm-start the new cells near their neighbours.
         if start:
-            self._openings[start:stop] = self.tip_fraction * self._neighbour_mean(cells, start)
+            self._openings[start:stop] = self.settings.tip_fraction * self._neighbour_mean(
+                cells, start
+            )
         self._stale = True
 
     def unit_openings(self) -> np.ndarray:
@@ -206,7 +269,7 @@ class GridResponse:
         """
         if not self._pending:
             return False
-        if not force and self._local_cells < self.level_budget * self._size:
+        if not force and self._local_cells < self.settings.level_budget * self._size:
             return False
         self._global_solve()
         return True
@@ -235,7 +298,7 @@ class GridResponse:
             np.ones(self._size),
             initial=initial,
             tolerance=self.tolerance,
-            margin=self.margin,
+            margin=self.settings.margin,
         )
         self.iterations.append(self._solution.iterations)
         self._openings[: self._size] = self._solution.openings
@@ -268,7 +331,7 @@ class GridResponse:
             return [np.zeros(1, dtype=np.int64)]
         points = np.stack([i, j], axis=1).astype(np.float64)
         pairs = scipy.spatial.cKDTree(points).query_pairs(
-            2 * self.patch_radius + 1, p=np.inf, output_type="ndarray"
+            2 * self.settings.patch_radius + 1, p=np.inf, output_type="ndarray"
         )
         graph = scipy.sparse.coo_matrix(
             (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(i.size, i.size)
@@ -282,7 +345,7 @@ class GridResponse:
         nx, ny = self.grid.shape
         i, j = self.grid.cell_ij(cells)
         (bi, bj), (bx, by) = self._solution.box_origin, self._solution.box_tractions.shape
-        radius, reach = self.patch_radius, self.stress_radius
+        radius, reach = self.settings.patch_radius, self.settings.stress_radius
         patches = []
         for group in self._clusters(i, j):
             lo_i, hi_i = (
@@ -328,3 +391,19 @@ class GridResponse:
             self._local_tractions[rows.ravel()] += product.ravel()
         self.local_update_count += 1
         return True
+
+
+def _grid_response(operator: GridOperator, request: ResponseRequest) -> GridResponse:
+    """``--response iterative`` on uniform grids: every event solved to 1e-12 (exact growth), or
+    with a batch window (``batch_tolerance > 0``) cascades and levels within
+    :data:`BATCHED_LEVEL_BUDGET` decided on local updates, global solves to 1e-6."""
+    if request.batch_tolerance > 0.0:
+        return GridResponse(operator, tolerance=BATCHED_SOLVE_TOLERANCE, settings=BATCHED_SETTINGS)
+    return GridResponse(operator, tolerance=1e-12)
+
+
+def _is_grid_operator(operator) -> bool:
+    return isinstance(operator, GridOperator)
+
+
+register_response("iterative", _grid_response, accepts=_is_grid_operator)

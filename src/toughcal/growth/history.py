@@ -1,4 +1,7 @@
-"""Growth histories: what a run produced, its front measures, and save/load without pickles.
+"""Growth histories of both models: what a run produced, its front measures, save/load.
+
+:class:`GrowthHistory` (toughness-dominated runs) and :class:`HydraulicHistory` (fluid-driven
+runs: the same plus time series, below); :func:`load_history` reads either, once.
 
 A :class:`GrowthHistory` stores the break sequence compactly: for every cell the index of the
 event at which it broke (``-1``: intact, ``0``: the initial disc) and the net pressure at which
@@ -415,7 +418,7 @@ class GrowthHistory:
         }
 
 
-# --- hydraulic_results.py
+# -- HydraulicHistory ----------------------------------------------------------------------------
 # The history of a fluid-driven (hydraulic) growth run: a :class:`GrowthHistory` plus time series.
 #
 # :class:`HydraulicHistory` extends :class:`~toughcal.growth.history.GrowthHistory` (so every front
@@ -498,13 +501,8 @@ class HydraulicHistory(GrowthHistory):
             return (injected - self.step_stored_volume - self.step_leaked_volume) / injected
 
     @classmethod
-    def load(cls, path: str | Path) -> HydraulicHistory:
-        """Read a history written by :meth:`save` (checks both schema versions and the kind)."""
-        path = Path(path)
-        return cls._from_content(read_history_archive(path), path)
-
-    @classmethod
     def _from_content(cls, content: dict[str, np.ndarray], path: Path) -> HydraulicHistory:
+        """:meth:`load` (inherited) lands here: checks the kind and both schema versions."""
         kind = str(content.get("history_kind", ""))
         if kind != "hydraulic":
             raise InputError(

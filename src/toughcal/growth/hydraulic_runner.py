@@ -21,7 +21,7 @@ from toughcal.elasticity import make_operator
 from toughcal.growth.history import HydraulicHistory
 from toughcal.growth.hydraulic import grow_hydraulic
 from toughcal.growth.hydraulic_settings import HydraulicGrowthSettings, HydraulicInitialState
-from toughcal.growth.runner import _STRENGTH_BUILDERS, StrengthSpec, run_metadata
+from toughcal.growth.runner import StrengthSpec, run_metadata
 from toughcal.growth.toughness import AHEAD_PRESSURE_CONVENTIONS, initial_broken_disc
 from toughcal.materials import (
     Case,
@@ -32,6 +32,7 @@ from toughcal.materials import (
 )
 from toughcal.mesh.factory import MeshSpec, build_mesh
 from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
+from toughcal.strength.rules import STRENGTH_RULES
 from toughcal.validation import InputError, check_positive
 
 __all__ = [
@@ -227,7 +228,7 @@ def prepare_hydraulic_run(case: Case, spec: HydraulicRunSpec):
     spec = resolve_hydraulic_spec(case, spec, reference)
     mesh = build_mesh(spec.mesh, spec.injection_point)
     operator = make_operator(mesh, plane_strain_modulus(case.rock))
-    strength = _STRENGTH_BUILDERS[spec.strength.rule](mesh, case, spec.strength, spec)
+    strength = STRENGTH_RULES[spec.strength.rule](mesh, case, spec.strength, spec)
     initial = reference_initial_state(
         mesh,
         reference,

@@ -6,17 +6,54 @@ at given intact cells. :class:`ElasticResponse` is that protocol; the displaceme
 model implements it by :class:`DirectResponse` (an incremental direct factorisation, exact event by
 event) and :class:`IterativeResponse` (warm-started iterative solves with the operator's fast
 matvec, for very large grids). The block-and-joint model implements the same protocol.
+
+The registry of the displacement-discontinuity responses (the ``--response`` choices) works as
+meshio's registry of formats: each response registers itself where it is implemented,
+
+>>> def _direct(operator, request):
+...     return DirectResponse(operator, capacity=request.expected_broken)
+>>> register_response("direct", _direct)  # doctest: +SKIP
+
+``factory(operator, request)`` builds it for an elasticity operator and a
+:class:`ResponseRequest` (the expected broken cells, the batch window). One name may have
+several implementations, each for the operators its ``accepts(operator)`` admits (``None``: any
+operator); :func:`build_response` takes the first that admits the operator, those with a test
+before the catch-all. ``iterative`` is :class:`IterativeResponse` on any operator and
+:class:`~toughcal.growth.grid_response.GridResponse` (registered in its module) on uniform
+grids. :data:`RESPONSES` is the read-only view of the names, in registration order;
+``auto`` (:data:`AUTO_RESPONSE`) is not a response but the runner's choice among them
+(:func:`toughcal.growth.runner.make_response`).
 """
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from toughcal.elasticity.growing_lu import IncrementalLU
+from toughcal.validation import (
+    InputError,
+    check_choice,
+    check_in_range,
+    check_integer,
+    check_registration,
+)
 
-__all__ = ["ElasticResponse", "DirectResponse", "IterativeResponse"]
+__all__ = [
+    "AUTO_RESPONSE",
+    "RESPONSES",
+    "ElasticResponse",
+    "DirectResponse",
+    "IterativeResponse",
+    "ResponseBackend",
+    "ResponseRequest",
+    "build_response",
+    "register_response",
+]
 
 
 @runtime_checkable
@@ -190,3 +227,92 @@ class IterativeResponse:
             full[self._order] = self.unit_openings()
             self._stress = -self.operator.matvec(full)
         return self._stress[np.asarray(cells, dtype=np.int64)]
+
+
+# -- registry ----------------------------------------------------------------------------------
+#: Not a response: the name under which the runner chooses one by the expected fracture size.
+AUTO_RESPONSE = "auto"
+
+
+@dataclass(frozen=True)
+class ResponseRequest:
+    """What a response factory is given besides the operator: the number of broken cells the
+    run expects (to size a factorisation) and the batch window of batched growth (0: exact
+    growth, event by event)."""
+
+    expected_broken: int
+    batch_tolerance: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_integer("expected_broken", self.expected_broken, 0)
+        check_in_range("batch_tolerance", self.batch_tolerance, 0.0, 0.05)
+
+
+#: ``factory(operator, request) -> ElasticResponse``.
+ResponseFactory = Callable[[Any, ResponseRequest], ElasticResponse]
+
+
+@dataclass(frozen=True)
+class ResponseBackend:
+    """One implementation of a response name: its factory and the operators it is for."""
+
+    name: str
+    factory: ResponseFactory
+    #: ``accepts(operator) -> bool``; None: every operator (the name's catch-all).
+    accepts: Callable[[Any], bool] | None = None
+
+    def admits(self, operator) -> bool:
+        return self.accepts is None or bool(self.accepts(operator))
+
+
+_REGISTRY: dict[str, tuple[ResponseBackend, ...]] = {}
+#: Response name -> its implementations (tried in order), names in registration order.
+RESPONSES: Mapping[str, tuple[ResponseBackend, ...]] = MappingProxyType(_REGISTRY)
+
+
+def register_response(
+    name: str, factory: ResponseFactory, *, accepts: Callable[[Any], bool] | None = None
+) -> ResponseBackend:
+    """Register ``factory(operator, request)`` as the response ``name`` (``--response name``)
+    for the operators ``accepts(operator)`` admits (None: all; one such catch-all per name).
+    Implementations with a test are tried before the catch-all, in registration order."""
+    check_registration(name, factory, "factory(operator, request)", reserved=(AUTO_RESPONSE,))
+    if accepts is not None and not callable(accepts):
+        raise InputError("accepts", accepts, "must be None or callable as accepts(operator)")
+    existing = _REGISTRY.get(name, ())
+    for backend in existing:
+        if backend.factory is factory and backend.accepts is accepts:
+            return backend  # the same registration again (a module imported twice)
+    if accepts is None and any(backend.accepts is None for backend in existing):
+        raise InputError("name", name, "has a response for every operator already")
+    backend = ResponseBackend(name, factory, accepts)
+    specific = tuple(item for item in existing if item.accepts is not None)
+    general = tuple(item for item in existing if item.accepts is None)
+    if accepts is None:
+        _REGISTRY[name] = (*specific, backend)
+    else:
+        _REGISTRY[name] = (*specific, backend, *general)
+    return backend
+
+
+def build_response(name: str, operator, request: ResponseRequest) -> ElasticResponse:
+    """The response ``name`` for ``operator``: the first of its implementations that admits it."""
+    check_choice("response", name, tuple(_REGISTRY))
+    for backend in _REGISTRY[name]:
+        if backend.admits(operator):
+            return backend.factory(operator, request)
+    raise InputError("response", name, f"has no implementation for a {type(operator).__name__}")
+
+
+def _direct_response(operator, request: ResponseRequest) -> DirectResponse:
+    """Incremental LU sized for the expected broken cells (at most the mesh's cells)."""
+    return DirectResponse(operator, capacity=min(request.expected_broken, operator.mesh.n_cells))
+
+
+def _iterative_response(operator, request: ResponseRequest) -> IterativeResponse:
+    """Warm-started solves by the operator's own ``solve`` (any operator)."""
+    return IterativeResponse(operator)
+
+
+register_response("direct", _direct_response)
+register_response("iterative", _iterative_response)

@@ -15,11 +15,16 @@ from typing import Any
 import numpy as np
 
 from toughcal.cases import case_as_parameters
-from toughcal.elasticity import GridOperator, make_operator
+from toughcal.elasticity import make_operator
 from toughcal.growth.block_response import build_block_response
-from toughcal.growth.grid_response import GridResponse
+from toughcal.growth.grid_response import BATCHED_LEVEL_BUDGET, BATCHED_SOLVE_TOLERANCE
 from toughcal.growth.history import GrowthHistory
-from toughcal.growth.response import DirectResponse, IterativeResponse
+from toughcal.growth.response import (
+    AUTO_RESPONSE,
+    RESPONSES,
+    ResponseRequest,
+    build_response,
+)
 from toughcal.growth.toughness import (
     AHEAD_PRESSURE_CONVENTIONS,
     ToughnessGrowthSettings,
@@ -28,10 +33,7 @@ from toughcal.growth.toughness import (
 from toughcal.materials import Case, plane_strain_modulus, scaled_toughness
 from toughcal.mesh.factory import MeshSpec, build_mesh
 from toughcal.reference.radial import KVertex
-from toughcal.strength.correction import geometric_factor
-from toughcal.strength.files import read_strength_field
-from toughcal.strength.relation import load_relation, relation_family
-from toughcal.strength.rules import strength_field, uniform_strength
+from toughcal.strength.rules import STRENGTH_RULES
 from toughcal.validation import InputError, check_choice, check_float_array, check_positive
 
 __all__ = [
@@ -52,13 +54,10 @@ __all__ = [
 
 #: Expected broken cells above which "auto" chooses the iterative back end (memory of the factor).
 DIRECT_LIMIT = 20_000
-#: Relative residual of the global solves of batched growth on grids (GridResponse): critical
-#: pressures to about 3e-7 (measured), far inside the batch window (benchmarks/results/scale.md).
-BATCHED_SOLVE_TOLERANCE = 1e-6
-#: Batched growth on grids: cells added by local updates (fraction of the broken cells) before a
-#: volume level needs a global solve (GridResponse.level_budget).
-BATCHED_LEVEL_BUDGET = 1e-2
-RESPONSE_KINDS = ("auto", "direct", "iterative")
+#: The ``--response`` choices: "auto" and the registered responses (growth.response.RESPONSES;
+#: every module that registers one is imported above). BATCHED_SOLVE_TOLERANCE and
+#: BATCHED_LEVEL_BUDGET (batched growth on grids) live with GridResponse.
+RESPONSE_KINDS = (AUTO_RESPONSE, *RESPONSES)
 MODELS = ("ddm", "blocks")
 
 
@@ -138,66 +137,6 @@ class ToughnessRunSpec:
             raise InputError("batch_tolerance", self.batch_tolerance, "must be in [0, 0.05]")
 
 
-def _field_strength(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
-
-    strength = read_strength_field(spec.field_path, mesh)
-    if run.ahead_pressure == "fracture" and np.any(strength <= 0.0):
-        bad = int(np.flatnonzero(strength <= 0.0)[0])
-        raise InputError(
-            "strength_field",
-            f"{spec.field_path}: element {bad}",
-            "tensile_strength must be > 0 Pa in the fracture convention (a strength <= 0 breaks "
-            "at zero injected volume)",
-            repr(float(strength[bad])),
-        )
-    return strength
-
-
-def _uniform(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
-
-    return uniform_strength(mesh, case.rock.toughness, spec.factor)
-
-
-def _calibrated(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
-    return _relation_strength(mesh, case, spec, run, corrected=False)
-
-
-def _corrected(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
-    return _relation_strength(mesh, case, spec, run, corrected=True)
-
-
-def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
-
-    relation = load_relation(spec.relation_path)
-    return strength_field(
-        mesh,
-        case.rock,
-        run.injection_point,
-        spec.convention or run.ahead_pressure,
-        corrected=corrected,
-        relation=relation,
-        family=relation_family(mesh, run.model),
-    )
-
-
-def _geometric(mesh, case: Case, spec: StrengthSpec, run: ToughnessRunSpec) -> np.ndarray:
-    """factor x g_j x K_Ic/sqrt(d) without the centring term: what the calibration fits the
-    corrected model's A(d/r) from (square grids, fracture convention)."""
-
-    factor = geometric_factor(mesh, run.injection_point, centring=False)
-    return spec.factor * factor * case.rock.toughness / math.sqrt(mesh.element_size)
-
-
-_STRENGTH_BUILDERS: dict[str, Callable[..., np.ndarray]] = {
-    "uniform": _uniform,
-    "geometric": _geometric,
-    "calibrated": _calibrated,
-    "corrected": _corrected,
-    "field": _field_strength,
-}
-STRENGTH_RULES = tuple(_STRENGTH_BUILDERS)
-
-
 def resolve_run_spec(case: Case, spec: ToughnessRunSpec) -> ToughnessRunSpec:
     """Fill the defaults that depend on the case: the element size (R_stop/20) and the domain
     (2.5 R_stop), with R_stop the K-vertex radius at the final time or the final radius."""
@@ -215,7 +154,7 @@ def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
     """Build (mesh, response, strength, settings) for a run."""
     spec = resolve_run_spec(case, spec)
     mesh = build_mesh(spec.mesh, spec.injection_point)
-    strength = _STRENGTH_BUILDERS[spec.strength.rule](mesh, case, spec.strength, spec)
+    strength = STRENGTH_RULES[spec.strength.rule](mesh, case, spec.strength, spec)
     symmetric = False
     if spec.model == "blocks":
         exact = mirror_symmetric_strength(mesh, strength, spec.injection_point)
@@ -237,33 +176,22 @@ def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
 
 
 def make_response(operator, kind: str, expected_broken: int, batch_tolerance: float = 0.0):
-    """The elastic back end of a run.
+    """The elastic back end of a run, chosen through the registry of responses
+    (:func:`toughcal.growth.response.build_response`).
 
-    ``direct``: :class:`DirectResponse` (incremental LU, exact; memory grows as the square of
-    the broken cells). ``iterative``: on uniform grids :class:`GridResponse` (single-layer
-    preconditioned CG on FFTs; with ``batch_tolerance > 0`` it decides cascades, and volume
-    levels within :data:`BATCHED_LEVEL_BUDGET`, on local patch updates and solves to 1e-6;
-    otherwise it solves every event to 1e-12), on other meshes
-    :class:`IterativeResponse` (the operator's own solve). ``auto``: direct up to
-    :data:`DIRECT_LIMIT` expected broken cells, iterative above.
+    ``direct``: :class:`~toughcal.growth.response.DirectResponse` (incremental LU, exact; memory
+    grows as the square of the broken cells). ``iterative``: on uniform grids
+    :class:`~toughcal.growth.grid_response.GridResponse` (single-layer preconditioned CG on FFTs;
+    with ``batch_tolerance > 0`` it decides cascades, and volume levels within
+    :data:`BATCHED_LEVEL_BUDGET`, on local patch updates and solves to 1e-6; otherwise it solves
+    every event to 1e-12), on other meshes :class:`~toughcal.growth.response.IterativeResponse`
+    (the operator's own solve). ``auto``: direct up to :data:`DIRECT_LIMIT` expected broken
+    cells, iterative above.
     """
-    if kind not in RESPONSE_KINDS:
-        raise InputError("response", kind, f"must be one of {', '.join(RESPONSE_KINDS)}")
-    if kind == "auto":
+    check_choice("response", kind, (AUTO_RESPONSE, *RESPONSES))
+    if kind == AUTO_RESPONSE:
         kind = "direct" if expected_broken <= DIRECT_LIMIT else "iterative"
-    if kind == "direct":
-        return DirectResponse(operator, capacity=min(expected_broken, operator.mesh.n_cells))
-    if isinstance(operator, GridOperator):
-        batched = batch_tolerance > 0.0
-        if not batched:
-            return GridResponse(operator, tolerance=1e-12)
-        return GridResponse(
-            operator,
-            tolerance=BATCHED_SOLVE_TOLERANCE,
-            local_updates=True,
-            level_budget=BATCHED_LEVEL_BUDGET,
-        )
-    return IterativeResponse(operator)
+    return build_response(kind, operator, ResponseRequest(expected_broken, batch_tolerance))
 
 
 def _expected_broken(mesh, case: Case, spec: ToughnessRunSpec) -> int:

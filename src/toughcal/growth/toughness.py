@@ -222,23 +222,94 @@ def grow_toughness_dominated(
     thread makes the result bit-for-bit reproducible whatever the machine's core count.
     """
     with single_threaded():
-        return _grow(
-            mesh,
-            response,
-            tensile_strength,
-            settings,
-            metadata,
-            progress,
-            checkpoint,
-            checkpoint_interval,
-        )
+        problem = _problem(mesh, response, tensile_strength, settings, metadata)
+        return _grow(problem, _Observers(progress, checkpoint, checkpoint_interval))
 
 
-def _grow(
-    mesh, response, tensile_strength, settings, metadata, progress, checkpoint, interval
-) -> GrowthHistory:
-    n_cells = mesh.n_cells
-    strength = check_strength_field(tensile_strength, n_cells)
+@dataclass(frozen=True)
+class _Problem:
+    """What stays fixed during a run: the mesh, the back end, the strength and the settings,
+    with the effective-stress line ``p * (s + slope_offset) + intercept`` of the convention."""
+
+    mesh: Any
+    response: ElasticResponse
+    strength: np.ndarray
+    settings: ToughnessGrowthSettings
+    metadata: dict[str, Any] | None
+    injection_point: np.ndarray
+    areas: np.ndarray
+    on_boundary: np.ndarray
+    slope_offset: float
+    intercept: float
+    final_time: float
+    final_radius: float
+    #: ``refine()`` of back ends that may answer from approximate (local) updates, else None.
+    refine: Callable[..., bool] | None
+
+
+@dataclass(frozen=True)
+class _Observers:
+    """The caller's progress callback and the checkpoint callback with its interval (s)."""
+
+    progress: Callable[[float, dict[str, float]], None] | None
+    checkpoint: Callable[[GrowthHistory], None] | None
+    interval: float
+
+
+@dataclass
+class _State:
+    """What changes during a run: the broken set and its front, the injected volume, the last
+    unit-pressure volume and net pressure, the snapshots, the status."""
+
+    recorder: _Recorder
+    broken: np.ndarray
+    front: np.ndarray
+    broken_area: float
+    pending_snapshots: list[float]
+    last_checkpoint: float
+    radius: float = 0.0
+    volume: float = 0.0
+    net_pressure: float = 0.0
+    unit_volume: float = float("nan")
+    status: str = "running"
+    snapshot_times: list[float] = field(default_factory=list)
+    snapshot_openings: list[np.ndarray] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class _Levels:
+    """The front's effective stresses ``p * slope + intercept`` against their strengths: the
+    critical net pressure of each front cell and the scale of the tie tolerance, taken at the
+    net pressure the levels were computed at."""
+
+    strength: np.ndarray
+    slope: np.ndarray
+    critical: np.ndarray
+    scale: np.ndarray
+    intercept: float
+    tolerance: float
+
+    def at_strength(self, net_pressure: float) -> np.ndarray:
+        """Front cells at or above strength (within the tie tolerance) at ``net_pressure``."""
+        effective = net_pressure * self.slope + self.intercept
+        return effective >= self.strength - self.tolerance * self.scale
+
+
+@dataclass(frozen=True)
+class _End:
+    """The state a history ends in (``running`` for a checkpoint)."""
+
+    status: str
+    time: float
+    volume: float
+    net_pressure: float
+    snapshot_times: list[float] = field(default_factory=list)
+    snapshot_openings: list[np.ndarray] = field(default_factory=list)
+
+
+def _problem(mesh, response, tensile_strength, settings, metadata) -> _Problem:
+    """Check the strength field against the convention and fix what the run does not change."""
+    strength = check_strength_field(tensile_strength, mesh.n_cells)
     if settings.ahead_pressure == "fracture" and np.any(strength <= 0.0):
         # The element ahead carries the fracture's pressure: its effective stress p (s + 1) is
         # never negative, and a strength <= 0 would break it at zero injected volume.
@@ -248,215 +319,270 @@ def _grow(
             f"cell {bad}: {strength[bad]!r}",
             "must be > 0 Pa in the fracture convention",
         )
-    element_size = float(mesh.element_size)
-    injection_point = np.asarray(settings.injection_point, dtype=float)
-    initial_radius = settings.initial_radius or 3.0 * element_size
-    areas = np.asarray(mesh.areas, dtype=float)
-    on_boundary = boundary_cells(mesh)
-    rate = settings.injection_rate
-    tolerance = settings.tie_tolerance
-    batch = settings.batch_tolerance
-    # Back ends that may answer from approximate (local) updates offer ``refine()``.
-    refine = getattr(response, "refine", None)
     if settings.ahead_pressure == "fracture":
         slope_offset, intercept = 1.0, 0.0
     else:
         slope_offset, intercept = 0.0, -(settings.confining_stress - settings.pore_pressure)
+    return _Problem(
+        mesh=mesh,
+        response=response,
+        strength=strength,
+        settings=settings,
+        metadata=metadata,
+        injection_point=np.asarray(settings.injection_point, dtype=float),
+        areas=np.asarray(mesh.areas, dtype=float),
+        on_boundary=boundary_cells(mesh),
+        slope_offset=slope_offset,
+        intercept=intercept,
+        final_time=settings.final_time if settings.final_time is not None else math.inf,
+        final_radius=settings.final_radius if settings.final_radius is not None else math.inf,
+        refine=getattr(response, "refine", None),
+    )
 
-    recorder = _Recorder(n_cells)
-    broken = np.zeros(n_cells, dtype=bool)
-    initial = initial_broken_disc(mesh, injection_point, initial_radius)
-    if np.any(on_boundary[initial]):
+
+def _grow(problem: _Problem, observers: _Observers) -> GrowthHistory:
+    """Break the initial disc, run events until a stop (or an interrupt), return the history."""
+    state = _start(problem)
+    try:
+        _run_events(problem, observers, state)
+    except KeyboardInterrupt:
+        _roll_back_interrupted(problem, state)
+    return _final_history(problem, state)
+
+
+def _start(problem: _Problem) -> _State:
+    """The initial broken disc (event 0), given to the back end, and its front."""
+    mesh = problem.mesh
+    initial_radius = problem.settings.initial_radius or 3.0 * float(mesh.element_size)
+    recorder = _Recorder(mesh.n_cells)
+    broken = np.zeros(mesh.n_cells, dtype=bool)
+    initial = initial_broken_disc(mesh, problem.injection_point, initial_radius)
+    if np.any(problem.on_boundary[initial]):
         raise InputError("domain_size", "mesh", "must be larger than the initial broken disc")
     broken[initial] = True
     recorder.break_event[initial] = 0
     recorder.events[0][4] = int(initial.size)  # event 0 is the initial disc
-    response.add_broken(initial)
-    broken_area = float(areas[initial].sum())
+    problem.response.add_broken(initial)
     front = _neighbours(mesh, initial)
-    front = front[~broken[front]]
-
-    snapshots = list(settings.snapshot_times)
-    snapshot_times: list[float] = []
-    snapshot_openings: list[np.ndarray] = []
-    volume = 0.0
-    status = "running"
-    final_time = settings.final_time if settings.final_time is not None else math.inf
-    final_radius = settings.final_radius if settings.final_radius is not None else math.inf
-    net_pressure = 0.0
-    unit_volume = float("nan")
-
-    def openings_at(pressure: float) -> np.ndarray:
-        full = np.zeros(n_cells)
-        full[response.broken_order] = pressure * response.unit_openings()
-        return full
-
-    last_checkpoint = clock.monotonic()
-    try:
-        while True:
-            openings = response.unit_openings()
-            unit_volume = float(areas[response.broken_order] @ openings)
-            if not (unit_volume > 0.0 and np.all(np.isfinite(openings))):
-                raise SolverError(
-                    f"unit-pressure volume {unit_volume!r} is not positive and finite"
-                )
-            net_pressure = volume / unit_volume
-            recorder.set_pressure_after(net_pressure)
-            if front.size == 0:
-                status = "no_front"
-                break
-            slope = response.unit_stress(front) + slope_offset
-            threshold = strength[front] - intercept
-            with np.errstate(divide="ignore", invalid="ignore"):
-                critical = np.where(slope > 0.0, threshold / slope, math.inf)
-            critical = np.where(threshold <= 0.0, -math.inf, critical)
-
-            effective = net_pressure * slope + intercept
-            scale = np.maximum.reduce(
-                [np.abs(strength[front]), np.abs(effective), np.full(front.size, abs(intercept))]
-            )
-            at_strength = effective >= strength[front] - tolerance * scale
-            cascade = bool(np.any(at_strength))
-            if not cascade and refine is not None and refine():
-                continue  # local updates stood in for a solve: decide the next level on a solve
-            if cascade and batch > 0.0:
-                at_strength |= critical <= net_pressure * (1.0 + batch)
-            if not cascade:
-                next_pressure = float(np.min(critical))
-                if not math.isfinite(next_pressure):
-                    status = "stalled"
-                    break
-                next_volume = next_pressure * unit_volume
-                next_time = next_volume / rate
-                # Keep openings at the snapshot times that pass before the next event.
-                while snapshots and snapshots[0] < min(next_time, final_time):
-                    time = snapshots.pop(0)
-                    snapshot_times.append(time)
-                    snapshot_openings.append(openings_at(rate * time / unit_volume))
-                if next_time > final_time:
-                    status = "final_time"
-                    volume = rate * final_time
-                    net_pressure = volume / unit_volume
-                    break
-                volume = next_volume
-                net_pressure = volume / unit_volume
-                effective = net_pressure * slope + intercept
-                at_strength = effective >= strength[front] - tolerance * scale
-                at_strength |= critical <= next_pressure * (1.0 + tolerance)
-                if batch > 0.0:
-                    at_strength |= critical <= next_pressure * (1.0 + batch)
-            breaking = front[at_strength]
-            event_pressure = net_pressure
-            broken[breaking] = True
-            broken_area += float(areas[breaking].sum())
-            recorder.event(
-                breaking,
-                volume,
-                volume / rate,
-                event_pressure,
-                int(np.count_nonzero(broken)),
-                cascade,
-            )
-            response.add_broken(breaking)
-            front = np.union1d(front[~at_strength], _neighbours(mesh, breaking))
-            front = front[~broken[front]]
-            radius = float(equivalent_radius(broken_area))
-            if progress is not None:
-                fraction = max(
-                    (volume / rate) / final_time if math.isfinite(final_time) else 0.0,
-                    radius / final_radius if math.isfinite(final_radius) else 0.0,
-                )
-                progress(
-                    min(fraction, 1.0),
-                    {
-                        "time": volume / rate,
-                        "radius": radius,
-                        "broken": float(np.count_nonzero(broken)),
-                    },
-                )
-            if checkpoint is not None and clock.monotonic() - last_checkpoint > interval:
-                checkpoint(
-                    _history(
-                        recorder,
-                        mesh,
-                        strength,
-                        injection_point,
-                        metadata,
-                        "running",
-                        volume / rate,
-                        volume,
-                        event_pressure,
-                        [],
-                        [],
-                    )
-                )
-                last_checkpoint = clock.monotonic()
-            if np.any(on_boundary[breaking]):
-                status = "boundary"
-                break
-            if radius >= final_radius:
-                status = "final_radius"
-                break
-            if len(recorder.events) > settings.max_events:
-                status = "max_events"
-                break
-        if status in ("boundary", "final_radius", "max_events"):
-            if refine is not None:
-                refine(force=True)
-            openings = response.unit_openings()
-            unit_volume = float(areas[response.broken_order] @ openings)
-            net_pressure = volume / unit_volume
-            recorder.set_pressure_after(net_pressure)
-    except KeyboardInterrupt:
-        status = "interrupted"
-        recorder.drop_unrecorded()
-        if response.broken_order.size != np.count_nonzero(recorder.break_event >= 0):
-            # The interrupt fell between recording an event and solving it: drop that event.
-            recorder.drop_last()
-        volume = recorder.events[-1][0]
-        net_pressure = recorder.events[-1][3]
-
-    final_state_time = volume / rate
-    if status == "final_time":
-        final_state_time = final_time
-        snapshot_times.append(final_time)
-        snapshot_openings.append(openings_at(net_pressure))
-    elif status != "interrupted":
-        snapshot_times.append(final_state_time)
-        snapshot_openings.append(openings_at(net_pressure))
-    return _history(
-        recorder,
-        mesh,
-        strength,
-        injection_point,
-        metadata,
-        status,
-        final_state_time,
-        volume,
-        net_pressure,
-        snapshot_times,
-        snapshot_openings,
+    return _State(
+        recorder=recorder,
+        broken=broken,
+        front=front[~broken[front]],
+        broken_area=float(problem.areas[initial].sum()),
+        pending_snapshots=list(problem.settings.snapshot_times),
+        last_checkpoint=clock.monotonic(),
     )
 
 
-def _history(
-    recorder,
-    mesh,
-    strength,
-    injection_point,
-    metadata,
-    status,
-    time,
-    volume,
-    net_pressure,
-    snapshot_times,
-    snapshot_openings,
-) -> GrowthHistory:
+def _run_events(problem: _Problem, observers: _Observers, state: _State) -> None:
+    """The event loop: solve, break what is at strength (a cascade at fixed volume) or raise the
+    volume to the next critical value, until a stop sets ``state.status``."""
+    while True:
+        _solve(problem, state)
+        if state.front.size == 0:
+            state.status = "no_front"
+            return
+        levels = _front_levels(problem, state)
+        at_strength = levels.at_strength(state.net_pressure)
+        cascade = bool(np.any(at_strength))
+        if not cascade and problem.refine is not None and problem.refine():
+            continue  # local updates stood in for a solve: decide the next level on a solve
+        if cascade:
+            batch = problem.settings.batch_tolerance
+            if batch > 0.0:
+                at_strength |= levels.critical <= state.net_pressure * (1.0 + batch)
+        else:
+            at_strength = _raise_volume(problem, state, levels)
+            if at_strength is None:
+                return
+        breaking = _break(problem, state, at_strength, cascade)
+        _report(problem, observers, state)
+        status = _stop_after_event(problem, state, breaking)
+        if status is not None:
+            state.status = status
+            _final_solve(problem, state)
+            return
+
+
+def _unit_volume(problem: _Problem) -> tuple[np.ndarray, float]:
+    """The unit-pressure openings of the broken cells and their volume."""
+    openings = problem.response.unit_openings()
+    return openings, float(problem.areas[problem.response.broken_order] @ openings)
+
+
+def _solve(problem: _Problem, state: _State) -> None:
+    """Unit-pressure solve of the broken set; the net pressure that holds the injected volume."""
+    openings, state.unit_volume = _unit_volume(problem)
+    if not (state.unit_volume > 0.0 and np.all(np.isfinite(openings))):
+        raise SolverError(f"unit-pressure volume {state.unit_volume!r} is not positive and finite")
+    state.net_pressure = state.volume / state.unit_volume
+    state.recorder.set_pressure_after(state.net_pressure)
+
+
+def _front_levels(problem: _Problem, state: _State) -> _Levels:
+    """Effective-stress lines of the front cells, their critical net pressures (-inf: at
+    strength without pressure, inf: never) and tie scale at the current net pressure."""
+    front, intercept = state.front, problem.intercept
+    strength = problem.strength[front]
+    slope = problem.response.unit_stress(front) + problem.slope_offset
+    threshold = strength - intercept
+    with np.errstate(divide="ignore", invalid="ignore"):
+        critical = np.where(slope > 0.0, threshold / slope, math.inf)
+    critical = np.where(threshold <= 0.0, -math.inf, critical)
+    effective = state.net_pressure * slope + intercept
+    scale = np.maximum.reduce(
+        [np.abs(strength), np.abs(effective), np.full(front.size, abs(intercept))]
+    )
+    return _Levels(strength, slope, critical, scale, intercept, problem.settings.tie_tolerance)
+
+
+def _raise_volume(problem: _Problem, state: _State, levels: _Levels) -> np.ndarray | None:
+    """Raise the volume to the next critical value and return the cells breaking there (with
+    the batch window), keeping the snapshots passed on the way; None (status set) if the run
+    stalls or reaches its final time first."""
+    settings = problem.settings
+    rate = settings.injection_rate
+    next_pressure = float(np.min(levels.critical))
+    if not math.isfinite(next_pressure):
+        state.status = "stalled"
+        return None
+    next_volume = next_pressure * state.unit_volume
+    next_time = next_volume / rate
+    _keep_snapshots(problem, state, min(next_time, problem.final_time))
+    if next_time > problem.final_time:
+        state.status = "final_time"
+        state.volume = rate * problem.final_time
+        state.net_pressure = state.volume / state.unit_volume
+        return None
+    state.volume = next_volume
+    state.net_pressure = state.volume / state.unit_volume
+    at_strength = levels.at_strength(state.net_pressure)
+    at_strength |= levels.critical <= next_pressure * (1.0 + settings.tie_tolerance)
+    if settings.batch_tolerance > 0.0:
+        at_strength |= levels.critical <= next_pressure * (1.0 + settings.batch_tolerance)
+    return at_strength
+
+
+def _openings_at(problem: _Problem, net_pressure: float) -> np.ndarray:
+    """Openings of every cell (zero if intact) at ``net_pressure``."""
+    full = np.zeros(problem.mesh.n_cells)
+    full[problem.response.broken_order] = net_pressure * problem.response.unit_openings()
+    return full
+
+
+def _keep_snapshots(problem: _Problem, state: _State, before: float) -> None:
+    """Keep the openings at the snapshot times earlier than ``before`` (no event in between)."""
+    rate = problem.settings.injection_rate
+    while state.pending_snapshots and state.pending_snapshots[0] < before:
+        time = state.pending_snapshots.pop(0)
+        state.snapshot_times.append(time)
+        state.snapshot_openings.append(_openings_at(problem, rate * time / state.unit_volume))
+
+
+def _break(problem: _Problem, state: _State, at_strength: np.ndarray, cascade: bool) -> np.ndarray:
+    """Break the front cells ``at_strength``: record the event, give the cells to the back end,
+    move the front; return the broken cells."""
+    breaking = state.front[at_strength]
+    state.broken[breaking] = True
+    state.broken_area += float(problem.areas[breaking].sum())
+    state.recorder.event(
+        breaking,
+        state.volume,
+        state.volume / problem.settings.injection_rate,
+        state.net_pressure,
+        int(np.count_nonzero(state.broken)),
+        cascade,
+    )
+    problem.response.add_broken(breaking)
+    front = np.union1d(state.front[~at_strength], _neighbours(problem.mesh, breaking))
+    state.front = front[~state.broken[front]]
+    state.radius = float(equivalent_radius(state.broken_area))
+    return breaking
+
+
+def _report(problem: _Problem, observers: _Observers, state: _State) -> None:
+    """After an event: the progress callback, and a checkpoint when its interval has passed."""
+    time = state.volume / problem.settings.injection_rate
+    if observers.progress is not None:
+        final_time, final_radius = problem.final_time, problem.final_radius
+        fraction = max(
+            time / final_time if math.isfinite(final_time) else 0.0,
+            state.radius / final_radius if math.isfinite(final_radius) else 0.0,
+        )
+        info = {
+            "time": time,
+            "radius": state.radius,
+            "broken": float(np.count_nonzero(state.broken)),
+        }
+        observers.progress(min(fraction, 1.0), info)
+    if (
+        observers.checkpoint is not None
+        and clock.monotonic() - state.last_checkpoint > observers.interval
+    ):
+        end = _End("running", time, state.volume, state.net_pressure)
+        observers.checkpoint(_history(problem, state.recorder, end))
+        state.last_checkpoint = clock.monotonic()
+
+
+def _stop_after_event(problem: _Problem, state: _State, breaking: np.ndarray) -> str | None:
+    """The status that ends the run after an event, or None to go on."""
+    if np.any(problem.on_boundary[breaking]):
+        return "boundary"
+    if state.radius >= problem.final_radius:
+        return "final_radius"
+    if len(state.recorder.events) > problem.settings.max_events:
+        return "max_events"
+    return None
+
+
+def _final_solve(problem: _Problem, state: _State) -> None:
+    """The net pressure after the last event, from a global solve (``refine(force=True)``)."""
+    if problem.refine is not None:
+        problem.refine(force=True)
+    _, state.unit_volume = _unit_volume(problem)
+    state.net_pressure = state.volume / state.unit_volume
+    state.recorder.set_pressure_after(state.net_pressure)
+
+
+def _roll_back_interrupted(problem: _Problem, state: _State) -> None:
+    """After a KeyboardInterrupt: keep only whole, solved events and their state."""
+    state.status = "interrupted"
+    recorder = state.recorder
+    recorder.drop_unrecorded()
+    if problem.response.broken_order.size != np.count_nonzero(recorder.break_event >= 0):
+        # The interrupt fell between recording an event and solving it: drop that event.
+        recorder.drop_last()
+    state.volume = recorder.events[-1][0]
+    state.net_pressure = recorder.events[-1][3]
+
+
+def _final_history(problem: _Problem, state: _State) -> GrowthHistory:
+    """The history of the run, with the openings of the final state as the last snapshot
+    (none after an interrupt)."""
+    time = state.volume / problem.settings.injection_rate
+    if state.status == "final_time":
+        time = problem.final_time
+    if state.status != "interrupted":
+        state.snapshot_times.append(time)
+        state.snapshot_openings.append(_openings_at(problem, state.net_pressure))
+    end = _End(
+        state.status,
+        time,
+        state.volume,
+        state.net_pressure,
+        state.snapshot_times,
+        state.snapshot_openings,
+    )
+    return _history(problem, state.recorder, end)
+
+
+def _history(problem: _Problem, recorder: _Recorder, end: _End) -> GrowthHistory:
     """A GrowthHistory of the recorder's events (copies, so the run can go on)."""
+    mesh = problem.mesh
     return GrowthHistory(
         centroids=np.asarray(mesh.centroids, dtype=float),
         areas=np.asarray(mesh.areas, dtype=float),
-        injection_point=injection_point,
+        injection_point=problem.injection_point,
         element_size=float(mesh.element_size),
         break_event=recorder.break_event.copy(),
         break_net_pressure=recorder.break_net_pressure.copy(),
@@ -466,16 +592,18 @@ def _history(
         event_net_pressure_after=recorder.column(3),
         event_broken_count=recorder.column(4, np.int64),
         event_cascade=recorder.column(5, bool),
-        final_time=float(time),
-        final_volume=float(volume),
-        final_net_pressure=float(net_pressure),
-        status=status,
-        snapshot_times=np.asarray(snapshot_times, dtype=float),
+        final_time=float(end.time),
+        final_volume=float(end.volume),
+        final_net_pressure=float(end.net_pressure),
+        status=end.status,
+        snapshot_times=np.asarray(end.snapshot_times, dtype=float),
         snapshot_openings=(
-            np.vstack(snapshot_openings) if snapshot_openings else np.zeros((0, mesh.n_cells))
+            np.vstack(end.snapshot_openings)
+            if end.snapshot_openings
+            else np.zeros((0, mesh.n_cells))
         ),
-        tensile_strength=strength,
+        tensile_strength=problem.strength,
         vertices=np.asarray(mesh.vertices, dtype=float),
         cells=np.asarray(mesh.cells, dtype=np.int64),
-        metadata=dict(metadata or {}),
+        metadata=dict(problem.metadata or {}),
     )

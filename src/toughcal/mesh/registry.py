@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from toughcal.validation import InputError
+from toughcal.validation import register
 
 __all__ = ["MESH_FAMILIES", "register_mesh_family"]
 
@@ -28,10 +28,4 @@ MESH_FAMILIES: dict[str, Callable[[Any, tuple[float, float]], Any]] = {}
 
 def register_mesh_family(name: str, builder: Callable[[Any, tuple[float, float]], Any]) -> None:
     """Make ``builder`` the mesh family ``name`` (``--mesh name``)."""
-    if not isinstance(name, str) or not name.isidentifier() or name == "imported":
-        raise InputError("name", name, "must be an identifier other than 'imported'")
-    if name in MESH_FAMILIES and MESH_FAMILIES[name] is not builder:
-        raise InputError("name", name, "is registered already")
-    if not callable(builder):
-        raise InputError("builder", builder, "must be callable as builder(spec, center)")
-    MESH_FAMILIES[name] = builder
+    register(MESH_FAMILIES, name, builder, "builder(spec, center)", reserved=("imported",))

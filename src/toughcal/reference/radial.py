@@ -40,6 +40,7 @@ from toughcal.reference.tip import tip_function
 from toughcal.validation import InputError, SolverError
 
 __all__ = [
+    "solution_fields",
     "PRESSURE_SAMPLE_RHO",
     "K_VERTEX_RADIUS_COEFFICIENT",
     "K_VERTEX_OPENING_COEFFICIENT",
@@ -1049,3 +1050,18 @@ def reference_solution(case: Case, kind: str = "dontsov") -> RadialSolution:
     except (KeyError, TypeError):
         raise InputError("kind", kind, f"must be one of {', '.join(REFERENCE_SOLUTIONS)}") from None
     return solution_class(case)
+
+
+def solution_fields(solution: RadialSolution, time: float) -> dict[str, float]:
+    """The scalar fields of ``solution`` at one time, as plain floats (what ``toughcal radial
+    --json`` and the study report): radius (m), opening and net pressure at the injection point
+    (m, Pa), efficiency, front velocity (m/s) and alpha."""
+    state = solution.state(time)
+    return {
+        "radius": float(state.radius[0]),
+        "opening_at_injection": float(state.opening_at_injection[0]),
+        "net_pressure_at_injection": float(state.net_pressure_at_injection[0]),
+        "efficiency": float(state.efficiency[0]),
+        "front_velocity": float(state.front_velocity[0]),
+        "alpha": float(state.alpha[0]),
+    }

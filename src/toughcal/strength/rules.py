@@ -12,14 +12,18 @@ per element by :func:`strength_field`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
 from toughcal.strength.correction import corrected_strength, geometric_factor
-from toughcal.strength.relation import load_relation, mesh_family
-from toughcal.validation import check_positive
+from toughcal.strength.files import read_strength_field
+from toughcal.strength.relation import load_relation, mesh_family, relation_family
+from toughcal.validation import InputError, check_positive, register
 
 __all__ = [
+    "STRENGTH_RULES",
+    "register_strength_rule",
     "geometric_factor",
     "strength_field",
     "uniform_strength",
@@ -68,3 +72,73 @@ def strength_field(
         rock.confining_stress,
         rock.pore_pressure,
     )
+
+
+# -- the registry of strength rules --------------------------------------------------------------
+#: Strength rules: name -> builder ``(mesh, case, spec, run) -> (n_cells,) strengths (Pa)``, where
+#: ``spec`` is the run's :class:`~toughcal.growth.runner.StrengthSpec` (factor, field_path,
+#: relation_path, convention) and ``run`` its run specification (injection_point,
+#: ahead_pressure, model). ``--strength`` and the study's rules are read from here.
+STRENGTH_RULES: dict[str, Callable[..., np.ndarray]] = {}
+
+
+def register_strength_rule(name: str, builder: Callable[..., np.ndarray]) -> None:
+    """Make ``builder`` the strength rule ``name`` (called where the rule is implemented)."""
+    register(STRENGTH_RULES, name, builder, "builder(mesh, case, spec, run)")
+
+
+def _field_strength(mesh, case, spec, run) -> np.ndarray:
+
+    strength = read_strength_field(spec.field_path, mesh)
+    if run.ahead_pressure == "fracture" and np.any(strength <= 0.0):
+        bad = int(np.flatnonzero(strength <= 0.0)[0])
+        raise InputError(
+            "strength_field",
+            f"{spec.field_path}: element {bad}",
+            "tensile_strength must be > 0 Pa in the fracture convention (a strength <= 0 breaks "
+            "at zero injected volume)",
+            repr(float(strength[bad])),
+        )
+    return strength
+
+
+def _uniform(mesh, case, spec, run) -> np.ndarray:
+
+    return uniform_strength(mesh, case.rock.toughness, spec.factor)
+
+
+def _calibrated(mesh, case, spec, run) -> np.ndarray:
+    return _relation_strength(mesh, case, spec, run, corrected=False)
+
+
+def _corrected(mesh, case, spec, run) -> np.ndarray:
+    return _relation_strength(mesh, case, spec, run, corrected=True)
+
+
+def _relation_strength(mesh, case, spec, run, corrected: bool) -> np.ndarray:
+
+    relation = load_relation(spec.relation_path)
+    return strength_field(
+        mesh,
+        case.rock,
+        run.injection_point,
+        spec.convention or run.ahead_pressure,
+        corrected=corrected,
+        relation=relation,
+        family=relation_family(mesh, run.model),
+    )
+
+
+def _geometric(mesh, case, spec, run) -> np.ndarray:
+    """factor x g_j x K_Ic/sqrt(d) without the centring term: what the calibration fits the
+    corrected model's A(d/r) from (square grids, fracture convention)."""
+
+    factor = geometric_factor(mesh, run.injection_point, centring=False)
+    return spec.factor * factor * case.rock.toughness / math.sqrt(mesh.element_size)
+
+
+register_strength_rule("uniform", _uniform)
+register_strength_rule("geometric", _geometric)
+register_strength_rule("calibrated", _calibrated)
+register_strength_rule("corrected", _corrected)
+register_strength_rule("field", _field_strength)

@@ -29,7 +29,7 @@ from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness
 from toughcal.materials import Case, Rock, case_regime, dimensionless_time, transition_time
 from toughcal.mesh.builders import square_grid
 from toughcal.mesh.factory import MeshSpec
-from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
+from toughcal.reference.radial import DontsovSolution, KVertex, MVertex, solution_fields
 from toughcal.report.digest import fluid_model
 from toughcal.strength.relation import FamilyRelation, LinearFactor, StrengthRelation, load_relation
 from toughcal.strength.rules import strength_field
@@ -168,17 +168,6 @@ def fluid_status() -> tuple[bool, str]:
 
 
 # ------------------------------------------------------------------------------- pieces
-def _solution_fields(solution, time: float) -> dict[str, float]:
-    state = solution.state(time)
-    return {
-        "radius": float(state.radius[0]),
-        "opening_at_injection": float(state.opening_at_injection[0]),
-        "net_pressure_at_injection": float(state.net_pressure_at_injection[0]),
-        "efficiency": float(state.efficiency[0]),
-        "alpha": float(state.alpha[0]),
-    }
-
-
 def reference_piece(name: str, parameters: dict[str, Any], context: PieceContext) -> dict:
     """The reference solutions of each case: final-time fields, R(t), w(rho) and p(rho)."""
 
@@ -201,7 +190,7 @@ def reference_piece(name: str, parameters: dict[str, Any], context: PieceContext
             "practical_regime": case_regime(case, final, practical=True),
             "solutions": {
                 key: {
-                    **_solution_fields(solution, final),
+                    **solution_fields(solution, final),
                     "source": getattr(solution, "source", key),
                     "series_time": times,
                     "series_radius": np.asarray(solution.radius(times), dtype=float),

@@ -22,8 +22,8 @@ from toughcal.calibration.pipeline import (
     verification_points,
 )
 from toughcal.calibration.store import point_key
-from toughcal.growth.runner import STRENGTH_RULES
 from toughcal.mesh.factory import MESH_FAMILIES
+from toughcal.strength.rules import STRENGTH_RULES
 
 __all__ = [
     "CASES",
@@ -83,15 +83,8 @@ class StudyPlan:
     @classmethod
     def quick(cls) -> StudyPlan:
         """Under a minute on two cores: R/d 20 on squares, 12 on triangles, one combination."""
-        return cls(
-            name="quick",
-            square_cells=20.0,
-            triangle_cells=12.0,
-            calibration_cells=20.0,
-            calibration_triangle_cells=12.0,
-            combinations=COMBINATIONS[:1],
-            pore_groups=(1.0,),
-            fluid_cells=10.0,
+        return cls._calibrated_as_run(
+            "quick", square_cells=20.0, triangle_cells=12.0, combinations=1, fluid_cells=10.0
         )
 
     @classmethod
@@ -102,16 +95,38 @@ class StudyPlan:
         (its radius error is the lubrication discretisation at the viscous tip, first order in
         d/R: +3.25 % at 25 elements across with the calibrated strength, +2.9 % at 36; the
         fluid-driven issue asks for 3 %)."""
-        return cls(
-            name="full",
+        return cls._calibrated_as_run(
+            "full",
             square_cells=40.0,
             triangle_cells=20.0,
-            calibration_cells=40.0,
-            calibration_triangle_cells=20.0,
-            combinations=COMBINATIONS[:2],
-            pore_groups=(1.0,),
+            combinations=2,
             fluid_cells=25.0,
             fluid_case_cells=(("viscosity", 36.0),),
+        )
+
+    @classmethod
+    def _calibrated_as_run(
+        cls,
+        name: str,
+        square_cells: float,
+        triangle_cells: float,
+        *,
+        combinations: int,
+        fluid_cells: float,
+        **options: Any,
+    ) -> StudyPlan:
+        """A plan whose calibration runs have the R/d of its toughness-dominated runs, verified
+        for the first ``combinations`` parameter sets with one pore group."""
+        return cls(
+            name=name,
+            square_cells=square_cells,
+            triangle_cells=triangle_cells,
+            calibration_cells=square_cells,
+            calibration_triangle_cells=triangle_cells,
+            combinations=COMBINATIONS[:combinations],
+            pore_groups=(1.0,),
+            fluid_cells=fluid_cells,
+            **options,
         )
 
     def as_dict(self) -> dict[str, Any]:
@@ -159,6 +174,46 @@ def _toughness_estimate(kind: str, cells: float, domain_factor: float) -> float:
     return 0.5 + 4e-7 * total**2 + 1.5e-6 * broken**2
 
 
+#: How labels name the strength rules.
+_RULE_WORDS = {"uniform": "a = 1", "calibrated": "calibrated", "corrected": "corrected"}
+#: Strength rules of the fluid-driven runs.
+_FLUID_STRENGTH_RULES = ("uniform", "calibrated")
+#: Mesh width over the final radius of the calibration runs (the calibration points' default
+#: ``domain_cells``), for their estimates.
+_CALIBRATION_DOMAIN_FACTOR = 2.3
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """What the pieces of one study are laid out from: the plan, and where the calibrated pieces
+    get their relation (``RELATION_PACKAGED`` or ``RELATION_FROM_STUDY``)."""
+
+    plan: StudyPlan
+    relation_source: str
+
+    @property
+    def fit_dependency(self) -> tuple[str, ...]:
+        """The piece that pieces using the relation wait for: the fit, if this study makes it."""
+        return ("calibration-relation",) if self.relation_source == RELATION_FROM_STUDY else ()
+
+    def depends(self, rule: str) -> tuple[str, ...]:
+        """The pieces a model run with strength ``rule`` waits for (a = 1 needs no relation)."""
+        return self.fit_dependency if rule != "uniform" else ()
+
+    def growth_parameters(self, case: str, mesh: str, cells: float, rule: str) -> dict[str, Any]:
+        """The parameters of a model run (toughness-dominated or fluid-driven)."""
+        return {
+            "case": case,
+            "mesh": mesh,
+            "cells": cells,
+            "domain_factor": self.plan.domain_factor,
+            "strength": rule,
+            "strength_factor": 1.0,
+            "relation": RELATION_PACKAGED if rule == "uniform" else self.relation_source,
+            "snapshot_radii": list(self.plan.snapshot_radii),
+        }
+
+
 def study_pieces(
     plan: StudyPlan,
     *,
@@ -173,151 +228,181 @@ def study_pieces(
     and wait for it). correction and fluid: (available, reason if not) of the geometric
     correction and the fluid-driven model.
     """
-    pieces: list[Piece] = [
-        Piece(
-            name="reference",
-            label="reference solutions (Dontsov 2016, M and K vertices), three cases",
-            kind="reference",
-            parameters={"cases": list(CASES), "series_points": 80, "profile_points": 61},
-            estimate=0.5,
-            inline=True,
-            group="reference",
-        )
+    layout = _Layout(plan, relation_source)
+    calibration = _calibration_plan(plan)
+    fits = _calibration_fit_pieces(plan, calibration)
+    return [
+        _reference_piece(),
+        *_toughness_pieces(layout, correction),
+        # Calibration evidence: a = 1 runs per family (the fit), the relation, verification runs.
+        *fits,
+        _relation_piece(calibration, fits),
+        *_verification_pieces(layout, calibration),
+        *_fluid_pieces(layout, fluid),
     ]
-    from_study = relation_source == RELATION_FROM_STUDY
-    relation_dependency = ("calibration-relation",) if from_study else ()
-    # Toughness-dominated model on the paper's toughness case.
-    for mesh in STUDY_MESH_FAMILIES:
-        cells = plan.square_cells if mesh == "square" else plan.triangle_cells
-        for rule in STUDY_STRENGTH_RULES:
-            available, note = (True, "")
-            if rule == "corrected":
-                available, note = correction
-            parameters = {
-                "case": "toughness",
-                "mesh": mesh,
-                "cells": cells,
-                "domain_factor": plan.domain_factor,
-                "strength": rule,
-                "strength_factor": 1.0,
-                "relation": RELATION_PACKAGED if rule == "uniform" else relation_source,
-                "snapshot_radii": list(plan.snapshot_radii),
-            }
-            pieces.append(
-                Piece(
-                    name=f"toughness-{mesh}-{rule}",
-                    label=f"toughness-dominated model, {mesh}, "
-                    + {"uniform": "a = 1", "calibrated": "calibrated", "corrected": "corrected"}[
-                        rule
-                    ],
-                    kind="toughness",
-                    parameters=parameters,
-                    depends=relation_dependency if rule != "uniform" else (),
-                    estimate=_toughness_estimate(mesh, cells, plan.domain_factor),
-                    available=available,
-                    note=note,
-                    short_note="" if available else "needs the geometric correction",
-                    group="toughness",
-                    tags={"mesh": mesh, "strength": rule},
-                )
-            )
-    # Calibration evidence: a = 1 runs per family (the fit), the relation, verification runs.
-    calibration = CalibrationPlan(
+
+
+def _reference_piece() -> Piece:
+    return Piece(
+        name="reference",
+        label="reference solutions (Dontsov 2016, M and K vertices), three cases",
+        kind="reference",
+        parameters={"cases": list(CASES), "series_points": 80, "profile_points": 61},
+        estimate=0.5,
+        inline=True,
+        group="reference",
+    )
+
+
+def _toughness_pieces(layout: _Layout, correction: tuple[bool, str]) -> list[Piece]:
+    """The toughness-dominated model on the paper's toughness case: every mesh family with every
+    strength rule (the corrected one needs the geometric correction)."""
+    return [
+        _toughness_piece(layout, mesh, rule, correction if rule == "corrected" else (True, ""))
+        for mesh in STUDY_MESH_FAMILIES
+        for rule in STUDY_STRENGTH_RULES
+    ]
+
+
+def _toughness_piece(
+    layout: _Layout, mesh: str, rule: str, availability: tuple[bool, str]
+) -> Piece:
+    plan = layout.plan
+    cells = plan.square_cells if mesh == "square" else plan.triangle_cells
+    available, note = availability
+    return Piece(
+        name=f"toughness-{mesh}-{rule}",
+        label=f"toughness-dominated model, {mesh}, {_RULE_WORDS[rule]}",
+        kind="toughness",
+        parameters=layout.growth_parameters("toughness", mesh, cells, rule),
+        depends=layout.depends(rule),
+        estimate=_toughness_estimate(mesh, cells, plan.domain_factor),
+        available=available,
+        note=note,
+        short_note="" if available else "needs the geometric correction",
+        group="toughness",
+        tags={"mesh": mesh, "strength": rule},
+    )
+
+
+def _calibration_plan(plan: StudyPlan) -> CalibrationPlan:
+    return CalibrationPlan(
         final_radius_cells=plan.calibration_cells,
         families=STUDY_MESH_FAMILIES,
         seeds=(0,),
         combinations=plan.combinations,
         pore_groups=plan.pore_groups,
     )
-    fit_names = []
+
+
+def _at_plan_resolution(point: dict[str, Any], plan: StudyPlan) -> dict[str, Any]:
+    """A calibration point at the plan's R/d for its mesh (triangles have their own)."""
+    if point["mesh"] == "square":
+        return point
+    return {**point, "final_radius_cells": plan.calibration_triangle_cells}
+
+
+def _calibration_point_piece(
+    name: str, label: str, point: dict[str, Any], role: str, family: str, depends: tuple = ()
+) -> Piece:
+    """One run of the calibration (``role``: ``fit`` or ``verify``) on a ``family`` mesh."""
+    return Piece(
+        name=name,
+        label=label,
+        kind="calibration-point",
+        parameters=point,
+        depends=depends,
+        estimate=_toughness_estimate(
+            family, point["final_radius_cells"], _CALIBRATION_DOMAIN_FACTOR
+        ),
+        group="calibration",
+        tags={"role": role, "mesh": family},
+    )
+
+
+def _calibration_fit_pieces(plan: StudyPlan, calibration: CalibrationPlan) -> list[Piece]:
+    """The runs the relation is fitted to: a = 1 per mesh family, the geometric factor's."""
+    pieces = []
     for point in fit_points(calibration):
         family = fit_family(point)
-        if point["mesh"] != "square":
-            point = {**point, "final_radius_cells": plan.calibration_triangle_cells}
-        name = f"calibration-fit-{family}"
-        fit_names.append(name)
+        point = _at_plan_resolution(point, plan)
         what = "geometric factor" if family == "corrected" else "a = 1"
+        label = (
+            f"calibration: {what} run on {point['mesh']} to R = {point['final_radius_cells']:g} d"
+        )
         pieces.append(
-            Piece(
-                name=name,
-                label=f"calibration: {what} run on {point['mesh']} to R = "
-                f"{point['final_radius_cells']:g} d",
-                kind="calibration-point",
-                parameters=point,
-                estimate=_toughness_estimate(family, point["final_radius_cells"], 2.3),
-                group="calibration",
-                tags={"role": "fit", "mesh": family},
-            )
+            _calibration_point_piece(f"calibration-fit-{family}", label, point, "fit", family)
         )
-    pieces.append(
-        Piece(
-            name="calibration-relation",
-            label="calibration: fit a(d/r) per mesh family",
-            kind="relation",
-            parameters={
-                "minimum_scaled_radius": calibration.minimum_scaled_radius,
-                "windows": [list(window) for window in calibration.windows],
-            },
-            depends=tuple(fit_names),
-            estimate=0.2,
-            inline=True,
-            group="calibration",
-        )
-    )
-    for point in verification_points(calibration, relation_source):
-        family = point["mesh"]
-        if family != "square":
-            point = {**point, "final_radius_cells": plan.calibration_triangle_cells}
-        convention = point.get("ahead_pressure", "fracture")
-        if point.get("strength_convention") == "fracture" and convention == "pore":
-            convention = "pore convention with the fracture relation (naive)"
-        else:
-            convention += " convention"
-        pieces.append(
-            Piece(
-                # Named by the point's stable key: a changed plan re-uses the points it keeps.
-                name=f"calibration-verify-{family}-{point_key(point)[:8]}",
-                label=f"calibration: verify, {family}, {convention}"
-                + (
-                    f", E' {point['plane_strain_modulus']:.3g}, d {point['element_size']:g} m"
-                    if "plane_strain_modulus" in point
-                    else ""
-                ),
-                kind="calibration-point",
-                parameters=point,
-                depends=relation_dependency,
-                estimate=_toughness_estimate(family, point["final_radius_cells"], 2.3),
-                group="calibration",
-                tags={"role": "verify", "mesh": family},
-            )
-        )
-    # Fluid-driven model on the three cases.
-    available, note = fluid
-    for case in plan.fluid_cases:
-        for rule in ("uniform", "calibrated"):
-            pieces.append(
-                Piece(
-                    name=f"fluid-{case}-{rule}",
-                    label=f"fluid-driven model, {case} case, "
-                    + ("a = 1" if rule == "uniform" else "calibrated"),
-                    kind="fluid",
-                    parameters={
-                        "case": case,
-                        "mesh": "square",
-                        "cells": plan.fluid_cells_for(case),
-                        "domain_factor": plan.domain_factor,
-                        "strength": rule,
-                        "strength_factor": 1.0,
-                        "relation": RELATION_PACKAGED if rule == "uniform" else relation_source,
-                        "snapshot_radii": list(plan.snapshot_radii),
-                    },
-                    depends=relation_dependency if rule != "uniform" else (),
-                    estimate=4.0 * _toughness_estimate("square", plan.fluid_cells_for(case), 2.5),
-                    available=available,
-                    note=note,
-                    short_note="" if available else "needs the fluid-driven model",
-                    group="fluid",
-                    tags={"case": case, "strength": rule},
-                )
-            )
     return pieces
+
+
+def _relation_piece(calibration: CalibrationPlan, fits: list[Piece]) -> Piece:
+    return Piece(
+        name="calibration-relation",
+        label="calibration: fit a(d/r) per mesh family",
+        kind="relation",
+        parameters={
+            "minimum_scaled_radius": calibration.minimum_scaled_radius,
+            "windows": [list(window) for window in calibration.windows],
+        },
+        depends=tuple(piece.name for piece in fits),
+        estimate=0.2,
+        inline=True,
+        group="calibration",
+    )
+
+
+def _verification_pieces(layout: _Layout, calibration: CalibrationPlan) -> list[Piece]:
+    """The runs that check the relation, each named by the point's stable key: a changed plan
+    re-uses the points it keeps."""
+    pieces = []
+    for point in verification_points(calibration, layout.relation_source):
+        family = point["mesh"]
+        point = _at_plan_resolution(point, layout.plan)
+        name = f"calibration-verify-{family}-{point_key(point)[:8]}"
+        label = _verification_label(point, family)
+        pieces.append(
+            _calibration_point_piece(
+                name, label, point, "verify", family, depends=layout.fit_dependency
+            )
+        )
+    return pieces
+
+
+def _verification_label(point: dict[str, Any], family: str) -> str:
+    convention = point.get("ahead_pressure", "fracture")
+    if point.get("strength_convention") == "fracture" and convention == "pore":
+        convention = "pore convention with the fracture relation (naive)"
+    else:
+        convention += " convention"
+    label = f"calibration: verify, {family}, {convention}"
+    if "plane_strain_modulus" in point:
+        label += f", E' {point['plane_strain_modulus']:.3g}, d {point['element_size']:g} m"
+    return label
+
+
+def _fluid_pieces(layout: _Layout, fluid: tuple[bool, str]) -> list[Piece]:
+    """The fluid-driven model on the plan's cases (it needs the fluid-driven model)."""
+    return [
+        _fluid_piece(layout, case, rule, fluid)
+        for case in layout.plan.fluid_cases
+        for rule in _FLUID_STRENGTH_RULES
+    ]
+
+
+def _fluid_piece(layout: _Layout, case: str, rule: str, availability: tuple[bool, str]) -> Piece:
+    cells = layout.plan.fluid_cells_for(case)
+    available, note = availability
+    return Piece(
+        name=f"fluid-{case}-{rule}",
+        label=f"fluid-driven model, {case} case, {_RULE_WORDS[rule]}",
+        kind="fluid",
+        parameters=layout.growth_parameters(case, "square", cells, rule),
+        depends=layout.depends(rule),
+        estimate=4.0 * _toughness_estimate("square", cells, 2.5),
+        available=available,
+        note=note,
+        short_note="" if available else "needs the fluid-driven model",
+        group="fluid",
+        tags={"case": case, "strength": rule},
+    )

@@ -9,6 +9,8 @@ pieces table says).
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
+from dataclasses import dataclass
 from html import escape
 from pathlib import Path
 from typing import Any
@@ -64,9 +66,108 @@ GALLERY_FIGURES = (
 )
 
 
+#: The square-grid runs whose profiles the report draws.
+_PROFILED_RUNS = ("toughness-square-uniform", "toughness-square-calibrated")
+#: The reference solutions, in the order of the reference table's columns.
+_REFERENCE_SOLUTIONS = ("dontsov", "M", "K")
+#: Captions of the report's figures, by key (the figure is ``figures/<key>.png``).
+_CAPTIONS = {
+    "reference": "Reference solutions of the three cases: radius against time, opening and net "
+    "pressure profiles at t = 1000 s (solid: Dontsov 2016; dashed: M vertex; dotted: K vertex).",
+    "fronts": "Final fronts over the mesh, cells coloured by the event at which they broke, "
+    "with the K-vertex front (red circle). Rows: square grid and triangles; "
+    "columns: a = 1, the calibrated relation, the relation with the geometric "
+    "correction. Empty panels name the reason (a model not in this version).",
+    "radius": "Equivalent radius R_eq = (broken area/pi)^(1/2) against time (a staircase: "
+    "the fracture grows element by element) beside the K vertex, and the radius "
+    "error at each break level against R_eq/d.",
+    "profiles": "Opening and net pressure of the model at the snapshot times (colours; "
+    "opening: mean over the broken cells in rings one element wide, band: their "
+    "range; the pressure is uniform in this model) against the K vertex at the "
+    "same times (dashed).",
+    "apparent_toughness": "Apparent toughness of the breaks by angular sector, K_app = 2 p_c "
+    "(R_eq/pi)^(1/2) with p_c the net pressure at which the element broke, over "
+    f"the breaks at R_eq >= {APPARENT_TOUGHNESS_MINIMUM_CELLS:g} d. A uniform "
+    "strength on a mesh gives an orientation-dependent apparent toughness; the "
+    "geometric correction is meant to flatten it.",
+    # {packaged}: where the packaged relation is drawn too, says so.
+    "calibration_factor": "The factor a that centres each break level of the a = 1 runs on the "
+    "K vertex (dots) against d/r, the fitted relation per mesh family (lines){packaged}; "
+    "dotted: the straight-front limit 1/sqrt(2).",
+    "calibration_errors": "Radius error against the K vertex by window of R/d on square grids: "
+    "a = 1 and the best constant a (both from the a = 1 run through the scaling law, "
+    "which is exact for uniform strengths) beside the relation, for each "
+    "verification run (fracture and pore conventions).",
+    "fluid": "Fluid-driven runs (solid: a = 1; dash-dotted: calibrated) against the Dontsov "
+    "solution (dotted): radius, opening and net pressure at the injection point.",
+    "fluid_profiles": "Opening and net pressure profiles of the calibrated fluid-driven runs at "
+    "the snapshot times (mean and range over rings one element wide) against the "
+    "Dontsov solution (dashed).",
+}
+
+
 def _duration(seconds: float | None) -> str:
 
     return format_duration(seconds)
+
+
+@dataclass(frozen=True)
+class _Fit:
+    """The relation this run fitted and the relation its calibrated runs used."""
+
+    fitted: StrengthRelation
+    pooled: dict[str, dict[str, np.ndarray]]  # the a = 1 runs' break levels per mesh family
+    in_use: StrengthRelation
+    from_study: bool  # the calibrated runs used this run's fit (no relation is packaged)
+
+
+def _per_solution(solutions: dict[str, Any], key: str, scale: float, fmt: str) -> str:
+    """One quantity of every reference solution, ``Dontsov / M / K``."""
+    return " / ".join(f"{scale * solutions[k][key]:{fmt}}" for k in _REFERENCE_SOLUTIONS)
+
+
+def _reference_table(cases: dict[str, Any]) -> Table:
+    """The paper's three cases: tau, regime, and radius, opening and pressure of each solution."""
+    rows = []
+    for case_name, case in cases.items():
+        solutions = case["solutions"]
+        rows.append(
+            [
+                case_name,
+                number_cell(case["tau"], ".4g"),
+                f"{case['regime']} / {case['practical_regime']}",
+                _per_solution(solutions, "radius", 1, ".2f"),
+                _per_solution(solutions, "opening_at_injection", 1e3, ".3f"),
+                _per_solution(solutions, "net_pressure_at_injection", 1e-6, ".4f"),
+            ]
+        )
+    return Table(
+        "The paper's three cases at t = 1000 s",
+        [
+            "case",
+            "tau",
+            "regime (strict / practical)",
+            "R (m) Dontsov / M / K",
+            "w(0) (mm) Dontsov / M / K",
+            "p(rho=0.1) (MPa) Dontsov / M / K",
+        ],
+        rows,
+        "Net pressures are sampled at rho = r/R = 0.1: the M and Dontsov pressures are "
+        "log-singular at the injection point.",
+    )
+
+
+def _pending_note(note: str, names: list[str]) -> Note:
+    """A model not in this version, and the runs that wait for it."""
+    return Note(
+        Markup(
+            "<strong>Pending:</strong> "
+            + escape(note)
+            + f" ({len(names)} runs: "
+            + escape(", ".join(names))
+            + ")."
+        )
+    )
 
 
 class _Report:
@@ -112,10 +213,22 @@ class _Report:
             return f"not run ({state.error})"
         return state.status
 
+    def missing_notes(self, names: list[str]) -> str:
+        """Each named piece with why it has no result, in one line."""
+        return "; ".join(f"{name}: {self.missing_note(name)}" for name in names)
+
     def add_figure(self, key: str, path: Path, caption: str, data: list[str]) -> Figure:
         relative = path.relative_to(self.output).as_posix()
         self.summary["figures"][key] = {"file": relative, "caption": caption, "data": data}
         return Figure(relative, caption, alt=caption.split(".")[0])
+
+    def draw_figure(
+        self, key: str, draw: Callable[[Path], Path], data: list[str], caption: str = ""
+    ) -> Figure:
+        """Draw figure ``key`` to ``figures/<key>.png`` (``draw(path)`` returns the file) and
+        record it, its caption (``_CAPTIONS[key]`` unless given) and where its numbers are."""
+        path = draw(self.figures_directory / f"{key}.png")
+        return self.add_figure(key, path, caption or _CAPTIONS[key], data)
 
     def history_of(self, name: str, label: str):
         result = self.result(name)
@@ -130,9 +243,34 @@ class _Report:
             self.summary["vtu"][name] = vtu.relative_to(self.output).as_posix()
         return self.histories[name], self.digests[name]
 
+    def model_run(self, group: str, name: str, label: str):
+        """A model run's history and digest (``None, None`` without a result); its summary entry
+        in ``group``: the digest, or the piece's state and why it has no result."""
+        history, digest = self.history_of(name, label)
+        if digest is not None:
+            self.summary[group][name] = digest
+        else:
+            state = self.state(name)
+            self.summary[group][name] = {
+                "status": state.status if state else "absent",
+                "note": self.missing_note(name),
+            }
+        return history, digest
+
     def run_names(self, group: str) -> list[str]:
         """The runs of a summary group that have numbers (finished), in order."""
         return [name for name, entry in self.summary[group].items() if "summary" in entry]
+
+    def run_data(self, group: str, item: str) -> list[str]:
+        """Where an item of every finished run of a summary group is in the summary."""
+        return [f"{group}/{name}/{item}" for name in self.run_names(group)]
+
+    def open_section(self, key: str, title: str, introduction: str) -> Section:
+        """The section whose numbers go to the summary group ``key``, with its introduction."""
+        section = Section(key, title)
+        self.summary[key] = {}
+        section.paragraph(introduction)
+        return section
 
     # ------------------------------------------------------------------ sections
     def pieces_summary(self) -> None:
@@ -166,192 +304,138 @@ class _Report:
             "Savitski and Detournay 2002) and toughness (K, exact) vertices beside it. The "
             "paper's three cases differ by their dimensionless time tau = t/t_mk."
         )
-        rows = []
-        for case_name, case in result["cases"].items():
-            solutions = case["solutions"]
-            rows.append(
-                [
-                    case_name,
-                    number_cell(case["tau"], ".4g"),
-                    f"{case['regime']} / {case['practical_regime']}",
-                    " / ".join(f"{solutions[k]['radius']:.2f}" for k in ("dontsov", "M", "K")),
-                    " / ".join(
-                        f"{1e3 * solutions[k]['opening_at_injection']:.3f}"
-                        for k in ("dontsov", "M", "K")
-                    ),
-                    " / ".join(
-                        f"{1e-6 * solutions[k]['net_pressure_at_injection']:.4f}"
-                        for k in ("dontsov", "M", "K")
-                    ),
-                ]
-            )
-        section.table(
-            Table(
-                "The paper's three cases at t = 1000 s",
-                [
-                    "case",
-                    "tau",
-                    "regime (strict / practical)",
-                    "R (m) Dontsov / M / K",
-                    "w(0) (mm) Dontsov / M / K",
-                    "p(rho=0.1) (MPa) Dontsov / M / K",
-                ],
-                rows,
-                "Net pressures are sampled at rho = r/R = 0.1: the M and Dontsov pressures are "
-                "log-singular at the injection point.",
-            )
-        )
-        path = figure_reference(result, self.figures_directory / "reference.png")
+        section.table(_reference_table(result["cases"]))
         section.figure(
-            self.add_figure(
-                "reference",
-                path,
-                "Reference solutions of the three cases: radius against time, opening and net "
-                "pressure profiles at t = 1000 s (solid: Dontsov 2016; dashed: M vertex; dotted: "
-                "K vertex).",
-                ["reference"],
+            self.draw_figure(
+                "reference", lambda path: figure_reference(result, path), ["reference"]
             )
         )
         return section
 
+    # ------------------------------------------------------------------ toughness-dominated
     def toughness_label(self, mesh: str, rule: str) -> str:
         return f"{mesh}, {rule_label(rule, 1.0)}"
 
     def toughness_section(self) -> Section:
-        section = Section("toughness", "The tensile-strength model, toughness-dominated")
-        self.summary["toughness"] = {}
-        grid, digests = [], []
-        for mesh in STUDY_MESH_FAMILIES:
-            row = []
-            for rule in STUDY_STRENGTH_RULES:
-                name = f"toughness-{mesh}-{rule}"
-                history, digest = self.history_of(name, self.toughness_label(mesh, rule))
-                if digest is not None:
-                    digests.append(digest)
-                    self.summary["toughness"][name] = digest
-                else:
-                    self.summary["toughness"][name] = {
-                        "status": self.state(name).status if self.state(name) else "absent",
-                        "note": self.missing_note(name),
-                    }
-                title = (
-                    f"{'square grid' if mesh == 'square' else 'triangles'}, {rule_label(rule, 1.0)}"
-                )
-                row.append((history, digest, self.missing_note(name), title))
-            grid.append(row)
-        section.paragraph(
+        section = self.open_section(
+            "toughness",
+            "The tensile-strength model, toughness-dominated",
             "The model that stands in for a distinct element code: the fracture plane is divided "
             "into elements; an intact element next to the fracture breaks when its tensile stress "
             "(plus the fluid pressure acting in it) reaches its tensile strength sigma_t. Here the "
             "fluid pressure is uniform (the toughness-dominated limit) and the injected volume "
             "is Q0 t, so growth is exact from break to break; the reference is the K vertex. The "
-            "runs use the paper's toughness case (tau = 1.8e6) to t = 1000 s."
+            "runs use the paper's toughness case (tau = 1.8e6) to t = 1000 s.",
         )
-        uniform = self.digests.get("toughness-square-uniform")
-        calibrated = self.digests.get("toughness-square-calibrated")
-        if uniform is not None:
-            text = (
-                f"With the distinct element codes' default sigma_t = K_Ic/sqrt(d) (a = 1), the "
-                f"square-grid fracture ends {percent(uniform['summary']['radius_error'], 1)} "
-                f"against the K vertex, with circularity {uniform['front']['circularity']:.3f} "
-                f"(min/max radius over 16 sectors)"
-            )
-            triangles = self.digests.get("toughness-triangles-uniform")
-            if triangles is not None:
-                text += (
-                    f"; on triangles {percent(triangles['summary']['radius_error'], 1)} with "
-                    f"circularity {triangles['front']['circularity']:.3f}"
-                    + (
-                        " (the front reached the mesh boundary)"
-                        if triangles["summary"]["status"] == "boundary"
-                        else ""
-                    )
-                )
-            section.paragraph(text + ". That is the problem the calibration solves.")
-        if calibrated is not None:
-            section.paragraph(
-                "With the calibrated strength the square-grid fracture ends "
-                f"{percent(calibrated['summary']['radius_error'], 2)} against the K vertex "
-                f"(circularity {calibrated['front']['circularity']:.3f})."
-            )
+        grid, digests = self.toughness_runs()
+        for finding in self.toughness_findings():
+            section.paragraph(finding)
         for rule in ("corrected",):
             state = self.state(f"toughness-square-{rule}")
             if state is not None and state.status == "unavailable":
                 section.note(Note(Markup(f"<strong>Pending:</strong> {escape(state.piece.note)}")))
-        path = figure_fronts(grid, self.figures_directory / "fronts.png")
+        self.toughness_figures(section, grid, digests)
+        return section
+
+    def toughness_runs(self) -> tuple[list[list[tuple]], list[dict[str, Any]]]:
+        """The runs' panels for the fronts figure (a row a mesh family, a column a strength
+        rule: history, digest, why missing, title) and the digests of those that finished."""
+        grid, digests = [], []
+        for mesh in STUDY_MESH_FAMILIES:
+            row = []
+            for rule in STUDY_STRENGTH_RULES:
+                name = f"toughness-{mesh}-{rule}"
+                history, digest = self.model_run(
+                    "toughness", name, self.toughness_label(mesh, rule)
+                )
+                if digest is not None:
+                    digests.append(digest)
+                title = (
+                    f"{'square grid' if mesh == 'square' else 'triangles'}, {rule_label(rule, 1.0)}"
+                )
+                row.append((history, digest, self.missing_note(name), title))
+            grid.append(row)
+        return grid, digests
+
+    def toughness_findings(self) -> list[str]:
+        """What the square-grid runs show: the problem (a = 1) and the calibrated result."""
+        findings = []
+        uniform = self.digests.get("toughness-square-uniform")
+        calibrated = self.digests.get("toughness-square-calibrated")
+        if uniform is not None:
+            findings.append(
+                self.uniform_finding(uniform) + ". That is the problem the calibration solves."
+            )
+        if calibrated is not None:
+            findings.append(
+                "With the calibrated strength the square-grid fracture ends "
+                f"{percent(calibrated['summary']['radius_error'], 2)} against the K vertex "
+                f"(circularity {calibrated['front']['circularity']:.3f})."
+            )
+        return findings
+
+    def uniform_finding(self, uniform: dict[str, Any]) -> str:
+        text = (
+            f"With the distinct element codes' default sigma_t = K_Ic/sqrt(d) (a = 1), the "
+            f"square-grid fracture ends {percent(uniform['summary']['radius_error'], 1)} "
+            f"against the K vertex, with circularity {uniform['front']['circularity']:.3f} "
+            f"(min/max radius over 16 sectors)"
+        )
+        triangles = self.digests.get("toughness-triangles-uniform")
+        if triangles is not None:
+            text += (
+                f"; on triangles {percent(triangles['summary']['radius_error'], 1)} with "
+                f"circularity {triangles['front']['circularity']:.3f}"
+                + (
+                    " (the front reached the mesh boundary)"
+                    if triangles["summary"]["status"] == "boundary"
+                    else ""
+                )
+            )
+        return text
+
+    def toughness_figures(self, section: Section, grid, digests) -> None:
+        """The fronts; the radius and its tables; the profiles; the apparent toughness."""
         section.figure(
-            self.add_figure(
+            self.draw_figure(
                 "fronts",
-                path,
-                "Final fronts over the mesh, cells coloured by the event at which they broke, "
-                "with the K-vertex front (red circle). Rows: square grid and triangles; "
-                "columns: a = 1, the calibrated relation, the relation with the geometric "
-                "correction. Empty panels name the reason (a model not in this version).",
-                [f"toughness/{name}/front" for name in self.run_names("toughness")],
+                lambda path: figure_fronts(grid, path),
+                self.run_data("toughness", "front"),
             )
         )
         if digests:
-            path = figure_radius(digests, self.figures_directory / "radius.png", RADIUS_WINDOWS)
             section.figure(
-                self.add_figure(
+                self.draw_figure(
                     "radius",
-                    path,
-                    "Equivalent radius R_eq = (broken area/pi)^(1/2) against time (a staircase: "
-                    "the fracture grows element by element) beside the K vertex, and the radius "
-                    "error at each break level against R_eq/d.",
-                    [f"toughness/{name}/levels" for name in self.run_names("toughness")],
+                    lambda path: figure_radius(digests, path, RADIUS_WINDOWS),
+                    self.run_data("toughness", "levels"),
                 )
             )
             section.table(toughness_table(digests))
             section.table(window_table(digests))
-        profiled = [
-            self.digests[name]
-            for name in ("toughness-square-uniform", "toughness-square-calibrated")
-            if name in self.digests
-        ]
+        profiled = [name for name in _PROFILED_RUNS if name in self.digests]
         if profiled:
-            path = figure_profiles(profiled, self.figures_directory / "profiles.png")
             section.figure(
-                self.add_figure(
+                self.draw_figure(
                     "profiles",
-                    path,
-                    "Opening and net pressure of the model at the snapshot times (colours; "
-                    "opening: mean over the broken cells in rings one element wide, band: their "
-                    "range; the pressure is uniform in this model) against the K vertex at the "
-                    "same times (dashed).",
-                    [
-                        f"toughness/{name}/snapshots"
-                        for name in ("toughness-square-uniform", "toughness-square-calibrated")
-                        if name in self.digests
-                    ],
+                    lambda path: figure_profiles([self.digests[name] for name in profiled], path),
+                    [f"toughness/{name}/snapshots" for name in profiled],
                 )
             )
         if digests:
-            path = figure_apparent_toughness(
-                digests, self.figures_directory / "apparent_toughness.png"
-            )
             section.figure(
-                self.add_figure(
+                self.draw_figure(
                     "apparent_toughness",
-                    path,
-                    "Apparent toughness of the breaks by angular sector, K_app = 2 p_c "
-                    "(R_eq/pi)^(1/2) with p_c the net pressure at which the element broke, over "
-                    f"the breaks at R_eq >= {APPARENT_TOUGHNESS_MINIMUM_CELLS:g} d. A uniform "
-                    "strength on a mesh gives an orientation-dependent apparent toughness; the "
-                    "geometric correction is meant to flatten it.",
-                    [
-                        f"toughness/{name}/apparent_toughness"
-                        for name in self.run_names("toughness")
-                    ],
+                    lambda path: figure_apparent_toughness(digests, path),
+                    self.run_data("toughness", "apparent_toughness"),
                 )
             )
-        return section
 
+    # ------------------------------------------------------------------ calibration
     def calibration_section(self) -> Section:
-
-        section = Section("calibration", "The calibration: a universal relation for sigma_t")
-        self.summary["calibration"] = {}
-        section.paragraph(
+        section = self.open_section(
+            "calibration",
+            "The calibration: a universal relation for sigma_t",
             "The strength that honours K_Ic is sigma_t = a(d/r) K_Ic/sqrt(d), with a depending on "
             "the element size over the distance r from the injection point (the fracture radius "
             "when the element breaks) and on the mesh family. It is found from a = 1 runs by a "
@@ -359,7 +443,7 @@ class _Report:
             "lambda and leaves the break sequence unchanged, so each break level tells the "
             "factor that would have put it on the K vertex, a = (R_eq/R_K)^(5/2). Fitting "
             "a(x) = a_inf (1 + b x), x = d/r, to those levels gives the relation; for a straight "
-            "front in plane strain a tends to 1/sqrt(2)."
+            "front in plane strain a tends to 1/sqrt(2).",
         )
         relation_result = self.result("calibration-relation")
         if relation_result is None:
@@ -367,23 +451,34 @@ class _Report:
                 Note(f"Calibration fit: {self.missing_note('calibration-relation')}", "error")
             )
             return section
+        fit = self.calibration_fit(relation_result)
+        section.table(self.fit_table(fit))
+        section.figure(self.calibration_factor_figure(fit))
+        self.verification(section)
+        return section
+
+    def calibration_fit(self, relation_result: dict[str, Any]) -> _Fit:
+        """This run's fit and the relation the calibrated runs used; both go to the summary."""
         fitted = StrengthRelation.from_dict(relation_result["relation"])
         pooled = {
             family: {key: np.asarray(value, dtype=float) for key, value in data.items()}
             for family, data in relation_result["pooled"].items()
         }
-        source = self.run["relation_source"]
-        in_use = fitted if source == RELATION_FROM_STUDY else load_relation()
+        from_study = self.run["relation_source"] == RELATION_FROM_STUDY
+        in_use = fitted if from_study else load_relation()
         self.summary["calibration"]["fit"] = relation_result["relation"]
         self.summary["calibration"]["pooled"] = relation_result["pooled"]
         self.summary["calibration"]["relation_in_use"] = {
-            "source": "this study's fit" if source == RELATION_FROM_STUDY else "packaged",
+            "source": "this study's fit" if from_study else "packaged",
             "why": self.run["relation_note"],
             "relation": to_jsonable(in_use.as_dict()),
         }
+        return _Fit(fitted, pooled, in_use, from_study)
+
+    def fit_table(self, fit: _Fit) -> Table:
         rows = []
-        for family, entry in sorted(fitted.families.items()):
-            used = in_use.families.get(family)
+        for family, entry in sorted(fit.fitted.families.items()):
+            used = fit.in_use.families.get(family)
             rows.append(
                 [
                     family,
@@ -396,36 +491,31 @@ class _Report:
                     ),
                     (
                         f"{used.strength.limit:.4f} (1 + {used.strength.slope:.3f} d/r)"
-                        if used is not None and source != RELATION_FROM_STUDY
+                        if used is not None and not fit.from_study
                         else "this fit"
                     ),
                 ]
             )
-        section.table(
-            Table(
-                "The fit of this run: a(d/r) = a_inf (1 + b d/r) per mesh family",
-                ["mesh family", "a_inf", "b", "break levels", "rms residual", "relation in use"],
-                rows,
-                f"Relation used by the calibrated runs: {self.run['relation_note']}.",
-            )
+        return Table(
+            "The fit of this run: a(d/r) = a_inf (1 + b d/r) per mesh family",
+            ["mesh family", "a_inf", "b", "break levels", "rms residual", "relation in use"],
+            rows,
+            f"Relation used by the calibrated runs: {self.run['relation_note']}.",
         )
-        extra = []
-        if source != RELATION_FROM_STUDY:
-            extra.append(("packaged relation", in_use))
-        path = figure_calibration_factor(
-            fitted, pooled, self.figures_directory / "calibration_factor.png", extra
+
+    def calibration_factor_figure(self, fit: _Fit) -> Figure:
+        extra = [] if fit.from_study else [("packaged relation", fit.in_use)]
+        packaged = " and the packaged relation (dashed)" if extra else ""
+        return self.draw_figure(
+            "calibration_factor",
+            lambda path: figure_calibration_factor(fit.fitted, fit.pooled, path, extra),
+            ["calibration/pooled", "calibration/fit"],
+            _CAPTIONS["calibration_factor"].format(packaged=packaged),
         )
-        section.figure(
-            self.add_figure(
-                "calibration_factor",
-                path,
-                "The factor a that centres each break level of the a = 1 runs on the K vertex "
-                "(dots) against d/r, the fitted relation per mesh family (lines)"
-                + (" and the packaged relation (dashed)" if extra else "")
-                + "; dotted: the straight-front limit 1/sqrt(2).",
-                ["calibration/pooled", "calibration/fit"],
-            )
-        )
+
+    def verification(self, section: Section) -> None:
+        """The verification runs against the a = 1 runs: a note on the missing ones, a sentence,
+        the errors figure and the table."""
         fit_records = [
             self.result(name)
             for name in self.order
@@ -437,33 +527,19 @@ class _Report:
         table = verification_table(fit_records, verify_records, RADIUS_WINDOWS)
         self.summary["calibration"]["verification"] = to_jsonable(table)
         if missing:
-            section.note(
-                Note(
-                    "Verification runs missing: "
-                    + "; ".join(f"{n}: {self.missing_note(n)}" for n in missing),
-                    "error",
-                )
-            )
+            section.note(Note("Verification runs missing: " + self.missing_notes(missing), "error"))
         evidence = self.verification_sentence(table)
         if evidence:
             section.paragraph(evidence)
         if table:
-            path = figure_calibration_errors(
-                table, RADIUS_WINDOWS, self.figures_directory / "calibration_errors.png"
-            )
             section.figure(
-                self.add_figure(
+                self.draw_figure(
                     "calibration_errors",
-                    path,
-                    "Radius error against the K vertex by window of R/d on square grids: a = 1 "
-                    "and the best constant a (both from the a = 1 run through the scaling law, "
-                    "which is exact for uniform strengths) beside the relation, for each "
-                    "verification run (fracture and pore conventions).",
+                    lambda path: figure_calibration_errors(table, RADIUS_WINDOWS, path),
                     ["calibration/verification"],
                 )
             )
             section.table(verification_table_html(table))
-        return section
 
     @staticmethod
     def verification_sentence(table) -> str:
@@ -496,89 +572,80 @@ class _Report:
             )
         return text + "."
 
+    # ------------------------------------------------------------------ fluid-driven
     def fluid_section(self) -> Section:
-        section = Section("fluid", "Fluid-driven growth across the regimes")
-        self.summary["fluid"] = {}
-        section.paragraph(
+        section = self.open_section(
+            "fluid",
+            "Fluid-driven growth across the regimes",
             "The distinct element comparison of the paper runs a real hydraulic fracture: fluid "
             "flows in the broken elements (cubic law) while the fracture grows by the "
             "tensile-strength rule, in the viscosity-dominated, transition and "
-            "toughness-dominated cases. The reference is the Dontsov (2016) solution."
+            "toughness-dominated cases. The reference is the Dontsov (2016) solution.",
         )
         names = [name for name in self.order if name.startswith("fluid-")]
-        cells = {}
+        resolution = self.fluid_resolution(names)
+        if resolution:
+            section.paragraph(resolution)
+        digests = self.fluid_runs(names)
+        unavailable = [n for n in names if self.state(n).status == "unavailable"]
+        if unavailable:
+            section.note(_pending_note(self.state(unavailable[0]).piece.note, unavailable))
+        failed = [n for n in names if self.state(n).status in ("failed", "blocked")]
+        if failed:
+            section.note(Note(self.missing_notes(failed), "error"))
+        if digests:
+            self.fluid_figures(section, digests)
+        return section
+
+    def fluid_resolution(self, names: list[str]) -> str:
+        """Elements across the final Dontsov radius, and which cases have how many."""
+        cells: dict[str, list[str]] = {}
         for name in names:
             piece = self.state(name).piece
             cells.setdefault(f"{piece.parameters['cells']:g}", []).append(piece.tags["case"])
-        if cells:
-            section.paragraph(
-                "Elements across the final Dontsov radius: "
-                + "; ".join(
-                    f"{count} ({', '.join(dict.fromkeys(cases))})" for count, cases in cells.items()
-                )
-                + "."
-                + (
-                    " The viscosity case's radius error is the lubrication discretisation at the "
-                    "viscous tip, first order in d/R, so it gets the finest grid "
-                    "(docs/hydraulic.md)."
-                    if len(cells) > 1
-                    else ""
-                )
+        if not cells:
+            return ""
+        return (
+            "Elements across the final Dontsov radius: "
+            + "; ".join(
+                f"{count} ({', '.join(dict.fromkeys(cases))})" for count, cases in cells.items()
             )
+            + "."
+            + (
+                " The viscosity case's radius error is the lubrication discretisation at the "
+                "viscous tip, first order in d/R, so it gets the finest grid "
+                "(docs/hydraulic.md)."
+                if len(cells) > 1
+                else ""
+            )
+        )
+
+    def fluid_runs(self, names: list[str]) -> list[dict[str, Any]]:
+        """The digests of the finished fluid-driven runs (every run gets its summary entry)."""
         digests = []
-        unavailable = []
         for name in names:
-            state = self.state(name)
-            case, rule = state.piece.tags["case"], state.piece.tags["strength"]
-            history, digest = self.history_of(name, f"{case}, {rule_label(rule, 1.0)}")
-            if digest is None:
-                self.summary["fluid"][name] = {
-                    "status": state.status,
-                    "note": self.missing_note(name),
-                }
-                if state.status == "unavailable":
-                    unavailable.append(name)
-                continue
-            digests.append(digest)
-            self.summary["fluid"][name] = digest
-        if unavailable:
-            note = self.state(unavailable[0]).piece.note
-            section.note(
-                Note(
-                    Markup(
-                        "<strong>Pending:</strong> "
-                        + escape(note)
-                        + f" ({len(unavailable)} runs: "
-                        + escape(", ".join(unavailable))
-                        + ")."
-                    )
-                )
-            )
-        failed = [n for n in names if self.state(n).status in ("failed", "blocked")]
-        if failed:
-            section.note(Note("; ".join(f"{n}: {self.missing_note(n)}" for n in failed), "error"))
-        if not digests:
-            return section
-        path = figure_fluid(digests, self.figures_directory / "fluid.png")
+            tags = self.state(name).piece.tags
+            label = f"{tags['case']}, {rule_label(tags['strength'], 1.0)}"
+            _, digest = self.model_run("fluid", name, label)
+            if digest is not None:
+                digests.append(digest)
+        return digests
+
+    def fluid_figures(self, section: Section, digests) -> None:
+        """The runs at the injection point, the calibrated runs' profiles, the table."""
         section.figure(
-            self.add_figure(
+            self.draw_figure(
                 "fluid",
-                path,
-                "Fluid-driven runs (solid: a = 1; dash-dotted: calibrated) against the Dontsov "
-                "solution (dotted): radius, opening and net pressure at the injection point.",
-                [f"fluid/{name}/injection_series" for name in self.run_names("fluid")],
+                lambda path: figure_fluid(digests, path),
+                self.run_data("fluid", "injection_series"),
             )
         )
         calibrated = [d for d in digests if d["strength_rule"] == "calibrated"]
         if calibrated:
-            path = figure_profiles(calibrated, self.figures_directory / "fluid_profiles.png")
             section.figure(
-                self.add_figure(
+                self.draw_figure(
                     "fluid_profiles",
-                    path,
-                    "Opening and net pressure profiles of the calibrated fluid-driven runs at the "
-                    "snapshot times (mean and range over rings one element wide) against the "
-                    "Dontsov solution (dashed).",
+                    lambda path: figure_profiles(calibrated, path),
                     [
                         f"fluid/{name}/snapshots"
                         for name in self.run_names("fluid")
@@ -587,8 +654,8 @@ class _Report:
                 )
             )
         section.table(fluid_table(digests))
-        return section
 
+    # ------------------------------------------------------------------ files and run
     def files_section(self) -> Section:
         section = Section("files", "Files and run")
         vtu = self.summary["vtu"]

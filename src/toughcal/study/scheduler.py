@@ -25,16 +25,19 @@ import json
 import multiprocessing
 import os
 import queue as queue_module
-import signal
 import time as clock
 import traceback
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from toughcal._io import atomic_write_bytes
-from toughcal._runtime import initialise_worker_process
+from toughcal._runtime import (
+    Interrupted,
+    initialise_worker_process,
+    signal_name,
+    terminate_as_interrupt,
+)
 from toughcal.study import pieces as piece_functions
 from toughcal.study.plan import Piece
 
@@ -50,17 +53,17 @@ RECORD_SCHEMA = 1
 _POLL_INTERVAL = 0.25
 
 
-class StudyInterrupted(KeyboardInterrupt):
+class StudyInterrupted(Interrupted):
     """The study was interrupted; finished pieces are kept in ``directory``."""
 
     def __init__(self, directory: Path, finished: int, total: int, signal_name: str):
         self.directory = directory
         self.finished = finished
         self.total = total
-        self.signal_name = signal_name
         super().__init__(
             f"interrupted ({signal_name}): {finished} of {total} pieces are finished and kept in "
-            f"{directory}; run the same command again to resume"
+            f"{directory}; run the same command again to resume",
+            signal_name,
         )
 
 
@@ -177,32 +180,23 @@ def _initialise_worker(coordinator: int, progress_queue) -> None:
     piece_functions._progress_sink = sink
 
 
-def _execute(kind, name, parameters, directory, dependencies) -> tuple[dict, float]:
+@dataclass(frozen=True)
+class _Job:
+    """What running one piece needs, in this process or sent to a worker."""
+
+    kind: str
+    name: str
+    parameters: dict[str, Any]
+    directory: str
+    dependencies: dict[str, dict[str, Any]]
+
+
+def _execute(job: _Job) -> tuple[dict, float]:
     started = clock.perf_counter()
-    result = piece_functions.run_piece(kind, name, parameters, directory, dependencies)
+    result = piece_functions.run_piece(
+        job.kind, job.name, job.parameters, job.directory, job.dependencies
+    )
     return result, clock.perf_counter() - started
-
-
-@contextlib.contextmanager
-def _signals_as_interrupt() -> Iterator[list[str]]:
-    """SIGTERM raises KeyboardInterrupt here too; the list receives the signal's name."""
-    received: list[str] = []
-    previous = {}
-
-    def handler(signum, frame):
-        received.append(signal.Signals(signum).name)
-        raise KeyboardInterrupt
-
-    for number in (signal.SIGTERM,):
-        try:
-            previous[number] = signal.signal(number, handler)
-        except ValueError:  # not the main thread
-            pass
-    try:
-        yield received
-    finally:
-        for number, old in previous.items():
-            signal.signal(number, old)
 
 
 def _kill_workers(executor: cf.ProcessPoolExecutor | None) -> None:
@@ -263,6 +257,194 @@ class _NullDisplay:
         pass
 
 
+#: States of a dependency that mean the pieces needing it cannot run.
+_UNMEETABLE = ("failed", "unavailable", "blocked")
+
+
+def _initial_states(pieces: list[Piece], directory: Path, code: str) -> list[PieceState]:
+    """Each piece's state before the run: unavailable, re-used from its record, or waiting."""
+    prints = fingerprints(pieces, code)
+    states = [PieceState(piece=piece, fingerprint=prints[piece.name]) for piece in pieces]
+    for state in states:
+        if not state.piece.available:
+            state.status = "unavailable"
+            state.error = state.piece.note
+        else:
+            _load_record(directory, state)
+    return states
+
+
+@dataclass(eq=False)
+class _Coordinator:
+    """One run of the pieces: their states, the worker pool (started when first needed) with
+    the pieces running in it, and the display that is told of every change."""
+
+    states: list[PieceState]
+    directory: Path
+    workers: int
+    display: Any
+    executor: cf.ProcessPoolExecutor | None = None
+    progress_queue: Any = None
+    running: dict[cf.Future, PieceState] = field(default_factory=dict)
+    by_name: dict[str, PieceState] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.by_name = {state.piece.name: state for state in self.states}
+
+    def run(self) -> None:
+        """Until every piece is settled: inline pieces one at a time, the others in workers."""
+        while True:
+            self.block_unmeetable()
+            ready = self.ready()
+            inline = [s for s in ready if s.piece.inline or self.workers == 0]
+            if inline:
+                self.run_inline(inline[0])
+                continue
+            self.submit(ready)
+            self.show()
+            if not self.running:
+                if any(s.status == "waiting" for s in self.states):
+                    continue  # newly unblocked inline pieces or blocked ones
+                break
+            self.collect()
+
+    # ---------------------------------------------------------------- states
+    def show(self) -> None:
+        self.display.update(self.states, self.workers)
+
+    def block_unmeetable(self) -> None:
+        """Waiting pieces with a dependency that can no longer be met become ``blocked``."""
+        for state in self.states:
+            depends = state.piece.depends
+            if state.status == "waiting" and any(
+                self.by_name[dep].status in _UNMEETABLE for dep in depends
+            ):
+                state.status = "blocked"
+                missing = [dep for dep in depends if not self.by_name[dep].done]
+                state.error = f"needs {', '.join(missing)}"
+
+    def ready(self) -> list[PieceState]:
+        """The waiting pieces whose dependencies are all done."""
+        return [
+            s
+            for s in self.states
+            if s.status == "waiting" and all(self.by_name[d].done for d in s.piece.depends)
+        ]
+
+    def job(self, state: PieceState) -> _Job:
+        piece = state.piece
+        dependencies = {name: self.by_name[name].result or {} for name in piece.depends}
+        return _Job(piece.kind, piece.name, piece.parameters, str(self.directory), dependencies)
+
+    @staticmethod
+    def start(state: PieceState) -> None:
+        state.status, state.started = "running", clock.monotonic()
+
+    def finish(self, state: PieceState, result: dict[str, Any], wall: float) -> None:
+        state.result = result
+        state.wall_time = wall
+        state.fraction = 1.0
+        _write_record(self.directory, state)
+        state.status = "finished"
+
+    @staticmethod
+    def fail(state: PieceState, error: str) -> None:
+        state.status = "failed"
+        state.error = error
+        state.wall_time = state.elapsed()
+
+    # ---------------------------------------------------------------- in this process
+    def run_inline(self, state: PieceState) -> None:
+        """Run one piece here, its progress reported to the display as it comes."""
+        self.start(state)
+        self.show()
+        previous_sink = piece_functions._progress_sink
+        piece_functions._progress_sink = self.inline_progress
+        try:
+            result, wall = _execute(self.job(state))
+            self.finish(state, result, wall)
+        except Exception:  # a piece's failure is reported, the others go on
+            self.fail(state, traceback.format_exc())
+        finally:
+            piece_functions._progress_sink = previous_sink
+        self.show()
+
+    def inline_progress(self, name: str, fraction: float, text: str) -> None:
+        target = self.by_name.get(name)
+        if target is not None:
+            target.fraction, target.text = fraction, text
+            self.show()
+
+    # ---------------------------------------------------------------- in the workers
+    def submit(self, ready: list[PieceState]) -> None:
+        """Hand ready pieces to the free workers, starting the pool when first needed."""
+        for state in ready:
+            if len(self.running) >= self.workers:
+                break
+            if self.executor is None:
+                self.start_pool()
+            future = self.executor.submit(_execute, self.job(state))
+            self.start(state)
+            self.running[future] = state
+
+    def start_pool(self) -> None:
+        context = multiprocessing.get_context("spawn")
+        self.progress_queue = context.Queue()
+        self.executor = cf.ProcessPoolExecutor(
+            max_workers=self.workers,
+            mp_context=context,
+            initializer=_initialise_worker,
+            initargs=(os.getpid(), self.progress_queue),
+        )
+
+    def collect(self) -> None:
+        """Wait a moment for the running pieces; record those that ended, take in progress."""
+        done, _ = cf.wait(
+            list(self.running), timeout=_POLL_INTERVAL, return_when=cf.FIRST_COMPLETED
+        )
+        self.drain()
+        for future in done:
+            state = self.running.pop(future)
+            try:
+                result, wall = future.result()
+                self.finish(state, result, wall)
+            except cf.process.BrokenProcessPool:
+                self.fail(state, "a worker process died (out of memory or killed)")
+                self.discard_pool()
+                break
+            except Exception:
+                self.fail(state, traceback.format_exc())
+
+    def drain(self) -> None:
+        """Take the workers' progress messages that have arrived."""
+        if self.progress_queue is None:
+            return
+        while True:
+            try:
+                name, fraction, text = self.progress_queue.get_nowait()
+            except (queue_module.Empty, OSError, EOFError, ValueError):
+                return
+            target = self.by_name.get(name)
+            if target is not None and target.status == "running":
+                target.fraction, target.text = fraction, text
+
+    def discard_pool(self) -> None:
+        """After a worker died: kill the pool; the pieces that were running wait again."""
+        _kill_workers(self.executor)
+        self.executor, self.progress_queue = None, None
+        for other in list(self.running.values()):
+            other.status, other.started, other.fraction = "waiting", None, None
+        self.running.clear()
+
+    def kill_workers(self) -> None:
+        _kill_workers(self.executor)
+        self.executor = None
+
+    def close(self) -> None:
+        if self.executor is not None:
+            self.executor.shutdown(wait=True)
+
+
 def run_pieces(
     pieces: list[Piece],
     directory: str | Path,
@@ -279,146 +461,16 @@ def run_pieces(
     """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    display = display or _NullDisplay()
-    prints = fingerprints(pieces, code)
-    states = [PieceState(piece=piece, fingerprint=prints[piece.name]) for piece in pieces]
-    by_name = {state.piece.name: state for state in states}
-    for state in states:
-        if not state.piece.available:
-            state.status = "unavailable"
-            state.error = state.piece.note
-        else:
-            _load_record(directory, state)
-    executor = None
-    progress_queue = None
-    running: dict[cf.Future, PieceState] = {}
-
-    def dependencies_of(state: PieceState) -> dict[str, dict[str, Any]]:
-        return {name: by_name[name].result or {} for name in state.piece.depends}
-
-    def finish(state: PieceState, result: dict[str, Any], wall: float) -> None:
-        state.result = result
-        state.wall_time = wall
-        state.fraction = 1.0
-        _write_record(directory, state)
-        state.status = "finished"
-
-    def fail(state: PieceState, error: str) -> None:
-        state.status = "failed"
-        state.error = error
-        state.wall_time = state.elapsed()
-
-    def inline_sink(name: str, fraction: float, text: str) -> None:
-        target = by_name.get(name)
-        if target is not None:
-            target.fraction, target.text = fraction, text
-            display.update(states, workers)
-
-    def drain() -> None:
-        if progress_queue is None:
-            return
-        while True:
-            try:
-                name, fraction, text = progress_queue.get_nowait()
-            except (queue_module.Empty, OSError, EOFError, ValueError):
-                return
-            target = by_name.get(name)
-            if target is not None and target.status == "running":
-                target.fraction, target.text = fraction, text
-
-    with _signals_as_interrupt() as received:
+    states = _initial_states(pieces, directory, code)
+    coordinator = _Coordinator(states, directory, workers, display or _NullDisplay())
+    with terminate_as_interrupt():
         try:
-            while True:
-                for state in states:  # dependencies that can no longer be met
-                    if state.status == "waiting" and any(
-                        by_name[dep].status in ("failed", "unavailable", "blocked")
-                        for dep in state.piece.depends
-                    ):
-                        state.status = "blocked"
-                        missing = [dep for dep in state.piece.depends if not by_name[dep].done]
-                        state.error = f"needs {', '.join(missing)}"
-                ready = [
-                    s
-                    for s in states
-                    if s.status == "waiting" and all(by_name[d].done for d in s.piece.depends)
-                ]
-                inline = [s for s in ready if s.piece.inline or workers == 0]
-                if inline:
-                    state = inline[0]
-                    state.status, state.started = "running", clock.monotonic()
-                    display.update(states, workers)
-                    previous_sink = piece_functions._progress_sink
-                    piece_functions._progress_sink = inline_sink
-                    try:
-                        result, wall = _execute(
-                            state.piece.kind,
-                            state.piece.name,
-                            state.piece.parameters,
-                            str(directory),
-                            dependencies_of(state),
-                        )
-                        finish(state, result, wall)
-                    except Exception:  # a piece's failure is reported, the others go on
-                        fail(state, traceback.format_exc())
-                    finally:
-                        piece_functions._progress_sink = previous_sink
-                    display.update(states, workers)
-                    continue
-                for state in ready:
-                    if len(running) >= workers:
-                        break
-                    if executor is None:
-                        context = multiprocessing.get_context("spawn")
-                        progress_queue = context.Queue()
-                        executor = cf.ProcessPoolExecutor(
-                            max_workers=workers,
-                            mp_context=context,
-                            initializer=_initialise_worker,
-                            initargs=(os.getpid(), progress_queue),
-                        )
-                    future = executor.submit(
-                        _execute,
-                        state.piece.kind,
-                        state.piece.name,
-                        state.piece.parameters,
-                        str(directory),
-                        dependencies_of(state),
-                    )
-                    state.status, state.started = "running", clock.monotonic()
-                    running[future] = state
-                display.update(states, workers)
-                if not running:
-                    if any(s.status == "waiting" for s in states):
-                        continue  # newly unblocked inline pieces or blocked ones
-                    break
-                done, _ = cf.wait(
-                    list(running), timeout=_POLL_INTERVAL, return_when=cf.FIRST_COMPLETED
-                )
-                drain()
-                for future in done:
-                    state = running.pop(future)
-                    try:
-                        result, wall = future.result()
-                        finish(state, result, wall)
-                    except cf.process.BrokenProcessPool:
-                        fail(state, "a worker process died (out of memory or killed)")
-                        _kill_workers(executor)
-                        executor, progress_queue = None, None
-                        for other in list(running.values()):
-                            other.status, other.started, other.fraction = "waiting", None, None
-                        running.clear()
-                        break
-                    except Exception:
-                        fail(state, traceback.format_exc())
-        except KeyboardInterrupt:
-            _kill_workers(executor)
-            executor = None
+            coordinator.run()
+        except KeyboardInterrupt as error:
+            coordinator.kill_workers()
             finished = sum(1 for s in states if s.done)
-            raise StudyInterrupted(
-                directory, finished, len(states), received[0] if received else "SIGINT"
-            ) from None
+            raise StudyInterrupted(directory, finished, len(states), signal_name(error)) from None
         finally:
-            if executor is not None:
-                executor.shutdown(wait=True)
-    display.update(states, workers)
+            coordinator.close()
+    coordinator.show()
     return states
