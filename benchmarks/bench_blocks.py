@@ -107,9 +107,9 @@ def run_penny(radius_steps: int, stiffness_ratio: float) -> dict:
 
 
 def _k_vertex_function(case):
-    from toughcal.growth.block_response import _k_vertex_radius
+    from toughcal.reference.radial import KVertex
 
-    return lambda time: np.array([_k_vertex_radius(case.with_time(float(t))) for t in time])
+    return lambda time: np.asarray(KVertex(case).radius(np.asarray(time, dtype=float)))
 
 
 def _calibrate_factor(model, mesh, case, response, settings, k_vertex) -> dict:
@@ -218,15 +218,16 @@ def run_growth(
     model: str, element_size: float, rule: str | None, factor: float, calibrate: bool = False
 ) -> dict:
     from toughcal.elasticity import make_operator
-    from toughcal.growth.block_response import _k_vertex_radius, build_block_response
+    from toughcal.growth.block_response import build_block_response
     from toughcal.growth.response import DirectResponse
     from toughcal.growth.runner import mirror_symmetric_strength
     from toughcal.growth.toughness import ToughnessGrowthSettings, grow_toughness_dominated
     from toughcal.materials import plane_strain_modulus
     from toughcal.mesh import square_grid
+    from toughcal.reference.radial import KVertex
 
     case = _case()
-    reference = _k_vertex_radius(case)
+    reference = float(KVertex(case).radius(case.time))
     mesh = square_grid(element_size, 2.5 * reference)
     own_digital = rule == "own-digital"
     if own_digital and model != "blocks":

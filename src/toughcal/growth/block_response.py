@@ -19,7 +19,8 @@ from toughcal.elasticity.blocks import (
     intact_flexibility,
 )
 from toughcal.elasticity.growing_lu import IncrementalLU
-from toughcal.materials import plane_strain_modulus, scaled_toughness
+from toughcal.materials import plane_strain_modulus
+from toughcal.reference.radial import KVertex
 from toughcal.validation import InputError, SolverError
 
 
@@ -156,13 +157,6 @@ def _cell_nodes(mesh, joint: BlockJoint) -> np.ndarray:
     return nodes
 
 
-def _k_vertex_radius(case) -> float:
-    """K-vertex radius (E' Q0 t/K')^(2/5) (3/(sqrt 2 pi))^(2/5) (docs/physics.md section 2)."""
-
-    group = plane_strain_modulus(case.rock) * case.injection.injection_rate * case.time
-    return (3.0 / (math.sqrt(2.0) * math.pi)) ** 0.4 * (group / scaled_toughness(case.rock)) ** 0.4
-
-
 def build_block_response(
     mesh,
     case,
@@ -189,7 +183,9 @@ def build_block_response(
     nx, ny = grid.shape
     modulus = plane_strain_modulus(case.rock)
     if block_size is None:
-        block_size = max(DEFAULT_BLOCK_SIZE_RATIO * _k_vertex_radius(case), 4.0 * max(nx, ny) * d)
+        block_size = max(
+            DEFAULT_BLOCK_SIZE_RATIO * float(KVertex(case).radius(case.time)), 4.0 * max(nx, ny) * d
+        )
     if joint_stiffness is None:
         joint_stiffness = DEFAULT_JOINT_STIFFNESS_RATIO * modulus / d
     settings = BlockSettings(
