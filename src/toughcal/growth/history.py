@@ -363,12 +363,7 @@ class GrowthHistory:
         try:
             return cls._from_arrays(content, path)
         except (TypeError, ValueError) as error:  # arrays of the wrong shape or kind
-            raise InputError(
-                "history",
-                str(path),
-                "must be a toughcal history .npz file",
-                f"{type(error).__name__}: {error}",
-            ) from None
+            raise not_a_history(path, error) from None
 
     @classmethod
     def _from_arrays(cls, content: dict[str, np.ndarray], path: Path) -> GrowthHistory:
@@ -573,12 +568,7 @@ def read_history_archive(path: Path) -> dict[str, np.ndarray]:
     except Exception as error:  # a damaged archive raises many kinds of error
         # (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError
         # for a flipped version byte, ...): all are a file that is not a history.
-        raise InputError(
-            "history",
-            str(path),
-            "must be a toughcal history .npz file",
-            f"{type(error).__name__}: {error}",
-        ) from None
+        raise not_a_history(path, error) from None
 
 
 def load_history(path: str | Path) -> GrowthHistory:
@@ -589,3 +579,13 @@ def load_history(path: str | Path) -> GrowthHistory:
     if str(content.get("history_kind", "")) == "hydraulic":
         return HydraulicHistory._from_content(content, path)
     return GrowthHistory._from_content(content, path)
+
+
+def not_a_history(path: Path, error: BaseException) -> InputError:
+    """The error for a file that cannot be read as a history (names the file and the cause)."""
+    return InputError(
+        "history",
+        str(path),
+        "must be a toughcal history .npz file",
+        f"{type(error).__name__}: {error}",
+    )
