@@ -10,7 +10,9 @@ from pathlib import Path
 
 from toughcal.cli.common import add_case_arguments, print_json, resolve_case
 from toughcal.export.mesh_strengths import write_mesh_strengths
+from toughcal.growth.runner import MODELS
 from toughcal.materials import toughness_from_scaled
+from toughcal.mesh.factory import MESH_FAMILIES
 from toughcal.reference.radial import KVertex
 from toughcal.strength.relation import MODEL_FAMILIES, RELATION_FAMILIES, load_relation
 from toughcal.validation import InputError, check_positive
@@ -46,11 +48,11 @@ def register(subparsers) -> None:
         "--mesh",
         default="square",
         metavar="FAMILY|FILE",
-        help="mesh family (square, perturbed, triangles, polygons) or a mesh file",
+        help=f"mesh family ({', '.join(MESH_FAMILIES)}) or a mesh file",
     )
     parser.add_argument(
         "--model",
-        choices=("ddm", "blocks"),
+        choices=MODELS,
         default="ddm",
         help="the model's way of computing the stress ahead: ddm (stress at the next element's "
         "centroid, default) or blocks (block-and-joint contacts, square grids: the blocks "
