@@ -12,6 +12,7 @@ from typing import Any
 
 from toughcal._io import to_jsonable
 from toughcal.cases import CASE_PARAMETERS, build_case, case_parameters
+from toughcal.growth.footprint import footprint_summary, read_reference_footprint
 from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec
 from toughcal.materials import Case
 from toughcal.mesh.factory import MeshSpec
@@ -161,13 +162,33 @@ def checkpoint_writer(directory: Path):
     return write
 
 
+def reference_footprint_from_args(args: argparse.Namespace):
+    """The ``--reference-footprint`` file, read before the run (None without the flag)."""
+    path = getattr(args, "reference_footprint", None)
+    if path is None:
+        return None
+    if not Path(path).is_file():
+        raise InputError("reference_footprint", path, "must be an existing footprint file")
+    return read_reference_footprint(path)
+
+
 def finish_growth(
-    args, output, history, summary, case, write_outputs, print_table, received: list[int]
+    args,
+    output,
+    history,
+    summary,
+    case,
+    write_outputs,
+    print_table,
+    received: list[int],
+    reference=None,
 ) -> int:
     """The end of a grow run (both models): an interrupted run writes what it has (to
     ``--output`` or ``toughcal-grow-interrupted``) and exits 128 + the signal; a finished one
-    writes its outputs, prints the summary (JSON or table) and warns if it reached the mesh
-    boundary."""
+    adds the comparison with the ``reference`` footprint (if given), writes its outputs, prints
+    the summary (JSON or table) and warns if it reached the mesh boundary."""
+    if reference is not None and history.status != "interrupted":
+        summary.update(footprint_summary(history, reference))
     if history.status == "interrupted":
         directory = output or Path("toughcal-grow-interrupted")
         write_outputs(directory, history, summary, case)

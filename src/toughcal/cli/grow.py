@@ -16,6 +16,7 @@ from toughcal.cli.common import (
     add_case_arguments,
     checkpoint_writer,
     finish_growth,
+    reference_footprint_from_args,
     resolve_case,
     run_spec_from_args,
 )
@@ -59,6 +60,12 @@ def register(subparsers) -> None:
         metavar="S",
         help="with --output: save DIR/history.npz (status running) every S seconds of a long "
         "run, so that a killed run leaves its finished events (default 20)",
+    )
+    parser.add_argument(
+        "--reference-footprint",
+        metavar="FILE",
+        help="a footprint history (toughcal planar): add area_error, length_error, height_error "
+        "and footprint_mismatch at the final volume, and their means by window of length/height",
     )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
@@ -268,6 +275,7 @@ def run(args: argparse.Namespace) -> int:
         return run_fluid(args)
     case = resolve_case(args)
     spec = run_spec_from_args(args)
+    reference = reference_footprint_from_args(args)
     output = Path(args.output) if args.output else None
     interval = check_positive("checkpoint_interval", args.checkpoint_interval, "s")
     reporter = ProgressReporter("growing", enabled=not args.quiet and not args.json)
@@ -284,5 +292,5 @@ def run(args: argparse.Namespace) -> int:
     summary = toughness_summary(history, case)
     summary["wall_time"] = clock.perf_counter() - started
     return finish_growth(
-        args, output, history, summary, case, _write_outputs, _print_table, received
+        args, output, history, summary, case, _write_outputs, _print_table, received, reference
     )

@@ -19,7 +19,13 @@ from rich.table import Table
 
 from toughcal._io import atomic_write_bytes, to_jsonable
 from toughcal._runtime import terminate_as_interrupt
-from toughcal.cli.common import finish_growth, resolve_case, run_spec_from_args
+from toughcal.cli.common import (
+    checkpoint_writer,
+    finish_growth,
+    reference_footprint_from_args,
+    resolve_case,
+    run_spec_from_args,
+)
 from toughcal.cli.progress import ProgressReporter
 from toughcal.growth.hydraulic_runner import HydraulicRunSpec, hydraulic_summary, run_hydraulic
 from toughcal.report.hydraulic_plots import plot_hydraulic, plot_profiles
@@ -105,14 +111,10 @@ def run_fluid(args: argparse.Namespace) -> int:
     """The handler of ``toughcal grow --fluid``."""
     case = resolve_case(args)
     spec = hydraulic_spec_from_args(args, case.time)
+    reference = reference_footprint_from_args(args)
     output = Path(args.output) if args.output else None
     interval = check_positive("checkpoint_interval", args.checkpoint_interval, "s")
     reporter = ProgressReporter("fluid growth", enabled=not args.quiet and not args.json)
-
-    def checkpoint(history) -> None:
-        if output is not None:
-            output.mkdir(parents=True, exist_ok=True)
-            history.save(output / "history.npz")
 
     started = clock.perf_counter()
     received: list[int] = []
@@ -121,11 +123,11 @@ def run_fluid(args: argparse.Namespace) -> int:
             case,
             spec,
             progress=reporter.update,
-            checkpoint=checkpoint,
+            checkpoint=checkpoint_writer(output) if output is not None else None,
             checkpoint_interval=interval,
         )
     summary = hydraulic_summary(history, case)
     summary["wall_time"] = clock.perf_counter() - started
     return finish_growth(
-        args, output, history, summary, case, _write_outputs, _print_table, received
+        args, output, history, summary, case, _write_outputs, _print_table, received, reference
     )

@@ -18,6 +18,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from toughcal.elasticity import make_operator
+from toughcal.growth.footprint import footprint_summary
 from toughcal.growth.history import HydraulicHistory
 from toughcal.growth.hydraulic import grow_hydraulic
 from toughcal.growth.hydraulic_settings import HydraulicGrowthSettings, HydraulicInitialState
@@ -286,6 +287,7 @@ def hydraulic_summary(history: HydraulicHistory, case: Case) -> dict[str, Any]:
     """The final-state numbers of ``toughcal grow --fluid --json`` (against Dontsov 2016)."""
     reference = DontsovSolution(case)
     summary = history.summary()
+    summary.update(footprint_summary(history))
     time = history.final_time
     radius = summary["equivalent_radius"]
     reference_radius = float(reference.radius(time))

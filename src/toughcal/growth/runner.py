@@ -17,6 +17,7 @@ import numpy as np
 from toughcal.cases import case_as_parameters
 from toughcal.elasticity import make_operator
 from toughcal.growth.block_response import build_block_response
+from toughcal.growth.footprint import footprint_summary
 from toughcal.growth.grid_response import BATCHED_LEVEL_BUDGET, BATCHED_SOLVE_TOLERANCE
 from toughcal.growth.history import GrowthHistory
 from toughcal.growth.response import (
@@ -311,6 +312,7 @@ def toughness_summary(history: GrowthHistory, case: Case) -> dict[str, Any]:
     """The final-state numbers of ``toughcal grow --json`` (against the K vertex)."""
     vertex = KVertex(case)
     summary = history.summary()
+    summary.update(footprint_summary(history))
     time = history.final_time
     if not time > 0.0:
         raise InputError(

@@ -8,6 +8,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 
 from toughcal._io import atomic_savefig
+from toughcal.growth.footprint import footprint_outline
 from toughcal.reference.radial import KVertex
 from toughcal.report.canvas import subplots
 
@@ -23,7 +24,8 @@ def _cell_polygons(history, cells: np.ndarray) -> list[np.ndarray]:
 
 
 def plot_front(history, axes, reference_radius: float | None = None, margin: float = 1.15):
-    """Broken cells coloured by break order over the mesh, with the reference circle."""
+    """Broken cells coloured by break order over the mesh, their outline (black) and the
+    reference circle."""
     broken = np.flatnonzero(history.break_event >= 0)
     order = history.break_event[broken]
     radius = history.final_equivalent_radius
@@ -44,6 +46,8 @@ def plot_front(history, axes, reference_radius: float | None = None, margin: flo
         linewidths=0.2,
     )
     axes.add_collection(collection)
+    for loop in footprint_outline(history):
+        axes.plot(loop[:, 0], loop[:, 1], "k-", lw=0.8)
     if reference_radius:
         angle = np.linspace(0, 2 * np.pi, 361)
         x0, y0 = history.injection_point
