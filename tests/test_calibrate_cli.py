@@ -94,3 +94,34 @@ def test_killed_calibration_resumes_without_losing_or_recomputing(tmp_path):
     first = json.loads((killed / "relation.json").read_text())
     second = json.loads((fresh / "relation.json").read_text())
     assert first["families"] == second["families"]
+
+
+def test_failed_points_give_no_relation_until_retried(tmp_path, monkeypatch, capsys):
+    """Issue 18 item 1: points that fail (here every triangles run raises, as a dead worker's
+    points are marked failed) must not leave a relation fitted from the other families. The
+    run exits 1 naming the points and writes nothing; the same command again still refuses
+    (failed points are not silently skipped); --retry-failed runs them and completes."""
+    from toughcal.calibration import points
+
+    real = points.growth_point
+    planted = {"active": True}
+
+    def failing(parameters):
+        if planted["active"] and parameters.get("mesh") == "triangles":
+            raise MemoryError("worker ran out of memory (planted)")
+        return real(parameters)
+
+    monkeypatch.setattr(points, "growth_point", failing)
+    output = tmp_path / "out"
+    store = str(tmp_path / "store.sqlite")
+    arguments = ["calibrate", *TINY, "--store", store, "--output", str(output), "--workers", "0"]
+    assert main(arguments) == 1
+    error = capsys.readouterr().err
+    assert "did not finish" in error and "mesh=triangles" in error and "--retry-failed" in error
+    assert not output.exists()  # nothing written, not even the folder
+    assert main(arguments) == 1  # the failed points are not skipped into a partial relation
+    assert not (output / "relation.json").exists()
+    planted["active"] = False  # the machine has memory again
+    assert main([*arguments, "--retry-failed"]) == 0
+    relation = json.loads((output / "relation.json").read_text())
+    assert set(relation["families"]) == {"square", "triangles", "corrected"}

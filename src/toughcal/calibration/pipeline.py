@@ -51,6 +51,7 @@ from toughcal.strength.relation import (
 from toughcal.validation import InputError
 
 __all__ = [
+    "CalibrationIncomplete",
     "CALIBRATION_MODELS",
     "CalibrationPlan",
     "model_family",
@@ -559,6 +560,32 @@ class CalibrationResult:
     fit_records: list[dict[str, Any]] = field(default_factory=list)
 
 
+class CalibrationIncomplete(RuntimeError):
+    """Some points of a calibration sweep failed (a worker died, a run raised): no relation is
+    written from the rest. ``points`` lists the failed points' parameters and errors."""
+
+    def __init__(self, points: list[dict[str, Any]], store_path: Path):
+        self.points = points
+        first = points[0]
+        described = ", ".join(
+            f"{name}={first['parameters'][name]}"
+            for name in ("mesh", "element_size", "toughness", "seed", "strength", "model")
+            if name in first["parameters"]
+        )
+        super().__init__(
+            f"{len(points)} calibration point(s) did not finish (first: {described}: "
+            f"{(first['error'] or 'no result').strip().splitlines()[-1]}); nothing was fitted "
+            f"from the rest. They are kept as failed in {store_path}: run the same command "
+            "with --retry-failed to run them again"
+        )
+
+
+def _require_finished(records: list[dict[str, Any]], store_path: Path) -> None:
+    failed = [record for record in records if record["status"] != "finished"]
+    if failed:
+        raise CalibrationIncomplete(failed, store_path)
+
+
 def run_calibration(
     plan: CalibrationPlan,
     store_path: str | Path,
@@ -568,13 +595,16 @@ def run_calibration(
     scheduler: str | None = None,
     progress: bool = True,
     command: str = "toughcal calibrate",
+    retry_failed: bool = False,
 ) -> CalibrationResult:
     """Run both sweeps (resumable in ``store_path``), fit, verify, and write the outputs:
     ``relation.json``, ``verification.json`` and ``verification.md`` (the figures are drawn by
-    :func:`toughcal.report.calibration.plot_calibration` from the result)."""
+    :func:`toughcal.report.calibration.plot_calibration` from the result). A sweep with failed
+    points raises :class:`CalibrationIncomplete` before anything is fitted or written
+    (``retry_failed`` runs them again); the output folder is made only when something is
+    written into it."""
 
     output = Path(output)
-    output.mkdir(parents=True, exist_ok=True)
     function = "toughcal.calibration.points:growth_point"
 
     def sweep(points: list[dict[str, Any]], store) -> list[dict[str, Any]]:
@@ -587,8 +617,17 @@ def run_calibration(
             if not group:
                 continue
             grid = ParameterGrid(_as_grid(group))
-            run_sweep(grid, function, store, workers=count, scheduler=scheduler, progress=progress)
+            run_sweep(
+                grid,
+                function,
+                store,
+                workers=count,
+                scheduler=scheduler,
+                progress=progress,
+                retry_failed=retry_failed,
+            )
             records += store.records(grid)
+        _require_finished(records, store.path)
         return records
 
     with SweepStore(store_path) as store:

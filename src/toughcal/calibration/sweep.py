@@ -289,9 +289,6 @@ def resolve_function(function: str | Callable) -> tuple[str, Callable]:
     return function, target
 
 
-_resolved_in_worker: dict[str, Callable] = {}
-
-
 def _run_point(
     function: str | Callable, key: str, parameters: dict, pin_environment: bool
 ) -> PointOutcome:
@@ -308,12 +305,9 @@ def _run_point(
     clock = time.perf_counter()
     results = error = None
     try:
-        if isinstance(function, str):
-            target = _resolved_in_worker.get(function)
-            if target is None:
-                target = _resolved_in_worker[function] = resolve_function(function)[1]
-        else:
-            target = function
+        # Resolved at every point (an import-cache lookup and a getattr, microseconds): the
+        # module's current attribute is what runs, also in-process.
+        target = resolve_function(function)[1] if isinstance(function, str) else function
         with single_threaded():
             returned = target(dict(parameters))
         results = results_json(returned)

@@ -11,8 +11,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from toughcal._io import atomic_write_bytes, to_jsonable
-from toughcal.calibration.pipeline import CalibrationPlan, run_calibration
-from toughcal.calibration.sweep import SweepInterrupted
+from toughcal.calibration.pipeline import CalibrationIncomplete, CalibrationPlan, run_calibration
+from toughcal.calibration.sweep import SweepError, SweepInterrupted
 from toughcal.report.calibration import plot_calibration
 from toughcal.strength.relation import load_relation, merge_relations, relation_data_path
 from toughcal.validation import InputError
@@ -77,6 +77,12 @@ def register(subparsers) -> None:
         help="also merge relation.json into the package's relation (maintainers): its families "
         "replace the packaged ones of the same name, the others and their provenance stay",
     )
+    parser.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="run again the points that failed before (a calibration with failed points "
+        "writes no relation and exits 1, naming them)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.set_defaults(handler=run)
 
@@ -105,10 +111,17 @@ def run(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             progress=not args.quiet,
             command=command,
+            retry_failed=args.retry_failed,
         )
     except SweepInterrupted as interrupted:
         print(f"toughcal: {interrupted}", file=sys.stderr)
         return 128 + int(getattr(signal, interrupted.signal_name, signal.SIGINT))
+    except (SweepError, CalibrationIncomplete) as error:
+        # A worker died, or points failed: no relation from part of the sweep.
+        print(f"toughcal: {error}", file=sys.stderr)
+        if isinstance(error, SweepError):
+            print("toughcal: then run the same command with --retry-failed", file=sys.stderr)
+        return 1
     output = Path(args.output)
     plot_calibration(result.relation, result.pooled, result.fit_records, result.table, plan, output)
     for name, family in sorted(result.relation.families.items()):
