@@ -28,6 +28,7 @@ from toughcal._io import atomic_savez
 from toughcal.validation import InputError, SolverError
 
 __all__ = [
+    "HISTORY_STATUSES",
     "load_history",
     "read_history_archive",
     "SCHEMA_VERSION",
@@ -47,6 +48,18 @@ RADIUS_WINDOWS: tuple[tuple[float, float], ...] = (
     (30.0, 40.0),
 )
 SECTOR_COUNT = 16
+#: Why a run stopped (both models; "running": a checkpoint of a run not yet ended).
+HISTORY_STATUSES = (
+    "running",
+    "final_time",
+    "final_radius",
+    "boundary",
+    "no_front",
+    "stalled",
+    "max_events",
+    "max_steps",
+    "interrupted",
+)
 
 
 def equivalent_radius(broken_area: np.ndarray | float) -> np.ndarray:
@@ -394,7 +407,49 @@ class GrowthHistory:
         bad = history.non_finite_field()
         if bad is not None:
             raise InputError("history", str(path), "must hold finite numbers", f"{bad} is not")
+        problem = history.inconsistency()
+        if problem is not None:
+            raise InputError("history", str(path), "must be a consistent growth history", problem)
         return history
+
+    def inconsistency(self) -> str | None:
+        """What makes this history impossible (a damaged or hand-edited file), None if nothing:
+        array lengths, break indices within the events, positive areas, volumes and times that
+        never decrease, a known status."""
+        n, events = self.n_cells, self.n_events + 1
+        shapes = {
+            "centroids": (np.shape(self.centroids), (n, 2)),
+            "break_event": (np.shape(self.break_event), (n,)),
+            "break_net_pressure": (np.shape(self.break_net_pressure), (n,)),
+            "event_time": (np.shape(self.event_time), (events,)),
+            "event_net_pressure": (np.shape(self.event_net_pressure), (events,)),
+            "event_net_pressure_after": (np.shape(self.event_net_pressure_after), (events,)),
+            "event_broken_count": (np.shape(self.event_broken_count), (events,)),
+            "event_cascade": (np.shape(self.event_cascade), (events,)),
+            "injection_point": (np.shape(self.injection_point), (2,)),
+        }
+        for name, (shape, expected) in shapes.items():
+            if tuple(shape) != expected:
+                return f"{name} has shape {tuple(shape)}, expected {expected}"
+        snapshots = len(self.snapshot_times)
+        if snapshots and np.shape(self.snapshot_openings) != (snapshots, n):
+            shape = np.shape(self.snapshot_openings)
+            return f"snapshot_openings has shape {shape}, expected {(snapshots, n)}"
+        if np.size(self.tensile_strength) not in (0, n):
+            return f"tensile_strength has {np.size(self.tensile_strength)} values, expected {n}"
+        if np.any(self.areas <= 0):
+            return "areas must be > 0"
+        if not self.element_size > 0:
+            return "element_size must be > 0"
+        if np.any(self.break_event < -1) or np.any(self.break_event >= events):
+            return f"break_event must lie in [-1, {events - 1}] (the events)"
+        if np.any(self.event_volume < 0) or np.any(np.diff(self.event_volume) < 0):
+            return "event_volume must be >= 0 and never decrease"
+        if np.any(self.event_time < 0) or np.any(np.diff(self.event_time) < 0):
+            return "event_time must be >= 0 and never decrease"
+        if self.status not in HISTORY_STATUSES:
+            return f"status {self.status!r} is not one of {', '.join(HISTORY_STATUSES)}"
+        return None
 
     def summary(self) -> dict[str, Any]:
         """Final-state numbers for tables and JSON."""
