@@ -331,7 +331,8 @@ def test_generated_case_files_never_give_a_traceback(tmp_path):
 # --------------------------------------------------------------------------------------------
 # Fuzz: strength CSV files through `toughcal grow --strength-field FILE`
 
-#: A small grow run (11 x 11 cells of 4 m; ~30 ms): what the strength field must fit.
+#: A small grow run (11 x 11 cells of 4 m; ~30 ms): what the strength field must fit. At 60 s
+#: R = 13.5 m, R/d = 3.4 (below R/d = 3 a run is refused).
 SMALL_GROW = [
     "grow",
     "--case",
@@ -341,7 +342,7 @@ SMALL_GROW = [
     "--domain-size",
     "40",
     "--time",
-    "30",
+    "60",
     "--json",
     "--quiet",
 ]
@@ -353,7 +354,7 @@ def _small_grow_mesh():
     from toughcal.growth.runner import ToughnessRunSpec, resolve_run_spec
     from toughcal.mesh.factory import MeshSpec, build_mesh
 
-    case = build_case({**builtin_case_parameters("toughness"), "time": 30.0})
+    case = build_case({**builtin_case_parameters("toughness"), "time": 60.0})
     spec = resolve_run_spec(
         case, ToughnessRunSpec(mesh=MeshSpec(kind="square", element_size=4.0, domain_size=40.0))
     )

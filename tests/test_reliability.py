@@ -731,7 +731,7 @@ def test_oversized_csv_fields_and_non_positive_strengths_are_input_errors(tmp_pa
         "--domain-size",
         "40",
         "--time",
-        "30",
+        "60",  # R = 13.5 m, R/d = 3.4: at 30 s (R/d = 2.6) the run itself is refused
     ]
     unclosed = tmp_path / "unclosed.csv"
     unclosed.write_text('element_id,x,y,area,tensile_strength\n"' + "9" * 200_000)

@@ -4,6 +4,7 @@ The public API, by layer (each name is loaded from its module on first use, so t
 ``import toughcal.<module>`` stays light):
 
 - cases: :class:`Rock`, :class:`Fluid`, :class:`Injection`, :class:`Case`,
+  :class:`InjectionSchedule`, :class:`Layer`, :class:`RockLayers`, :class:`RockField`,
   :func:`plane_strain_modulus`, :func:`scaled_toughness`, :func:`transition_time`,
   :func:`dimensionless_time`, :func:`builtin_case_parameters`, :func:`build_case`;
 - reference solutions: :class:`KVertex`, :class:`MVertex`, :class:`DontsovSolution`,
@@ -14,7 +15,8 @@ The public API, by layer (each name is loaded from its module on first use, so t
 - operators: :func:`make_operator`, :func:`register_operator`;
 - strength fields: :func:`uniform_strength`, :func:`strength_field`, :func:`geometric_factor`,
   :func:`register_strength_rule`,
-  :func:`corrected_strength`, :func:`read_strength_field`, :func:`write_strength_csv`;
+  :func:`corrected_strength`, :func:`read_strength_field`, :func:`write_strength_csv`,
+  :func:`rock_field` (the per-element rock of a layered plane, docs/layers.md);
 - the relation: :func:`load_relation`, :class:`StrengthRelation`;
 - the two run functions: :func:`run_toughness` (with :class:`ToughnessRunSpec`,
   :class:`StrengthSpec`) and :func:`run_hydraulic` (with :class:`HydraulicRunSpec`), and their
@@ -33,6 +35,10 @@ _API = {
         "Rock",
         "Fluid",
         "Injection",
+        "InjectionSchedule",
+        "Layer",
+        "RockLayers",
+        "RockField",
         "Case",
         "plane_strain_modulus",
         "scaled_toughness",
@@ -56,6 +62,7 @@ _API = {
     "toughcal.strength.rules": ("uniform_strength", "strength_field", "register_strength_rule"),
     "toughcal.strength.correction": ("geometric_factor", "corrected_strength"),
     "toughcal.strength.files": ("read_strength_field", "write_strength_csv"),
+    "toughcal.strength.rock": ("rock_field",),
     "toughcal.strength.relation": ("load_relation", "StrengthRelation"),
     "toughcal.growth.runner": (
         "ToughnessRunSpec",

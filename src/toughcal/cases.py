@@ -4,8 +4,14 @@ A case file is TOML with sections ``[rock]``, ``[fluid]``, ``[injection]`` (and,
 subcommands that need them, ``[mesh]`` and ``[strength]``). Keys are the long CLI flag names with
 ``_`` for ``-``: ``youngs_modulus`` or ``plane_strain_modulus``, ``poisson_ratio``, ``toughness``
 or ``scaled_toughness``, ``confining_stress``, ``pore_pressure`` under ``[rock]``;
-``viscosity`` or ``scaled_viscosity``, ``leak_off`` under ``[fluid]``; ``injection_rate`` and
-``time`` under ``[injection]``.
+``viscosity`` or ``scaled_viscosity``, ``leak_off`` under ``[fluid]``; ``injection_rate`` or
+``schedule`` (rows ``[start time (s), rate (m^3/s)]``, the first at t = 0; exactly one of the two)
+and ``time`` under ``[injection]``.
+
+Heterogeneous rock: ``[[layers]]`` tables, each a band ``lower <= elevation < upper`` (m; the
+plane's y for the built-in meshes, the global z for a mesh read in 3-D) with any of
+``toughness``, ``confining_stress`` and ``leak_off``; outside every layer ``[rock]`` and
+``[fluid]`` hold (docs/layers.md).
 
 The paper's three cases (docs/physics.md section 1) are built in as ``viscosity``, ``transition``
 and
@@ -20,10 +26,14 @@ from pathlib import Path
 from typing import Any
 
 from toughcal.materials import (
+    LAYER_VALUES,
     Case,
     Fluid,
     Injection,
+    InjectionSchedule,
+    Layer,
     Rock,
+    RockLayers,
     toughness_from_scaled,
     youngs_modulus_from_plane_strain,
 )
@@ -42,7 +52,9 @@ __all__ = [
     "read_case_file",
     "case_parameters",
     "build_case",
+    "build_layers",
     "case_as_parameters",
+    "LAYER_KEYS",
 ]
 
 #: Parameter -> TOML section for the physical parameters every subcommand shares.
@@ -58,9 +70,12 @@ CASE_PARAMETERS: dict[str, str] = {
     "scaled_viscosity": "fluid",
     "leak_off": "fluid",
     "injection_rate": "injection",
+    "schedule": "injection",
     "time": "injection",
 }
-SECTIONS = ("rock", "fluid", "injection", "mesh", "strength")
+SECTIONS = ("rock", "fluid", "injection", "mesh", "strength", "layers")
+#: The keys of a ``[[layers]]`` table.
+LAYER_KEYS = ("lower", "upper", *LAYER_VALUES)
 
 # The paper's set-up (seed Section 2): E' and mu' as printed, K' = 3e6 (K_Ic = 0.940 MPa m^1/2),
 # nu = 0.3, 20 MPa confining stress, 10 MPa pore pressure. The transition case uses mu' = 0.01,
@@ -102,7 +117,7 @@ def read_case_file(path: str | Path) -> dict[str, dict[str, Any]]:
         raise InputError("case", str(path), "must be valid TOML", str(error)) from None
     except (OSError, UnicodeDecodeError) as error:
         raise InputError("case", str(path), "must be a readable TOML file", str(error)) from None
-    sections: dict[str, dict[str, Any]] = {}
+    sections: dict[str, Any] = {}
     for section, content in document.items():
         if section == "name" and isinstance(content, str):
             continue
@@ -110,6 +125,9 @@ def read_case_file(path: str | Path) -> dict[str, dict[str, Any]]:
             raise InputError(
                 "case", f"{path}: [{section}]", f"sections must be among {', '.join(SECTIONS)}"
             )
+        if section == "layers":
+            sections[section] = build_layers(content, f"{path}: ")
+            continue
         if not isinstance(content, dict):
             raise InputError("case", f"{path}: {section}", "must be a [section] table")
         sections[section] = dict(content)
@@ -128,7 +146,63 @@ def read_case_file(path: str | Path) -> dict[str, dict[str, Any]]:
                     f"{path}: [{section}] {key}",
                     f"keys of [{section}] are {', '.join(allowed)}",
                 )
+    injection = sections.get("injection", {})
+    if "injection_rate" in injection and "schedule" in injection:
+        raise InputError(
+            "case",
+            f"{path}: [injection]",
+            "give either injection_rate or schedule, not both",
+        )
+    if "schedule" in injection:
+        try:
+            injection["schedule"] = InjectionSchedule(injection["schedule"])
+        except InputError as error:
+            raise InputError(
+                "case",
+                f"{path}: [injection] {error.parameter} = {error.value!r}",
+                error.accepted,
+            ) from None
     return sections
+
+
+def build_layers(tables, where: str = "") -> RockLayers:
+    """:class:`RockLayers` from ``[[layers]]`` tables (dicts of :data:`LAYER_KEYS`).
+
+    Refused with an :class:`InputError` naming the layer (``[[layers]] 2``, counted from 1):
+    anything but a list of tables, unknown keys, a missing ``lower`` or ``upper``, lower >=
+    upper, a band with no values, a negative (or zero) toughness, a negative stress or leak-off,
+    and bands that overlap.
+    """
+    if isinstance(tables, RockLayers):
+        return tables
+    if isinstance(tables, dict) or not isinstance(tables, list | tuple):
+        raise InputError("case", f"{where}layers", "must be [[layers]] tables (an array of tables)")
+    layers = []
+    for number, table in enumerate(tables, start=1):
+        item = f"{where}[[layers]] {number}"
+        if isinstance(table, Layer):
+            layers.append(table)
+            continue
+        if not isinstance(table, dict):
+            raise InputError("case", item, "must be a table of lower, upper and values")
+        unknown = sorted(set(table) - set(LAYER_KEYS))
+        if unknown:
+            raise InputError(
+                "case", f"{item} {unknown[0]}", f"keys of [[layers]] are {', '.join(LAYER_KEYS)}"
+            )
+        for bound in ("lower", "upper"):
+            if bound not in table:
+                raise InputError("case", f"{item} {bound}", "is required (m)")
+        try:
+            layers.append(Layer(**table))
+        except InputError as error:
+            raise InputError(
+                "case", f"{item} {error.parameter} = {error.value!r}", error.accepted
+            ) from None
+    try:
+        return RockLayers(tuple(layers))
+    except InputError as error:
+        raise InputError("case", f"{where}[[layers]] {error.value}", error.accepted) from None
 
 
 def case_parameters(case: str | None) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
@@ -180,9 +254,18 @@ def _pick(
 
 
 def build_case(
-    parameters: dict[str, Any], name: str = "custom", *, require_time: bool = True
+    parameters: dict[str, Any],
+    name: str = "custom",
+    *,
+    require_time: bool = True,
+    layers=None,
 ) -> Case:
-    """Build a validated :class:`Case` from a flat dictionary of long parameter names."""
+    """Build a validated :class:`Case` from a flat dictionary of long parameter names;
+    ``layers``: ``[[layers]]`` tables (or a :class:`RockLayers`), see :func:`build_layers`."""
+    parameters = dict(parameters)
+    recorded = parameters.pop("layers", None)  # as case_as_parameters records them
+    if layers is None:
+        layers = recorded
     unknown = sorted(set(parameters) - set(CASE_PARAMETERS))
     if unknown:
         raise InputError(unknown[0], parameters[unknown[0]], "is not a case parameter")
@@ -213,20 +296,44 @@ def build_case(
         pore_pressure=parameters.get("pore_pressure", 0.0),
     )
     fluid = Fluid(viscosity=viscosity, leak_off=parameters.get("leak_off", 0.0))
-    if parameters.get("injection_rate") is None:
-        raise InputError("injection_rate", None, "is required: give --injection-rate (or a --case)")
-    injection = Injection(injection_rate=parameters["injection_rate"])
+    injection = _injection(parameters)
     time = parameters.get("time")
     if time is None:
         if require_time:
             raise InputError("time", None, "is required: give --time (or a --case)")
         time = 1.0
-    return Case(rock=rock, fluid=fluid, injection=injection, time=time, name=name)
+    if layers is not None:
+        layers = build_layers(layers)
+    return Case(rock=rock, fluid=fluid, injection=injection, time=time, name=name, layers=layers)
 
 
-def case_as_parameters(case: Case) -> dict[str, float]:
-    """The flat, unscaled parameters of a case (for summaries and sweep records)."""
-    return {
+def _injection(parameters: dict[str, Any]) -> Injection:
+    """The injection of a flat parameter dictionary: ``injection_rate`` or ``schedule`` (both
+    only if they agree: the rate is then the schedule's first positive rate, as
+    :func:`case_as_parameters` records it)."""
+    rate = parameters.get("injection_rate")
+    rows = parameters.get("schedule")
+    if rate is None and rows is None:
+        raise InputError(
+            "injection_rate",
+            None,
+            "is required: give --injection-rate or --injection-schedule (or a --case)",
+        )
+    if rows is None:
+        return Injection(injection_rate=rate)
+    schedule = rows if isinstance(rows, InjectionSchedule) else InjectionSchedule(rows)
+    if rate is not None and not math.isclose(
+        check_finite("injection_rate", rate), schedule.first_positive_rate, rel_tol=1e-12
+    ):
+        raise InputError("injection_rate", rate, "give either injection_rate or schedule, not both")
+    return Injection(schedule=schedule)
+
+
+def case_as_parameters(case: Case) -> dict[str, Any]:
+    """The flat, unscaled parameters of a case (for summaries and sweep records); a varying
+    injection rate adds its ``schedule`` rows (``injection_rate`` is then its first positive
+    rate), and layers their ``layers`` tables."""
+    parameters: dict[str, Any] = {
         "youngs_modulus": case.rock.youngs_modulus,
         "poisson_ratio": case.rock.poisson_ratio,
         "toughness": case.rock.toughness,
@@ -237,3 +344,8 @@ def case_as_parameters(case: Case) -> dict[str, float]:
         "injection_rate": case.injection.injection_rate,
         "time": case.time,
     }
+    if not case.injection.is_constant:
+        parameters["schedule"] = case.injection.schedule.as_rows()
+    if case.layers is not None:
+        parameters["layers"] = case.layers.as_rows()
+    return parameters

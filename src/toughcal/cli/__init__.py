@@ -27,13 +27,16 @@ SUBCOMMANDS = tuple(module.__name__.rsplit(".", 1)[1] for module in _SUBCOMMAND_
 class _Parser(argparse.ArgumentParser):
     """An argparse parser whose errors are one line, exit code 2, like every other bad input.
 
-    Negative numbers in scientific notation (``--leak-off -1e-5``) are taken as values, not as
-    flags, so that they reach the validation that names the parameter and its range.
+    Negative numbers in scientific notation (``--leak-off -1e-5``) and ``-inf`` are taken as
+    values, not as flags, so that they reach the validation that names the parameter and its
+    range.
     """
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+        self._negative_number_matcher = re.compile(
+            r"^-((\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|inf|infinity|nan)$", re.IGNORECASE
+        )
 
     def error(self, message: str):  # noqa: D401 - argparse API
         self.exit(2, f"toughcal: error: {_parameter_message(message)}\n")

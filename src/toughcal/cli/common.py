@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 from pathlib import Path
@@ -14,12 +15,14 @@ from toughcal._io import to_jsonable
 from toughcal.cases import CASE_PARAMETERS, build_case, case_parameters
 from toughcal.growth.footprint import footprint_summary, read_reference_footprint
 from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec
-from toughcal.materials import Case
+from toughcal.materials import Case, InjectionSchedule
 from toughcal.mesh.factory import MeshSpec
 from toughcal.validation import InputError
 
 __all__ = [
     "add_case_arguments",
+    "add_schedule_argument",
+    "parse_schedule",
     "resolve_case",
     "print_json",
     "parse_point",
@@ -52,6 +55,20 @@ class _FloatFlag(argparse.Action):
         setattr(namespace, self.dest, value)
 
 
+#: The most worker processes a run may start: 4 per CPU (more only queue and use memory).
+MAX_WORKERS_PER_CPU = 4
+
+
+def check_workers(workers: int, meaning: str = "0: in this process") -> int:
+    """``--workers``: an integer in [0, 4 x the CPU count]."""
+    limit = MAX_WORKERS_PER_CPU * (os.cpu_count() or 1)
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 0 <= workers <= limit:
+        raise InputError(
+            "workers", workers, f"must be an integer in [0, {limit}] (4 x the CPUs; {meaning})"
+        )
+    return workers
+
+
 def add_case_arguments(parser: argparse.ArgumentParser, *, time_flag: bool = True) -> None:
     """Add ``--case`` and the physical flags of docs/physics.md section 1 to ``parser``."""
     group = parser.add_argument_group("case (flags override --case)")
@@ -73,10 +90,47 @@ def add_case_arguments(parser: argparse.ArgumentParser, *, time_flag: bool = Tru
         )
 
 
+def add_schedule_argument(parser: argparse.ArgumentParser) -> None:
+    """``--injection-schedule T0:Q0,T1:Q1,...`` (instead of --injection-rate)."""
+    parser.add_argument(
+        "--injection-schedule",
+        dest="schedule",
+        action=_ScheduleFlag,
+        default=None,
+        metavar="T0:Q0,T1:Q1,...",
+        help="piecewise-constant injection rate: start time (s) : rate (m^3/s) pairs, the first "
+        "at 0, rate 0 a shut-in (e.g. 0:0.01,600:0); instead of --injection-rate",
+    )
+
+
+class _ScheduleFlag(argparse.Action):
+    """Store a parsed schedule; a malformed one is an InputError naming the flag."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, parse_schedule(values))
+
+
+def parse_schedule(text: str) -> list[list[float]]:
+    """``T0:Q0,T1:Q1,...`` -> [[T0, Q0], [T1, Q1], ...] (checked by InjectionSchedule)."""
+    accepted = "must be start-time:rate pairs T0:Q0,T1:Q1,... (s, m^3/s), e.g. 0:0.01,600:0"
+    rows = []
+    for part in str(text).split(","):
+        pieces = part.split(":")
+        if len(pieces) != 2:
+            raise InputError("injection_schedule", text, accepted)
+        try:
+            rows.append([float(pieces[0]), float(pieces[1])])
+        except ValueError:
+            raise InputError("injection_schedule", text, accepted) from None
+    InjectionSchedule(rows)  # the checks, naming the row
+    return rows
+
+
 def resolve_case(args: argparse.Namespace, *, require_time: bool = True) -> Case:
-    """Merge ``--case`` and the flags (flags win) into a validated case."""
+    """Merge ``--case`` and the flags (flags win) into a validated case (with the case file's
+    ``[[layers]]``)."""
     name = getattr(args, "case", None)
-    parameters, _ = case_parameters(name)
+    parameters, sections = case_parameters(name)
     flagged = {
         key: getattr(args, key) for key in CASE_PARAMETERS if getattr(args, key, None) is not None
     }
@@ -88,7 +142,9 @@ def resolve_case(args: argparse.Namespace, *, require_time: bool = True) -> Case
             parameters.pop(partner, None)
     parameters.update(flagged)
     label = name if name else "custom"
-    return build_case(parameters, name=str(label), require_time=require_time)
+    return build_case(
+        parameters, name=str(label), require_time=require_time, layers=sections.get("layers")
+    )
 
 
 _PARTNERS = {
@@ -98,6 +154,8 @@ _PARTNERS = {
     "scaled_toughness": "toughness",
     "viscosity": "scaled_viscosity",
     "scaled_viscosity": "viscosity",
+    "injection_rate": "schedule",
+    "schedule": "injection_rate",
 }
 
 
@@ -149,6 +207,7 @@ def run_spec_from_args(args: argparse.Namespace) -> ToughnessRunSpec:
         model=args.model,
         block_size=args.block_size,
         joint_stiffness=args.joint_stiffness,
+        rock_field=getattr(args, "rock_field", None),
     )
 
 

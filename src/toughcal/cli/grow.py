@@ -14,6 +14,7 @@ from toughcal._io import atomic_write_bytes, to_jsonable
 from toughcal._runtime import terminate_as_interrupt
 from toughcal.cli.common import (
     add_case_arguments,
+    add_schedule_argument,
     checkpoint_writer,
     finish_growth,
     reference_footprint_from_args,
@@ -43,6 +44,7 @@ def register(subparsers) -> None:
         "fracture by the tensile-strength rule; --fluid for the fluid-driven model.",
     )
     add_case_arguments(parser)
+    add_schedule_argument(parser)
     add_grow_arguments(parser)
     parser.add_argument(
         "--output", metavar="DIR", help="write history.npz, summary.json, figure.png"
@@ -171,6 +173,13 @@ def _add_strength_arguments(group) -> None:
         metavar="FILE.csv",
         help="per-element strengths (element_id,x,y,area,tensile_strength)",
     )
+    group.add_argument(
+        "--rock-field",
+        default=None,
+        metavar="FILE.csv",
+        help="per-element rock: element_id,x,y and any of toughness, confining_stress, leak_off "
+        "(over the case's [rock], [fluid] and [[layers]]; docs/layers.md)",
+    )
 
 
 def _add_solver_arguments(group) -> None:
@@ -236,17 +245,18 @@ def _print_table(summary) -> None:
     table.add_column("reference", justify="right")
     table.add_column("error", justify="right")
     table.add_row("time (s)", f"{summary['time']:.6g}", "", "")
+    defined = summary.get("reference_radius") is not None  # null: layered rock, changed rate
     table.add_row(
         "radius R_eq (m)",
         f"{summary['equivalent_radius']:.4f}",
-        f"{summary['reference_radius']:.4f}",
-        f"{100 * summary['radius_error']:+.2f} %",
+        f"{summary['reference_radius']:.4f}" if defined else "-",
+        f"{100 * summary['radius_error']:+.2f} %" if defined else "",
     )
     error = summary.get("net_pressure_error")
     table.add_row(
         "net pressure (Pa)",
         f"{summary['net_pressure']:.5g}",
-        f"{summary['reference_net_pressure']:.5g}",
+        f"{summary['reference_net_pressure']:.5g}" if defined else "-",
         f"{100 * error:+.2f} %" if error is not None else "",
     )
     table.add_row("circularity (16 sectors)", f"{summary['circularity']:.3f}", "1", "")
@@ -255,7 +265,7 @@ def _print_table(summary) -> None:
     table.add_row("status", summary["status"], "", "")
     console = Console()
     console.print(table)
-    rows = [row for row in summary["radius_windows"] if row["count"]]
+    rows = [row for row in summary["radius_windows"] or () if row["count"]]
     if rows:
         windows = Table(title="radius error against the K vertex by window of R/d")
         for name in ("R/d", "break levels", "mean", "band"):

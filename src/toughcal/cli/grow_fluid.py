@@ -51,6 +51,7 @@ def hydraulic_spec_from_args(args: argparse.Namespace, final_time: float) -> Hyd
         injection_point=toughness_spec.injection_point,
         final_radius=toughness_spec.final_radius,
         snapshot_times=tuple(fraction * final_time for fraction in SNAPSHOT_FRACTIONS),
+        rock_field=toughness_spec.rock_field,
     )
 
 
@@ -66,6 +67,13 @@ def _write_outputs(directory: Path, history, summary, case) -> None:
     plot_profiles(history, case, directory / "profiles.png")
 
 
+def _value(summary, key: str, form: str, scale: float = 1.0, suffix: str = "") -> str:
+    """A summary number formatted, or "-" where it is null (a reference that is not defined:
+    a layered rock or a changed rate)."""
+    value = summary.get(key)
+    return "-" if value is None else f"{scale * value:{form}}{suffix}"
+
+
 def _print_table(summary) -> None:
 
     table = Table(title="toughcal grow --fluid (against Dontsov 2016)", show_header=True)
@@ -76,26 +84,28 @@ def _print_table(summary) -> None:
         ("error", "right"),
     ):
         table.add_column(name, justify=justify)
-    table.add_row("time (s)", f"{summary['time']:.6g}", f"tau = {summary['tau']:.4g}", "")
+    table.add_row(
+        "time (s)", f"{summary['time']:.6g}", f"tau = {_value(summary, 'tau', '.4g')}", ""
+    )
     table.add_row(
         "radius R_eq (m)",
         f"{summary['equivalent_radius']:.4f}",
-        f"{summary['reference_radius']:.4f}",
-        f"{100 * summary['radius_error']:+.2f} %",
+        _value(summary, "reference_radius", ".4f"),
+        _value(summary, "radius_error", "+.2f", 100.0, " %"),
     )
     table.add_row(
         "opening at injection (mm)",
         f"{1e3 * summary['opening_at_injection']:.4f}",
-        f"{1e3 * summary['reference_opening_at_injection']:.4f}",
-        f"{100 * summary['opening_error']:+.2f} %",
+        _value(summary, "reference_opening_at_injection", ".4f", 1e3),
+        _value(summary, "opening_error", "+.2f", 100.0, " %"),
     )
     table.add_row(
         "net pressure at injection (MPa)",
         f"{summary['net_pressure_at_injection'] / 1e6:.4f}",
-        f"{summary['reference_net_pressure_at_injection'] / 1e6:.4f} (rho 0.1)",
-        f"{100 * summary['net_pressure_error']:+.2f} %",
+        _value(summary, "reference_net_pressure_at_injection", ".4f", 1e-6, " (rho 0.1)"),
+        _value(summary, "net_pressure_error", "+.2f", 100.0, " %"),
     )
-    table.add_row("K-vertex radius (m)", "", f"{summary['k_vertex_radius']:.4f}", "")
+    table.add_row("K-vertex radius (m)", "", _value(summary, "k_vertex_radius", ".4f"), "")
     table.add_row("circularity (16 sectors)", f"{summary['circularity']:.3f}", "1", "")
     table.add_row("broken elements", str(summary["broken_elements"]), "", "")
     table.add_row("element size d (m)", f"{summary['element_size']:.4g}", "", "")

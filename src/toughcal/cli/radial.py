@@ -3,6 +3,10 @@
 Prints the regime (strict and practical), tau and the Dontsov (2016) solution -- radius, opening
 at the injection point, net pressure at rho = 0.1, efficiency -- with the M and K vertices beside
 it; ``--json`` for machines, ``--times`` for a series, ``--plot FILE.png`` for a figure.
+
+With ``--injection-schedule`` (or a case's ``schedule``) the solutions hold at the first rate
+until the rate first changes: later times report null fields (only what is defined). A case with
+``[[layers]]`` has no radial reference: every solution field is null.
 """
 
 from __future__ import annotations
@@ -19,7 +23,12 @@ from rich.table import Table
 
 from toughcal._io import atomic_savefig
 from toughcal.cases import case_as_parameters, case_parameters
-from toughcal.cli.common import add_case_arguments, print_json, resolve_case
+from toughcal.cli.common import (
+    add_case_arguments,
+    add_schedule_argument,
+    print_json,
+    resolve_case,
+)
 from toughcal.materials import (
     Case,
     case_regime,
@@ -38,6 +47,15 @@ __all__ = ["register", "run", "parse_times", "radial_summary"]
 
 _SOLUTIONS = {"dontsov": "Dontsov (2016)", "m-vertex": "M vertex", "k-vertex": "K vertex"}
 _VERTEX_KEYS = {"M": "m-vertex", "K": "k-vertex"}
+#: The fields of solution_fields: null where a solution is not defined.
+_FIELDS = (
+    "radius",
+    "opening_at_injection",
+    "net_pressure_at_injection",
+    "efficiency",
+    "front_velocity",
+    "alpha",
+)
 
 
 def register(subparsers) -> None:
@@ -49,6 +67,7 @@ def register(subparsers) -> None:
         "of the Dontsov (2016) solution, with the M and K vertex solutions beside it.",
     )
     add_case_arguments(parser)
+    add_schedule_argument(parser)
     parser.add_argument(
         "--times",
         metavar="T1,T2,...",
@@ -99,16 +118,32 @@ def radial_summary(case: Case, time: float, solutions: dict[str, Any]) -> dict[s
         "regime": case_regime(case, time),
         "practical_regime": case_regime(case, time, practical=True),
     }
-    summary.update(solution_fields(solutions["dontsov"], time))
+    defined = _defined(case, time)
+
+    def fields(kind: str) -> dict[str, Any]:
+        if defined:
+            return solution_fields(solutions[kind], time)
+        return dict.fromkeys(_FIELDS)
+
+    summary["reference_defined"] = defined
+    summary.update(fields("dontsov"))
     summary["vertices"] = {
         key: {
             "tau": tau,
-            **solution_fields(solutions[kind], time),
+            **fields(kind),
             "source": solutions[kind].source,
         }
         for key, kind in _VERTEX_KEYS.items()
     }
     return summary
+
+
+def _defined(case: Case, time: float) -> bool:
+    """True where the radial solutions describe the case: a homogeneous rock, and a rate that
+    has not changed by ``time``."""
+    if case.layers is not None:
+        return False
+    return case.injection.is_constant or time < case.injection.schedule.change_time
 
 
 def _case_record(case: Case) -> dict[str, Any]:
@@ -160,7 +195,16 @@ def run(args: argparse.Namespace) -> int:
     }
     if series is not None:
         document["series"] = series
+    if not case.injection.is_constant:
+        document["rate_change_time"] = case.injection.schedule.change_time
     if plot_path is not None:
+        if not _defined(case, min(times or [case.time])):
+            raise InputError(
+                "plot",
+                str(plot_path),
+                "needs a time at which the radial solutions are defined (a homogeneous rock, "
+                "before the rate changes)",
+            )
         _plot(case, solutions, times or [case.time], plot_path)
         document["plot"] = str(plot_path)
     if args.json:
@@ -259,7 +303,7 @@ def _print_tables(document: dict[str, Any]) -> None:
 def _plot(case: Case, solutions: dict[str, Any], times: list[float], path: Path) -> None:
     """R(t) with both vertices; opening and net pressure profiles at the final time."""
 
-    final = max(times)
+    final = max(time for time in times if _defined(case, time))
     t = np.geomspace(min(min(times), final * 1e-4), final, 200)
     rho = np.linspace(0.0, 1.0, 201)
     rho_pressure = np.linspace(0.02, 0.98, 97)
@@ -279,6 +323,7 @@ def _plot(case: Case, solutions: dict[str, Any], times: list[float], path: Path)
             styles[kind],
             label=label,
         )
+    times = [time for time in times if time <= final]
     if len(times) > 1:
         radius_axis.plot(times, solutions["dontsov"].radius(np.array(times)), "ko", ms=4)
     radius_axis.set(xlabel="time t (s)", ylabel="radius R (m)", title=f"case {case.name}")

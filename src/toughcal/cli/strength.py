@@ -83,6 +83,13 @@ def register(subparsers) -> None:
         help="with --mesh FILE: write the per-element strengths (CSV, VTU, script)",
     )
     parser.add_argument(
+        "--rock-field",
+        default=None,
+        metavar="FILE.csv",
+        help="with --mesh FILE: per-element rock (element_id,x,y and any of toughness, "
+        "confining_stress, leak_off); a --case file's [[layers]] count too (docs/layers.md)",
+    )
+    parser.add_argument(
         "--relation",
         default=None,
         metavar="FILE.json",
@@ -242,6 +249,12 @@ def run(args: argparse.Namespace) -> int:
         or Path(args.mesh).is_file()
     ):
         return _run_mesh(args)
+    if getattr(args, "rock_field", None) is not None:
+        raise InputError(
+            "rock_field",
+            args.rock_field,
+            "needs --mesh FILE (per-element strengths for that mesh)",
+        )
     document = scalar_strength(args)
     if args.json:
         print_json(document)
@@ -268,6 +281,7 @@ def _run_mesh(args: argparse.Namespace) -> int:
     rock = types.SimpleNamespace(
         toughness=toughness, confining_stress=confining, pore_pressure=pore
     )
+    layers = resolve_case(args).layers if getattr(args, "case", None) else None
     rule = args.strength or "corrected"
     # The injection point is parsed against the mesh (X,Y in its plane, or X,Y,Z in 3-D).
     summary = write_mesh_strengths(
@@ -278,6 +292,8 @@ def _run_mesh(args: argparse.Namespace) -> int:
         rule,
         args.ahead_pressure,
         load_relation(args.relation),
+        layers=layers,
+        rock_field=getattr(args, "rock_field", None),
     )
     paths = summary["outputs"]
     if args.json:

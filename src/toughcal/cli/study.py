@@ -9,11 +9,11 @@ import sys
 import time as clock
 from pathlib import Path
 
+from toughcal.cli.common import check_workers
 from toughcal.study.display import format_duration, make_display
 from toughcal.study.plan import StudyPlan
 from toughcal.study.run import copy_gallery, run_study
 from toughcal.study.scheduler import StudyInterrupted
-from toughcal.validation import InputError
 
 __all__ = ["register"]
 
@@ -63,8 +63,7 @@ def _command(args: argparse.Namespace) -> str:
 
 def run(args: argparse.Namespace) -> int:
 
-    if args.workers < 0:
-        raise InputError("workers", args.workers, "must be >= 0 (0: in this process)")
+    check_workers(args.workers)
     plan = StudyPlan.quick() if args.quick else StudyPlan.full()
     output = Path(args.output)
     display = make_display(not args.quiet, title=f"toughcal study ({plan.name})")

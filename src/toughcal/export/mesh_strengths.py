@@ -9,18 +9,26 @@ write_strength_outputs`), all or nothing.
 The injection point is ``X,Y`` in the mesh's own plane coordinates (for a mesh made in 2-D, its
 x and y; for a mesh imported in 3-D, the local frame of the fitted plane), or ``X,Y,Z`` in
 global coordinates for a mesh in 3-D (the point must lie on the plane, within 1e-3 d).
+
+A layered rock (``layers``, the case's ``[[layers]]`` in global z for a mesh in 3-D, or a
+``rock_field`` CSV) gives each element its own toughness and, in the pore convention, its own
+confining stress (:func:`toughcal.strength.rules.rock_strength`; ``corrected`` then without the
+centring term c(r), docs/layers.md).
 """
 
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
 from toughcal.export.outputs import output_paths, write_strength_outputs
 from toughcal.mesh.files import read_fracture_mesh
 from toughcal.strength.correction import containing_cell, distance_from_injection, geometric_factor
-from toughcal.strength.rules import strength_field
+from toughcal.strength.relation import mesh_family
+from toughcal.strength.rock import rock_field as evaluate_rock_field
+from toughcal.strength.rules import rock_strength, strength_field
 from toughcal.validation import InputError
 
 __all__ = ["write_mesh_strengths", "parse_injection_point", "mesh_strength_document"]
@@ -58,13 +66,33 @@ def parse_injection_point(text, mesh) -> tuple[float, float]:
     return float(local[0]), float(local[1])
 
 
-def mesh_strength_document(mesh, ids, point, rock, rule, ahead_pressure, relation):
-    """(strength, geometric factor, distance, summary) for a mesh and an injection point."""
+def mesh_strength_document(mesh, ids, point, rock, rule, ahead_pressure, relation, field=None):
+    """(strength, geometric factor, distance, summary) for a mesh and an injection point;
+    ``field``: a per-element rock (:class:`~toughcal.materials.RockField`) or None."""
     cell = containing_cell(mesh, point)
-    strength = strength_field(
-        mesh, rock, point, ahead_pressure, corrected=rule == "corrected", relation=relation
+    layered = field is not None and not (
+        field.is_uniform("toughness") and field.is_uniform("confining_stress")
     )
-    factor = geometric_factor(mesh, point) if rule == "corrected" else np.ones(mesh.n_cells)
+    if field is not None and not layered:
+        rock = SimpleNamespace(
+            toughness=float(field.toughness[0]),
+            confining_stress=float(field.confining_stress[0]),
+            pore_pressure=field.pore_pressure,
+        )
+    if layered:
+        strength = rock_strength(
+            mesh, field, point, ahead_pressure, rule, relation=relation, family=mesh_family(mesh)
+        )
+        factor = (
+            geometric_factor(mesh, point, centring=False)
+            if rule == "corrected"
+            else np.ones(mesh.n_cells)
+        )
+    else:
+        strength = strength_field(
+            mesh, rock, point, ahead_pressure, corrected=rule == "corrected", relation=relation
+        )
+        factor = geometric_factor(mesh, point) if rule == "corrected" else np.ones(mesh.n_cells)
     distance = distance_from_injection(mesh, point)
     summary = {
         "elements": mesh.n_cells,
@@ -81,27 +109,49 @@ def mesh_strength_document(mesh, ids, point, rock, rule, ahead_pressure, relatio
         "geometric_factor_max": float(np.max(factor)),
         "plane_in_3d": mesh.transform is not None,
     }
+    if layered:
+        summary.update(
+            layered=True,
+            toughness_min=float(np.min(field.toughness)),
+            toughness_max=float(np.max(field.toughness)),
+            confining_stress_min=float(np.min(field.confining_stress)),
+            confining_stress_max=float(np.max(field.confining_stress)),
+        )
     return strength, factor, distance, summary
 
 
 def write_mesh_strengths(
-    mesh_path, output, injection_point, rock, rule: str, ahead_pressure: str, relation
+    mesh_path,
+    output,
+    injection_point,
+    rock,
+    rule: str,
+    ahead_pressure: str,
+    relation,
+    *,
+    layers=None,
+    rock_field=None,
 ) -> dict:
     """Read a user's mesh, compute its per-element strengths and write the CSV, the VTU and the
     3DEC script (all or nothing); return the summary (with ``outputs``: the paths written).
 
     ``injection_point`` is the text ``X,Y`` or ``X,Y,Z`` (parsed against the mesh);
     ``rock`` has ``toughness``, ``confining_stress`` and ``pore_pressure`` (Pa); ``rule`` is
-    ``corrected`` or ``calibrated``. A negative strength (pore convention) is refused before
-    anything is written.
+    ``corrected`` or ``calibrated``. ``layers`` (a :class:`~toughcal.materials.RockLayers`)
+    and ``rock_field`` (a CSV path) make the rock per element (module docstring). A negative
+    strength (pore convention) is refused before anything is written.
     """
     if not output:
         raise InputError("output", None, "is required with --mesh FILE: give --output FILE.csv")
     paths = output_paths(output)
     mesh, ids = read_fracture_mesh(mesh_path)
     point = parse_injection_point(injection_point, mesh)
+    field = None
+    if layers is not None or rock_field is not None:
+        case = SimpleNamespace(rock=rock, fluid=SimpleNamespace(leak_off=0.0), layers=layers)
+        field = evaluate_rock_field(mesh, case, path=rock_field)
     strength, factor, distance, summary = mesh_strength_document(
-        mesh, ids, point, rock, rule, ahead_pressure, relation
+        mesh, ids, point, rock, rule, ahead_pressure, relation, field
     )
     if summary["tensile_strength_min"] < 0:
         raise InputError(

@@ -260,6 +260,22 @@ class GridResponse:
             tractions = tractions + self._local_tractions[cells]
         return -tractions
 
+    def load_openings(self, load: np.ndarray) -> np.ndarray:
+        """Openings under the tractions ``load`` on the broken cells (a varying sigma0)."""
+        solution = self.solver.solve(
+            self.broken_order,
+            np.asarray(load, dtype=float),
+            tolerance=self.tolerance,
+            margin=self.settings.margin,
+        )
+        return solution.openings
+
+    def load_stress(self, openings: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """Tensile stress at ``cells`` induced by ``openings`` of the broken cells."""
+        full = np.zeros(self.n_cells)
+        full[self.broken_order] = openings
+        return -self.operator.matvec(full)[np.asarray(cells, dtype=np.int64)]
+
     def refine(self, force: bool = False) -> bool:
         """Replace local updates by a global solve; True if it did (the answer changed).
 

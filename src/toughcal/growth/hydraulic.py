@@ -93,7 +93,7 @@ from toughcal.growth.hydraulic_settings import (
 )
 from toughcal.growth.hydraulic_solver import BrokenSet, NewtonSolver, StepFailure
 from toughcal.growth.toughness import boundary_cells, check_strength_field
-from toughcal.validation import InputError, SolverError
+from toughcal.validation import InputError, SolverError, check_float_array
 
 __all__ = [
     "grow_hydraulic",
@@ -193,6 +193,8 @@ def grow_hydraulic(
     progress: Callable[[float, dict[str, float]], None] | None = None,
     checkpoint: Callable[[HydraulicHistory], None] | None = None,
     checkpoint_interval: float = 20.0,
+    confining_stress: np.ndarray | None = None,
+    leak_off: np.ndarray | None = None,
 ) -> HydraulicHistory:
     """Grow a fluid-driven fracture by the tensile-strength rule; return its history.
 
@@ -204,16 +206,54 @@ def grow_hydraulic(
     wall time. A KeyboardInterrupt ends the run cleanly at the last accepted step: the history
     so far is returned with status ``interrupted``.
 
+    A rock that varies over the plane: ``confining_stress`` (Pa) and ``leak_off`` (C_L, m/s^1/2)
+    per cell (n_cells,). The net loading of broken cell i is then ``p_i - sigma0_i = (C w)_i``
+    (the history's net pressures are per cell), the flux is driven by the fluid pressure
+    ``C w + sigma0_i``, the effective stress of a front cell uses its own sigma0_j and each cell
+    leaks off with its own C_L (docs/layers.md).
+
     BLAS runs on one thread (as in the toughness driver): reproducible bit for bit, and the
     machine's other cores stay free for other runs.
     """
     with single_threaded():
-        run = _Run(mesh, operator, tensile_strength, settings, initial, metadata)
+        run = _Run(
+            mesh,
+            operator,
+            tensile_strength,
+            settings,
+            initial,
+            metadata,
+            confining_stress,
+            leak_off,
+        )
         return run.run(progress, checkpoint, checkpoint_interval)
 
 
+def _rock_arrays(mesh, settings, confining_stress, leak_off):
+    """(sigma0_i - sigma0, C'_i) per cell of a varying rock, each None where it is uniform at
+    the settings' value."""
+    offset = coefficients = None
+    if confining_stress is not None:
+        field = check_float_array("confining_stress", confining_stress, (mesh.n_cells,))
+        if np.any(field < 0.0):
+            raise InputError("confining_stress", float(field.min()), "must be >= 0 Pa everywhere")
+        offset = field - settings.confining_stress
+        if not np.any(offset):
+            offset = None
+    if leak_off is not None:
+        field = check_float_array("leak_off", leak_off, (mesh.n_cells,))
+        if np.any(field < 0.0):
+            raise InputError("leak_off", float(field.min()), "must be >= 0 m/s^1/2 everywhere")
+        coefficients = 2.0 * field
+        if np.all(coefficients == settings.scaled_leak_off):
+            coefficients = None
+    return offset, coefficients
+
+
 class _Run:
-    def __init__(self, mesh, operator, strength, settings, initial, metadata):
+    def __init__(
+        self, mesh, operator, strength, settings, initial, metadata, confining_stress, leak_off
+    ):
         n_cells = mesh.n_cells
         strength = check_strength_field(strength, n_cells)
         if getattr(operator, "mesh", None) is not mesh:
@@ -239,7 +279,16 @@ class _Run:
                 settings.final_time,
                 f"must be later than the initial time {initial.time:.6g} s",
             )
-        self.broken = BrokenSet(mesh, operator, face_transmissibility(mesh))
+        self.stress_offset, leak_coefficients = _rock_arrays(
+            mesh, settings, confining_stress, leak_off
+        )
+        self.broken = BrokenSet(
+            mesh,
+            operator,
+            face_transmissibility(mesh),
+            stress_offset=self.stress_offset,
+            leak_off=leak_coefficients,
+        )
         self.broken.add(initial.cells)
         self.source = int(self.broken.local[self.source_cell])
         self.solver = NewtonSolver(self.broken, settings, self.source)
@@ -259,7 +308,7 @@ class _Run:
             0.0,
             0.0,
             (
-                settings.injection_rate * time,
+                self._injected(time),
                 time,
                 float(net_pressure[self.source]),
                 self.broken.size,
@@ -270,6 +319,21 @@ class _Run:
             time, openings, net_pressure, float(initial.leaked_volume), self.broken.size, 1, 0, 0
         )
         self._commit_step(self.state, 0.0, 0, 0)
+
+    def _next_rate_change(self, time: float) -> float | None:
+        """The schedule's next rate change after ``time`` (None: none, or a constant rate)."""
+        schedule = self.settings.injection_schedule
+        if schedule is None:
+            return None
+        later = [start for start in schedule.times if start > time * (1.0 + 1e-12)]
+        return later[0] if later else None
+
+    def _injected(self, time: float) -> float:
+        """The injected volume at ``time``: Q0 t, or V(t) of the schedule."""
+        schedule = self.settings.injection_schedule
+        if schedule is None:
+            return self.settings.injection_rate * time
+        return float(schedule.volume(time))
 
     # ---------------------------------------------------------------- front and criterion
     def _update_front(self) -> None:
@@ -293,18 +357,27 @@ class _Run:
         strength may be negative), so that ``break_tolerance`` is relative to that.
         """
         position, neighbour = self.front_pairs
+        intercept = self.intercept
+        if self.stress_offset is not None:
+            # The fluid pressure (less sigma0) of the neighbours, less the cell's own offset.
+            net_pressure = self.broken.flow_pressure(net_pressure)
+            own = self.stress_offset[self.front]
+            intercept = intercept - own
         ahead = (
             np.bincount(
                 position, self.broken.areas[neighbour] * net_pressure[neighbour], self.front.size
             )
             / self.front_weights
         )
+        if self.stress_offset is not None:
+            ahead = ahead - own
         if self.settings.ahead_pressure == "fracture":
             effective = ahead - front_traction
+            intercept = self.intercept
         else:
-            effective = self.intercept - front_traction
+            effective = intercept - front_traction
         strength = self.strength[self.front]
-        scale = np.abs(strength - self.intercept)
+        scale = np.abs(strength - intercept)
         scale = np.where(scale > 0.0, scale, np.maximum(np.abs(effective), 1.0))
         return (effective - strength) / scale, ahead, effective
 
@@ -323,7 +396,7 @@ class _Run:
             float(equivalent_radius(float(b.areas[:count].sum()))),
             float(state.openings[source]),
             float(state.net_pressure[source]),
-            self.settings.injection_rate * state.time,
+            self._injected(state.time),
             float(b.areas[:count] @ state.openings),
             state.leaked,
             int(newton),
@@ -386,6 +459,9 @@ class _Run:
                 step = min(dt, final_time - time)
                 if snapshots:
                     step = min(step, snapshots[0] - time)
+                change = self._next_rate_change(time)
+                if change is not None:
+                    step = min(step, change - time)  # land on it: the rate is a step there
                 predicted = _predicted_crossing(
                     excess,
                     excess_history[1][self.front],
@@ -403,6 +479,8 @@ class _Run:
                     new_time = final_time
                 if snapshots and abs(new_time - snapshots[0]) <= 1e-12 * snapshots[0]:
                     new_time = snapshots[0]
+                if change is not None and abs(new_time - change) <= 1e-12 * change:
+                    new_time = change
                 new_state = _replace(
                     state,
                     time=new_time,
@@ -548,7 +626,7 @@ class _Run:
         sum of its face conductivities, pbar_j their weighted neighbour pressure, p_j its
         current net pressure, C_jj its self-influence)."""
         b = self.broken
-        openings, pressure = state.openings, state.net_pressure
+        openings, pressure = state.openings, b.flow_pressure(state.net_pressure)
         a, c = b.face_a, b.face_b
         face_opening = 0.5 * (openings[a] + openings[c])
         conductivity = b.face_factor * face_opening**3 / self.settings.scaled_viscosity
@@ -592,7 +670,7 @@ class _Run:
                 ahead[breaking],
                 effective[breaking],
                 (
-                    settings.injection_rate * state.time,
+                    self._injected(state.time),
                     state.time,
                     float(net_pressure[self.source]),
                     b.size,
@@ -641,7 +719,7 @@ class _Run:
             event_broken_count=_column(events, 3, np.int64),
             event_cascade=_column(events, 4, bool),
             final_time=float(state.time),
-            final_volume=float(self.settings.injection_rate * state.time),
+            final_volume=float(self._injected(state.time)),
             final_net_pressure=float(state.net_pressure[self.source]),
             status=status,
             snapshot_times=np.asarray([row[0] for row in snapshots], dtype=float),

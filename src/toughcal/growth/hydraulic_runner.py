@@ -22,6 +22,17 @@ from toughcal.growth.footprint import footprint_summary
 from toughcal.growth.history import HydraulicHistory
 from toughcal.growth.hydraulic import grow_hydraulic
 from toughcal.growth.hydraulic_settings import HydraulicGrowthSettings, HydraulicInitialState
+from toughcal.growth.layered import (
+    case_at_injection,
+    check_schedule_start,
+    injection_schedule,
+    layered_metadata,
+    reference_stress,
+    references_defined,
+    run_rock_field,
+    run_strength,
+    sizing_time,
+)
 from toughcal.growth.runner import StrengthSpec, run_metadata
 from toughcal.growth.toughness import AHEAD_PRESSURE_CONVENTIONS, initial_broken_disc
 from toughcal.materials import (
@@ -33,7 +44,6 @@ from toughcal.materials import (
 )
 from toughcal.mesh.factory import MeshSpec, build_mesh
 from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
-from toughcal.strength.rules import STRENGTH_RULES
 from toughcal.validation import InputError, check_positive
 
 __all__ = [
@@ -72,8 +82,12 @@ class HydraulicRunSpec:
     snapshot_times: tuple[float, ...] = ()
     initial_radius_elements: float = 3.0
     numerics: tuple[tuple[str, float], ...] = ()
+    #: A per-element rock CSV (element_id,x,y and any of toughness, confining_stress, leak_off).
+    rock_field: str | None = None
 
     def __post_init__(self) -> None:
+        if self.rock_field is not None and not isinstance(self.rock_field, str):
+            raise InputError("rock_field", self.rock_field, "must be a file path (text) or None")
         if self.ahead_pressure not in AHEAD_PRESSURE_CONVENTIONS:
             raise InputError("ahead_pressure", self.ahead_pressure, "must be 'fracture' or 'pore'")
         if self.final_radius is not None:
@@ -92,7 +106,7 @@ class HydraulicRunSpec:
 
 
 def _stop_radius(case: Case, spec: HydraulicRunSpec, reference) -> float:
-    radius = float(reference.radius(case.time))
+    radius = float(reference.radius(sizing_time(case)))
     return min(radius, spec.final_radius) if spec.final_radius else radius
 
 
@@ -223,13 +237,23 @@ def reference_initial_state(
     )
 
 
-def prepare_hydraulic_run(case: Case, spec: HydraulicRunSpec):
-    """Build (mesh, operator, strength, settings, initial, spec) for a run."""
+def prepare_hydraulic_run(case: Case, spec: HydraulicRunSpec, rock=None):
+    """Build (mesh, operator, strength, settings, initial, spec) for a run; ``rock``: Python
+    values of a per-element rock (``toughcal.growth.layered.run_rock_field``)."""
+    return _prepare(case, spec, rock)[:6]
+
+
+def _prepare(case: Case, spec: HydraulicRunSpec, rock=None):
+    """prepare_hydraulic_run and the run's per-element rock (None: homogeneous)."""
     reference = DontsovSolution(case)
     spec = resolve_hydraulic_spec(case, spec, reference)
     mesh = build_mesh(spec.mesh, spec.injection_point)
     operator = make_operator(mesh, plane_strain_modulus(case.rock))
-    strength = STRENGTH_RULES[spec.strength.rule](mesh, case, spec.strength, spec)
+    rock = run_rock_field(mesh, case, spec, rock)
+    strength = run_strength(mesh, case, spec, rock)
+    local = case_at_injection(case, mesh, rock, spec.injection_point)
+    if local is not case:
+        reference = DontsovSolution(local)  # the start: the rock of the injection point
     initial = reference_initial_state(
         mesh,
         reference,
@@ -237,20 +261,24 @@ def prepare_hydraulic_run(case: Case, spec: HydraulicRunSpec):
         spec.injection_point,
         spec.initial_radius_elements * mesh.element_size,
     )
+    check_schedule_start(case, initial.time)
     settings = HydraulicGrowthSettings(
         injection_rate=case.injection.injection_rate,
         scaled_viscosity=scaled_viscosity(case.fluid),
-        scaled_leak_off=scaled_leak_off(case.fluid),
+        scaled_leak_off=scaled_leak_off(local.fluid),
         final_time=case.time,
         final_radius=spec.final_radius,
         ahead_pressure=spec.ahead_pressure,
-        confining_stress=case.rock.confining_stress,
+        confining_stress=reference_stress(
+            mesh, rock, spec.injection_point, case.rock.confining_stress
+        ),
         pore_pressure=case.rock.pore_pressure,
         injection_point=spec.injection_point,
         snapshot_times=tuple(t for t in spec.snapshot_times if initial.time < t < case.time),
+        injection_schedule=injection_schedule(case),
         **dict(spec.numerics),
     )
-    return mesh, operator, strength, settings, initial, spec
+    return mesh, operator, strength, settings, initial, spec, rock
 
 
 def run_hydraulic(
@@ -259,10 +287,13 @@ def run_hydraulic(
     progress: Callable[[float, dict[str, float]], None] | None = None,
     checkpoint: Callable[[HydraulicHistory], None] | None = None,
     checkpoint_interval: float = 20.0,
+    rock=None,
 ) -> HydraulicHistory:
     """Run the fluid-driven tensile-strength model; the history carries its inputs.
-    ``checkpoint(history)`` receives the partial history every ``checkpoint_interval`` s."""
-    mesh, operator, strength, settings, initial, spec = prepare_hydraulic_run(case, spec)
+    ``checkpoint(history)`` receives the partial history every ``checkpoint_interval`` s.
+    ``rock``: Python values of a per-element rock (``toughcal.growth.layered.run_rock_field``).
+    """
+    mesh, operator, strength, settings, initial, spec, rock = _prepare(case, spec, rock)
     metadata = run_metadata("hydraulic", case, spec, mesh) | {
         "scaled_viscosity": scaled_viscosity(case.fluid),
         "tau": dimensionless_time(case),
@@ -270,6 +301,7 @@ def run_hydraulic(
         "initial_opening_scale": initial.opening_scale,
         "operator": type(operator).__name__,
     }
+    metadata |= layered_metadata(rock, spec, settings.confining_stress)
     return grow_hydraulic(
         mesh,
         operator,
@@ -280,6 +312,8 @@ def run_hydraulic(
         progress=progress,
         checkpoint=checkpoint,
         checkpoint_interval=checkpoint_interval,
+        confining_stress=None if rock is None else rock.confining_stress,
+        leak_off=None if rock is None else rock.leak_off,
     )
 
 
@@ -289,6 +323,28 @@ def hydraulic_summary(history: HydraulicHistory, case: Case) -> dict[str, Any]:
     summary = history.summary()
     summary.update(footprint_summary(history))
     time = history.final_time
+    if not references_defined(history, case):
+        # A layered rock or a changed rate: the radial references no longer describe the run.
+        summary.update(
+            {
+                key: None
+                for key in (
+                    "reference",
+                    "reference_radius",
+                    "k_vertex_radius",
+                    "m_vertex_radius",
+                    "radius_error",
+                    "reference_opening_at_injection",
+                    "opening_error",
+                    "reference_net_pressure_at_injection",
+                    "reference_net_pressure",
+                    "net_pressure_error",
+                    "tau",
+                    "radius_windows",
+                )
+            }
+        )
+        return summary
     radius = summary["equivalent_radius"]
     reference_radius = float(reference.radius(time))
     reference_opening = float(reference.opening_at_injection(time))

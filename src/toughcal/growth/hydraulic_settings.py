@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from toughcal.growth.toughness import check_loading_and_stop
+from toughcal.materials import InjectionSchedule
 from toughcal.validation import InputError, check_nonnegative, check_positive
 
 #: Relative mass-balance tolerance checked after every step (injected = stored + leaked).
@@ -32,7 +33,8 @@ class HydraulicGrowthSettings:
     newton_tolerance (estimated remaining error of the openings, relative to the largest);
     max_newton_iterations; initial_time_step (default 1e-4 of the initial time);
     max_step_growth (factor per step); max_opening_change (relative change of the openings per
-    step); max_steps as a guard.
+    step); max_steps as a guard. injection_schedule (optional): a varying rate q(t) (the source
+    gets V(t + dt) - V(t) over a step; ``injection_rate`` is its first positive rate).
     """
 
     injection_rate: float
@@ -54,6 +56,7 @@ class HydraulicGrowthSettings:
     max_step_growth: float = 2.0
     max_opening_change: float = 0.2
     max_steps: int = 2_000_000
+    injection_schedule: InjectionSchedule | None = None
 
     def __post_init__(self) -> None:
         check_loading_and_stop(self)
@@ -87,9 +90,9 @@ class HydraulicInitialState:
 
     cells (k,) broken cell indices; openings (k,) their openings (m, >= 0); time (s, > 0);
     exposure_times (k,) the times the cells were first wetted (s, <= time; leak-off only);
-    leaked_volume (m^3) lost before ``time``. The injected volume at ``time`` is Q0 time, so
-    the state must store ``Q0 time - leaked_volume``; ``opening_scale`` records how much the
-    builder had to rescale the openings for that (1: none).
+    leaked_volume (m^3) lost before ``time``. The injected volume at ``time`` is Q0 time (V(time)
+    for a schedule), so the state must store ``Q0 time - leaked_volume``; ``opening_scale``
+    records how much the builder had to rescale the openings for that (1: none).
     """
 
     cells: np.ndarray

@@ -113,11 +113,28 @@ class GridConvolution:
 
 
 class BrokenSet:
-    """The broken cells in break order, their internal faces and C[B, B] (grown by blocks)."""
+    """The broken cells in break order, their internal faces and C[B, B] (grown by blocks).
 
-    def __init__(self, mesh, operator, transmissibility: np.ndarray):
+    A rock that varies over the plane adds, in break order, ``offset`` (sigma0_i - sigma0: the
+    fluid pressure less sigma0 is ``C w + offset``, which drives the flux) and ``leak_off`` (the
+    cells' own C' = 2 C_L); both None for a homogeneous rock.
+    """
+
+    def __init__(
+        self,
+        mesh,
+        operator,
+        transmissibility: np.ndarray,
+        *,
+        stress_offset: np.ndarray | None = None,
+        leak_off: np.ndarray | None = None,
+    ):
         self.mesh = mesh
         self.operator = operator
+        self._stress_offset = stress_offset
+        self._leak_off = leak_off
+        self.offset = None if stress_offset is None else np.zeros(0)
+        self.leak_off = None if leak_off is None else np.zeros(0)
         self.n_cells = mesh.n_cells
         self.local = np.full(mesh.n_cells, -1, dtype=np.int64)
         self.order = np.zeros(0, dtype=np.int64)
@@ -186,6 +203,10 @@ class BrokenSet:
         self.local[cells] = np.arange(n, n + k)
         self.order = new_order
         self.areas = np.concatenate((self.areas, self.mesh.areas[cells]))
+        if self.offset is not None:
+            self.offset = np.concatenate((self.offset, self._stress_offset[cells]))
+        if self.leak_off is not None:
+            self.leak_off = np.concatenate((self.leak_off, self._leak_off[cells]))
         owner, other, face = self.incident(cells)
         # A face joins when both its cells are broken; count faces between two new cells once.
         keep = (self.local[other] >= 0) & ((self.local[other] < n) | (other > owner))
@@ -202,6 +223,11 @@ class BrokenSet:
             if not self.convolution._covers(self.front):
                 self.convolution._rebox(np.concatenate((self.order, self.front)))
             self._front_positions = self.convolution.position(self.front)
+
+    def flow_pressure(self, pressure: np.ndarray) -> np.ndarray:
+        """The pressure whose differences drive the flux: the net pressure C w, plus the
+        stress offset of a varying sigma0 (the fluid pressure less sigma0)."""
+        return pressure if self.offset is None else pressure + self.offset
 
     def tractions(self, openings: np.ndarray, front: bool = False):
         """C[B, B] w, and C[F, B] w for the front cells F (``front=True``; else None)."""
@@ -339,6 +365,7 @@ class NewtonSolver:
         b = self.broken
         face_opening = 0.5 * (openings[b.face_a] + openings[b.face_b])
         conductivity = b.face_factor * np.maximum(face_opening, 0.0) ** 3 / self.viscosity
+        pressure = b.flow_pressure(pressure)
         flux = conductivity * (pressure[b.face_a] - pressure[b.face_b])  # a -> b
         outflow = np.bincount(b.face_a, flux, b.size) - np.bincount(b.face_b, flux, b.size)
         residual = b.areas * (openings - old) + dt * outflow + leak
@@ -380,6 +407,7 @@ class NewtonSolver:
             (np.bincount(position, values, size), indices, indptr), shape=(n, n)
         )
         # outflow_a = k (p_a - p_c): d/dw_a = d/dw_c = dk (p_a - p_c); outflow_c = -outflow_a.
+        pressure = b.flow_pressure(pressure)
         difference = derivative * (pressure[a] - pressure[c])
         values = np.concatenate((difference, -difference, difference, -difference))
         sensitivity = scipy.sparse.csr_matrix(
@@ -557,8 +585,18 @@ class NewtonSolver:
         settings = self.settings
         b = self.broken
         self.counters["attempts"] += 1
-        source_volume = settings.injection_rate * dt
-        if settings.scaled_leak_off > 0.0:
+        schedule = settings.injection_schedule
+        if schedule is None:
+            source_volume = settings.injection_rate * dt
+        else:
+            source_volume = float(schedule.volume(time + dt)) - float(schedule.volume(time))
+        leaking = settings.scaled_leak_off > 0.0 or (
+            b.leak_off is not None and bool(np.any(b.leak_off > 0.0))
+        )
+        if b.leak_off is not None:
+            elapsed = np.maximum(time - exposure, 0.0)
+            carter = 2.0 * b.leak_off * b.areas * (np.sqrt(elapsed + dt) - np.sqrt(elapsed))
+        elif settings.scaled_leak_off > 0.0:
             elapsed = np.maximum(time - exposure, 0.0)
             carter = (
                 2.0
@@ -577,7 +615,7 @@ class NewtonSolver:
             )
             iterations += newton
             linear += gmres
-            if settings.scaled_leak_off == 0.0:
+            if not leaking:
                 break
             remainder = self._remainder(openings, pressure, old, dt, source_volume)
             wake = dry & (remainder > carter)

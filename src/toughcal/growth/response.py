@@ -65,6 +65,11 @@ class ElasticResponse(Protocol):
     the order in which they were added (``broken_order``); ``unit_stress(cells)`` returns the
     tensile normal stress (Pa per Pa of net pressure, tension positive) induced at the given
     intact cells by those openings.
+
+    A rock whose confining stress varies over the plane needs two more methods (optional:
+    :class:`DirectResponse`, :class:`IterativeResponse` and the grid response have them):
+    ``load_openings(load)``, the openings under per-cell tractions ``load`` on the broken
+    cells, and ``load_stress(openings, cells)``, the stress those openings induce at ``cells``.
     """
 
     broken_order: np.ndarray
@@ -177,6 +182,18 @@ class DirectResponse:
         n = self._order.size
         return -(self._rows[self._slot[cells], :n] @ openings)
 
+    def load_openings(self, load: np.ndarray) -> np.ndarray:
+        """Openings of the broken cells (``broken_order``) under the tractions ``load`` (Pa, one
+        per broken cell): C[B, B] w = load (a non-uniform net loading, e.g. a varying sigma0)."""
+        return self._factor.solve(np.asarray(load, dtype=float))
+
+    def load_stress(self, openings: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """Tensile stress (Pa) at intact ``cells`` induced by ``openings`` of the broken cells."""
+        cells = np.asarray(cells, dtype=np.int64)
+        self._track(cells)
+        n = self._order.size
+        return -(self._rows[self._slot[cells], :n] @ np.asarray(openings, dtype=float))
+
 
 class IterativeResponse:
     """Unit-pressure response by warm-started iterative solves of the operator (large grids).
@@ -227,6 +244,18 @@ class IterativeResponse:
             full[self._order] = self.unit_openings()
             self._stress = -self.operator.matvec(full)
         return self._stress[np.asarray(cells, dtype=np.int64)]
+
+    def load_openings(self, load: np.ndarray) -> np.ndarray:
+        """Openings under the tractions ``load`` on the broken cells (see DirectResponse)."""
+        return self.operator.solve(
+            self._order, np.asarray(load, dtype=float), tolerance=self.tolerance
+        )
+
+    def load_stress(self, openings: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """Tensile stress at ``cells`` induced by ``openings`` of the broken cells."""
+        full = np.zeros(self.n_cells)
+        full[self._order] = openings
+        return -self.operator.matvec(full)[np.asarray(cells, dtype=np.int64)]
 
 
 # -- registry ----------------------------------------------------------------------------------

@@ -20,6 +20,15 @@ from toughcal.growth.block_response import build_block_response
 from toughcal.growth.footprint import footprint_summary
 from toughcal.growth.grid_response import BATCHED_LEVEL_BUDGET, BATCHED_SOLVE_TOLERANCE
 from toughcal.growth.history import GrowthHistory
+from toughcal.growth.layered import (
+    injection_schedule,
+    layered_metadata,
+    reference_stress,
+    references_defined,
+    run_rock_field,
+    run_strength,
+    sizing_time,
+)
 from toughcal.growth.response import (
     AUTO_RESPONSE,
     RESPONSES,
@@ -113,8 +122,12 @@ class ToughnessRunSpec:
     model: str = "ddm"
     block_size: float | None = None
     joint_stiffness: float | None = None
+    #: A per-element rock CSV (element_id,x,y and any of toughness, confining_stress, leak_off).
+    rock_field: str | None = None
 
     def __post_init__(self) -> None:
+        if self.rock_field is not None and not isinstance(self.rock_field, str):
+            raise InputError("rock_field", self.rock_field, "must be a file path (text) or None")
         if self.model not in MODELS:
             raise InputError("model", self.model, f"must be one of {', '.join(MODELS)}")
         if self.block_size is not None:
@@ -140,10 +153,18 @@ class ToughnessRunSpec:
 
 def resolve_run_spec(case: Case, spec: ToughnessRunSpec) -> ToughnessRunSpec:
     """Fill the defaults that depend on the case: the element size (R_stop/20) and the domain
-    (2.5 R_stop), with R_stop the K-vertex radius at the final time or the final radius."""
-    reference = float(KVertex(case).radius(case.time))
+    (2.5 R_stop), with R_stop the K-vertex radius at the final time or the final radius (for a
+    schedule, at the time a constant rate injects the final volume: ``sizing_time``)."""
+    reference = float(KVertex(case).radius(sizing_time(case)))
     stop = min(reference, spec.final_radius) if spec.final_radius else reference
     mesh = spec.mesh
+    if mesh.element_size is not None and not mesh.is_file and stop < 3.0 * mesh.element_size:
+        raise InputError(
+            "element_size",
+            mesh.element_size,
+            f"must be at most a third of the final reference radius {stop:.4g} m (R/d >= 3: a "
+            "coarser fracture is a few cells, not a fracture)",
+        )
     if not mesh.is_file:
         size = mesh.element_size if mesh.element_size is not None else stop / 20.0
         domain = mesh.domain_size if mesh.domain_size is not None else 2.5 * stop
@@ -151,11 +172,18 @@ def resolve_run_spec(case: Case, spec: ToughnessRunSpec) -> ToughnessRunSpec:
     return replace(spec, mesh=mesh)
 
 
-def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
-    """Build (mesh, response, strength, settings) for a run."""
+def prepare_toughness_run(case: Case, spec: ToughnessRunSpec, rock=None):
+    """Build (mesh, response, strength, settings, spec) for a run; ``rock``: Python values of a
+    per-element rock (``toughcal.growth.layered.run_rock_field``)."""
+    return _prepare(case, spec, rock)[:5]
+
+
+def _prepare(case: Case, spec: ToughnessRunSpec, rock=None):
+    """prepare_toughness_run and the run's per-element rock (None: homogeneous)."""
     spec = resolve_run_spec(case, spec)
     mesh = build_mesh(spec.mesh, spec.injection_point)
-    strength = STRENGTH_RULES[spec.strength.rule](mesh, case, spec.strength, spec)
+    rock = run_rock_field(mesh, case, spec, rock)
+    strength = run_strength(mesh, case, spec, rock)
     symmetric = False
     if spec.model == "blocks":
         exact = mirror_symmetric_strength(mesh, strength, spec.injection_point)
@@ -167,13 +195,16 @@ def prepare_toughness_run(case: Case, spec: ToughnessRunSpec):
         final_time=case.time,
         final_radius=spec.final_radius,
         ahead_pressure=spec.ahead_pressure,
-        confining_stress=case.rock.confining_stress,
+        confining_stress=reference_stress(
+            mesh, rock, spec.injection_point, case.rock.confining_stress
+        ),
         pore_pressure=case.rock.pore_pressure,
         injection_point=spec.injection_point,
         snapshot_times=tuple(t for t in spec.snapshot_times if t < case.time),
         batch_tolerance=spec.batch_tolerance,
+        injection_schedule=injection_schedule(case),
     )
-    return mesh, response, strength, settings, spec
+    return mesh, response, strength, settings, spec, rock
 
 
 def make_response(operator, kind: str, expected_broken: int, batch_tolerance: float = 0.0):
@@ -196,7 +227,7 @@ def make_response(operator, kind: str, expected_broken: int, batch_tolerance: fl
 
 
 def _expected_broken(mesh, case: Case, spec: ToughnessRunSpec) -> int:
-    reference = float(KVertex(case).radius(case.time))
+    reference = float(KVertex(case).radius(sizing_time(case)))
     stop = min(reference, spec.final_radius) if spec.final_radius else reference
     return int(1.3 * math.pi * (stop / mesh.element_size) ** 2) + 64
 
@@ -283,19 +314,22 @@ def run_toughness(
     progress: Callable[[float, dict[str, float]], None] | None = None,
     checkpoint: Callable[[GrowthHistory], None] | None = None,
     checkpoint_interval: float = 20.0,
+    rock=None,
 ) -> GrowthHistory:
     """Run the uniform-pressure tensile-strength model; the history carries its inputs.
 
     ``checkpoint(history)`` receives the partial history (status ``running``) every
-    ``checkpoint_interval`` seconds of wall time (see ``grow_toughness_dominated``).
+    ``checkpoint_interval`` seconds of wall time (see ``grow_toughness_dominated``). ``rock``:
+    Python values of a per-element rock (``toughcal.growth.layered.run_rock_field``).
     """
     checkpoint_interval = check_positive("checkpoint_interval", checkpoint_interval, "s")
-    mesh, response, strength, settings, spec = prepare_toughness_run(case, spec)
+    mesh, response, strength, settings, spec, rock = _prepare(case, spec, rock)
     metadata = run_metadata("toughness", case, spec, mesh) | {
         "response": type(response).__name__,
         "batch_tolerance": spec.batch_tolerance,
         "elasticity_model": spec.model,
     }
+    metadata |= layered_metadata(rock, spec, settings.confining_stress)
     return grow_toughness_dominated(
         mesh,
         response,
@@ -305,6 +339,7 @@ def run_toughness(
         progress=progress,
         checkpoint=checkpoint,
         checkpoint_interval=checkpoint_interval,
+        confining_stress=None if rock is None else rock.confining_stress,
     )
 
 
@@ -321,6 +356,17 @@ def toughness_summary(history: GrowthHistory, case: Case) -> dict[str, Any]:
             "must exceed -(confining_stress - pore_pressure) on the front in the pore convention "
             "(else the fracture breaks through without any fluid)",
         )
+    if not references_defined(history, case):
+        # A layered rock or a changed rate: the K vertex no longer describes the run.
+        summary.update(
+            reference_radius=None,
+            k_vertex_radius=None,
+            radius_error=None,
+            reference_net_pressure=None,
+            net_pressure_error=None,
+            radius_windows=None,
+        )
+        return summary
     reference = float(vertex.radius(time))
     radius = summary["equivalent_radius"]
     reference_pressure = float(vertex.net_pressure_at_injection(time))

@@ -15,7 +15,17 @@ intact cell j is ``sigma_j = -sigma0 + p s_j`` with s_j its unit stress. The eff
   ``sigma_j + p_pore = p s_j - (sigma0 - p_pore)``.
 
 Both are ``p * slope_j + intercept_j``, so each candidate has a critical net pressure and the
-configuration a critical volume. Growth is exact event by event: raise the volume to the next
+configuration a critical volume.
+
+A confining stress that varies over the plane (``confining_stress`` per cell, layered rock) adds
+the load ``delta_i = sigma0_i - sigma0`` (sigma0: the settings' value, the stress at the
+injection point) on the broken cells: w = p w1 - w_delta with ``C[B, B] w_delta = delta``, so
+the volume is ``p V1 - V_delta`` and the intercept of cell j gains ``-(s_delta,j + delta_j)``
+(s_delta: the stress induced by w_delta); p is the fluid pressure less sigma0. An injection
+schedule (``injection_schedule``) maps volumes to times through V(t): the model is volume
+controlled, so a shut-in holds the volume, and the fracture, until the final time.
+
+Growth is exact event by event: raise the volume to the next
 critical value, break every cell at or above strength (relative tolerance 1e-9, so symmetric ties
 break together), re-solve at the same volume and repeat until stable (a cascade). No time step.
 """
@@ -33,6 +43,7 @@ import numpy as np
 from toughcal._runtime import single_threaded
 from toughcal.growth.history import GrowthHistory, equivalent_radius
 from toughcal.growth.response import ElasticResponse
+from toughcal.materials import InjectionSchedule
 from toughcal.validation import (
     InputError,
     SolverError,
@@ -78,6 +89,18 @@ def check_loading_and_stop(settings) -> None:
         object.__setattr__(settings, name, value)
 
     put("injection_rate", check_positive("injection_rate", settings.injection_rate, "m^3/s"))
+    schedule = settings.injection_schedule
+    if schedule is not None:
+        if not isinstance(schedule, InjectionSchedule):
+            raise InputError("injection_schedule", schedule, "must be an InjectionSchedule or None")
+        if schedule.first_positive_rate != settings.injection_rate:
+            raise InputError(
+                "injection_rate",
+                settings.injection_rate,
+                f"must be the schedule's first positive rate {schedule.first_positive_rate:g}",
+            )
+        if schedule.is_constant:
+            put("injection_schedule", None)
     if settings.final_time is None and settings.final_radius is None:
         raise InputError("final_time", None, "give a final time or a final radius (or both)")
     if settings.final_time is not None:
@@ -103,6 +126,8 @@ class ToughnessGrowthSettings:
     confining_stress and pore_pressure (Pa, positive magnitudes; only the ``pore`` convention
     uses them); initial_radius of the broken disc (default 3 d); snapshot_times at which to keep
     the openings; tie_tolerance (relative) of "at or above strength"; max_events as a guard.
+    injection_schedule (optional): a varying rate, whose V(t) maps volumes to times
+    (``injection_rate`` is then its first positive rate).
     """
 
     injection_rate: float
@@ -117,6 +142,7 @@ class ToughnessGrowthSettings:
     tie_tolerance: float = 1e-9
     max_events: int = 10_000_000
     batch_tolerance: float = 0.0
+    injection_schedule: InjectionSchedule | None = None
 
     def __post_init__(self) -> None:
         check_loading_and_stop(self)
@@ -207,22 +233,26 @@ def grow_toughness_dominated(
     progress: Callable[[float, dict[str, float]], None] | None = None,
     checkpoint: Callable[[GrowthHistory], None] | None = None,
     checkpoint_interval: float = 20.0,
+    confining_stress: np.ndarray | None = None,
 ) -> GrowthHistory:
     """Grow a uniformly pressurised fracture event by event; return its history.
 
-    ``tensile_strength`` is the per-cell strength (Pa, shape (n_cells,)). ``progress(fraction,
-    info)`` is called after each event with the fraction of the final time or radius reached.
-    A KeyboardInterrupt ends the run cleanly: the history so far is returned with status
-    ``interrupted``. ``checkpoint(history)`` receives the partial history (status ``running``)
-    every ``checkpoint_interval`` seconds of wall time, so that a killed run leaves its finished
-    events on disk.
+    ``tensile_strength`` is the per-cell strength (Pa, shape (n_cells,)). ``confining_stress``
+    (optional, (n_cells,), Pa) is a confining stress that varies over the plane; the net
+    pressure of the history is then the fluid pressure less ``settings.confining_stress``
+    (module docstring), and the response must have ``load_openings`` and ``load_stress``.
+    ``progress(fraction, info)`` is called after each event with the fraction of the final time
+    or radius reached. A KeyboardInterrupt ends the run cleanly: the history so far is
+    returned with status ``interrupted``. ``checkpoint(history)`` receives the partial history
+    (status ``running``) every ``checkpoint_interval`` seconds of wall time, so that a killed run
+    leaves its finished events on disk.
 
     BLAS and numba run on one thread here (``toughcal._runtime.single_threaded``): the work is a
     sequence of small memory-bound operations, for which threads only add contention, and one
     thread makes the result bit-for-bit reproducible whatever the machine's core count.
     """
     with single_threaded():
-        problem = _problem(mesh, response, tensile_strength, settings, metadata)
+        problem = _problem(mesh, response, tensile_strength, settings, metadata, confining_stress)
         return _grow(problem, _Observers(progress, checkpoint, checkpoint_interval))
 
 
@@ -245,6 +275,10 @@ class _Problem:
     final_radius: float
     #: ``refine()`` of back ends that may answer from approximate (local) updates, else None.
     refine: Callable[..., bool] | None
+    #: sigma0_i - sigma0 per cell for a varying confining stress, else None.
+    stress_offset: np.ndarray | None = None
+    #: the varying injection rate, else None (constant rate).
+    schedule: InjectionSchedule | None = None
 
 
 @dataclass(frozen=True)
@@ -271,6 +305,9 @@ class _State:
     volume: float = 0.0
     net_pressure: float = 0.0
     unit_volume: float = float("nan")
+    #: V_delta and w_delta of a varying confining stress (0 and None otherwise).
+    offset_volume: float = 0.0
+    offset_openings: np.ndarray | None = None
     status: str = "running"
     snapshot_times: list[float] = field(default_factory=list)
     snapshot_openings: list[np.ndarray] = field(default_factory=list)
@@ -286,7 +323,7 @@ class _Levels:
     slope: np.ndarray
     critical: np.ndarray
     scale: np.ndarray
-    intercept: float
+    intercept: float | np.ndarray
     tolerance: float
 
     def at_strength(self, net_pressure: float) -> np.ndarray:
@@ -307,7 +344,27 @@ class _End:
     snapshot_openings: list[np.ndarray] = field(default_factory=list)
 
 
-def _problem(mesh, response, tensile_strength, settings, metadata) -> _Problem:
+def _stress_offset(mesh, response, settings, confining_stress) -> np.ndarray | None:
+    """sigma0_i - sigma0 of a varying confining stress (None if it is uniform at sigma0)."""
+    if confining_stress is None:
+        return None
+    field = check_float_array("confining_stress", confining_stress, (mesh.n_cells,))
+    if np.any(field < 0.0):
+        raise InputError("confining_stress", float(field.min()), "must be >= 0 Pa everywhere")
+    offset = field - settings.confining_stress
+    if not np.any(offset):
+        return None
+    if not (hasattr(response, "load_openings") and hasattr(response, "load_stress")):
+        raise InputError(
+            "response",
+            type(response).__name__,
+            "cannot take a confining stress that varies over the plane: use --response direct "
+            "or iterative (--model ddm)",
+        )
+    return offset
+
+
+def _problem(mesh, response, tensile_strength, settings, metadata, confining_stress) -> _Problem:
     """Check the strength field against the convention and fix what the run does not change."""
     strength = check_strength_field(tensile_strength, mesh.n_cells)
     if settings.ahead_pressure == "fracture" and np.any(strength <= 0.0):
@@ -337,7 +394,42 @@ def _problem(mesh, response, tensile_strength, settings, metadata) -> _Problem:
         final_time=settings.final_time if settings.final_time is not None else math.inf,
         final_radius=settings.final_radius if settings.final_radius is not None else math.inf,
         refine=getattr(response, "refine", None),
+        stress_offset=_stress_offset(mesh, response, settings, confining_stress),
+        schedule=settings.injection_schedule,
     )
+
+
+def _time_of(problem: _Problem, volume: float) -> float:
+    """The time at which the injected volume is ``volume`` (the earliest, for a schedule)."""
+    if problem.schedule is None:
+        return volume / problem.settings.injection_rate
+    return problem.schedule.time_of_volume(volume)
+
+
+def _volume_of(problem: _Problem, time: float) -> float:
+    """The injected volume at ``time``."""
+    if problem.schedule is None:
+        return problem.settings.injection_rate * time
+    return float(problem.schedule.volume(time))
+
+
+def _pressure_of(state: _State, volume: float) -> float:
+    """The net pressure that holds ``volume`` in the broken set: (V + V_delta)/V1."""
+    if state.offset_openings is None:
+        return volume / state.unit_volume
+    return (volume + state.offset_volume) / state.unit_volume
+
+
+def _offset_solve(problem: _Problem, state: _State) -> None:
+    """w_delta and V_delta of a varying confining stress for the current broken set."""
+    if problem.stress_offset is None:
+        return
+    order = problem.response.broken_order
+    openings = np.asarray(problem.response.load_openings(problem.stress_offset[order]))
+    if not np.all(np.isfinite(openings)):
+        raise SolverError("the openings under the confining-stress contrast are not finite")
+    state.offset_openings = openings
+    state.offset_volume = float(problem.areas[order] @ openings)
 
 
 def _grow(problem: _Problem, observers: _Observers) -> GrowthHistory:
@@ -415,7 +507,8 @@ def _solve(problem: _Problem, state: _State) -> None:
     openings, state.unit_volume = _unit_volume(problem)
     if not (state.unit_volume > 0.0 and np.all(np.isfinite(openings))):
         raise SolverError(f"unit-pressure volume {state.unit_volume!r} is not positive and finite")
-    state.net_pressure = state.volume / state.unit_volume
+    _offset_solve(problem, state)
+    state.net_pressure = _pressure_of(state, state.volume)
     state.recorder.set_pressure_after(state.net_pressure)
 
 
@@ -425,13 +518,16 @@ def _front_levels(problem: _Problem, state: _State) -> _Levels:
     front, intercept = state.front, problem.intercept
     strength = problem.strength[front]
     slope = problem.response.unit_stress(front) + problem.slope_offset
+    if state.offset_openings is not None:
+        induced = problem.response.load_stress(state.offset_openings, front)
+        intercept = intercept - induced - problem.stress_offset[front]
     threshold = strength - intercept
     with np.errstate(divide="ignore", invalid="ignore"):
         critical = np.where(slope > 0.0, threshold / slope, math.inf)
     critical = np.where(threshold <= 0.0, -math.inf, critical)
     effective = state.net_pressure * slope + intercept
     scale = np.maximum.reduce(
-        [np.abs(strength), np.abs(effective), np.full(front.size, abs(intercept))]
+        [np.abs(strength), np.abs(effective), np.broadcast_to(np.abs(intercept), front.size)]
     )
     return _Levels(strength, slope, critical, scale, intercept, problem.settings.tie_tolerance)
 
@@ -441,21 +537,22 @@ def _raise_volume(problem: _Problem, state: _State, levels: _Levels) -> np.ndarr
     the batch window), keeping the snapshots passed on the way; None (status set) if the run
     stalls or reaches its final time first."""
     settings = problem.settings
-    rate = settings.injection_rate
     next_pressure = float(np.min(levels.critical))
     if not math.isfinite(next_pressure):
         state.status = "stalled"
         return None
     next_volume = next_pressure * state.unit_volume
-    next_time = next_volume / rate
+    if state.offset_openings is not None:
+        next_volume -= state.offset_volume
+    next_time = _time_of(problem, next_volume)
     _keep_snapshots(problem, state, min(next_time, problem.final_time))
     if next_time > problem.final_time:
         state.status = "final_time"
-        state.volume = rate * problem.final_time
-        state.net_pressure = state.volume / state.unit_volume
+        state.volume = _volume_of(problem, problem.final_time)
+        state.net_pressure = _pressure_of(state, state.volume)
         return None
     state.volume = next_volume
-    state.net_pressure = state.volume / state.unit_volume
+    state.net_pressure = _pressure_of(state, state.volume)
     at_strength = levels.at_strength(state.net_pressure)
     at_strength |= levels.critical <= next_pressure * (1.0 + settings.tie_tolerance)
     if settings.batch_tolerance > 0.0:
@@ -463,20 +560,23 @@ def _raise_volume(problem: _Problem, state: _State, levels: _Levels) -> np.ndarr
     return at_strength
 
 
-def _openings_at(problem: _Problem, net_pressure: float) -> np.ndarray:
+def _openings_at(problem: _Problem, state: _State, net_pressure: float) -> np.ndarray:
     """Openings of every cell (zero if intact) at ``net_pressure``."""
     full = np.zeros(problem.mesh.n_cells)
-    full[problem.response.broken_order] = net_pressure * problem.response.unit_openings()
+    openings = net_pressure * problem.response.unit_openings()
+    if state.offset_openings is not None:
+        openings = openings - state.offset_openings
+    full[problem.response.broken_order] = openings
     return full
 
 
 def _keep_snapshots(problem: _Problem, state: _State, before: float) -> None:
     """Keep the openings at the snapshot times earlier than ``before`` (no event in between)."""
-    rate = problem.settings.injection_rate
     while state.pending_snapshots and state.pending_snapshots[0] < before:
         time = state.pending_snapshots.pop(0)
         state.snapshot_times.append(time)
-        state.snapshot_openings.append(_openings_at(problem, rate * time / state.unit_volume))
+        pressure = _pressure_of(state, _volume_of(problem, time))
+        state.snapshot_openings.append(_openings_at(problem, state, pressure))
 
 
 def _break(problem: _Problem, state: _State, at_strength: np.ndarray, cascade: bool) -> np.ndarray:
@@ -488,7 +588,7 @@ def _break(problem: _Problem, state: _State, at_strength: np.ndarray, cascade: b
     state.recorder.event(
         breaking,
         state.volume,
-        state.volume / problem.settings.injection_rate,
+        _time_of(problem, state.volume),
         state.net_pressure,
         int(np.count_nonzero(state.broken)),
         cascade,
@@ -502,7 +602,7 @@ def _break(problem: _Problem, state: _State, at_strength: np.ndarray, cascade: b
 
 def _report(problem: _Problem, observers: _Observers, state: _State) -> None:
     """After an event: the progress callback, and a checkpoint when its interval has passed."""
-    time = state.volume / problem.settings.injection_rate
+    time = _time_of(problem, state.volume)
     if observers.progress is not None:
         final_time, final_radius = problem.final_time, problem.final_radius
         fraction = max(
@@ -540,7 +640,8 @@ def _final_solve(problem: _Problem, state: _State) -> None:
     if problem.refine is not None:
         problem.refine(force=True)
     _, state.unit_volume = _unit_volume(problem)
-    state.net_pressure = state.volume / state.unit_volume
+    _offset_solve(problem, state)
+    state.net_pressure = _pressure_of(state, state.volume)
     state.recorder.set_pressure_after(state.net_pressure)
 
 
@@ -559,12 +660,12 @@ def _roll_back_interrupted(problem: _Problem, state: _State) -> None:
 def _final_history(problem: _Problem, state: _State) -> GrowthHistory:
     """The history of the run, with the openings of the final state as the last snapshot
     (none after an interrupt)."""
-    time = state.volume / problem.settings.injection_rate
+    time = _time_of(problem, state.volume)
     if state.status == "final_time":
         time = problem.final_time
     if state.status != "interrupted":
         state.snapshot_times.append(time)
-        state.snapshot_openings.append(_openings_at(problem, state.net_pressure))
+        state.snapshot_openings.append(_openings_at(problem, state, state.net_pressure))
     end = _End(
         state.status,
         time,

@@ -119,7 +119,7 @@ def read_csv_mesh(path, *, planarity_tolerance: float = 1e-6) -> tuple[Mesh, np.
     """Read the CSV layout of the module docstring: (mesh, element ids)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is not a column
     except (OSError, UnicodeDecodeError) as error:
         raise InputError("mesh", str(path), "must be a readable CSV file", str(error)) from None
     try:

@@ -8,6 +8,7 @@ import matplotlib
 import numpy as np  # noqa: E402
 
 from toughcal._io import atomic_savefig
+from toughcal.growth.layered import references_defined
 from toughcal.reference.radial import DontsovSolution, KVertex, MVertex
 from toughcal.report.canvas import subplots
 from toughcal.report.plots import plot_front, plot_radius_history  # noqa: E402
@@ -21,8 +22,11 @@ def _reference_times(history) -> np.ndarray:
 
 
 def plot_hydraulic(history, case, path: str | Path) -> Path:
-    """Front over the mesh, R(t), and w and p at the injection point against Dontsov."""
+    """Front over the mesh, R(t), and w and p at the injection point against Dontsov (the model
+    alone for a layered rock or a changed rate, where Dontsov does not describe the run)."""
 
+    if not references_defined(history, case):
+        return _plot_model_only(history, path)
     reference = DontsovSolution(case)
     figure, axes = subplots(2, 2, figsize=(11, 9))
     front, radius, opening, pressure = axes.ravel()
@@ -60,11 +64,36 @@ def plot_hydraulic(history, case, path: str | Path) -> Path:
     return path
 
 
+def _plot_model_only(history, path: str | Path) -> Path:
+    """Front, R(t), and w and p at the injection point, without a reference."""
+    figure, axes = subplots(2, 2, figsize=(11, 9))
+    front, radius, opening, pressure = axes.ravel()
+    collection = plot_front(history, front, None)
+    figure.colorbar(collection, ax=front, label="break event")
+    front.set_title(f"front at t = {history.final_time:.4g} s")
+    plot_radius_history(history, radius, None, label="model R_eq")
+    radius.set_title("R_eq(t)")
+    time = history.step_time
+    for axis, values, label in (
+        (opening, history.step_source_opening * 1e3, "opening at injection (mm)"),
+        (pressure, history.step_source_net_pressure / 1e6, "net pressure at injection (MPa)"),
+    ):
+        axis.plot(time, values, label="model (source element)")
+        axis.set_xscale("log")
+        axis.set_xlabel("time (s)")
+        axis.set_ylabel(label)
+        axis.legend(fontsize=8)
+    figure.tight_layout()
+    path = Path(path)
+    atomic_savefig(figure, path, dpi=110)
+    return path
+
+
 def plot_profiles(history, case, path: str | Path) -> Path:
     """Openings and net pressures of the broken elements against r at the snapshot times, with
-    the Dontsov profiles at the same times."""
+    the Dontsov profiles at the same times (none for a layered rock or a changed rate)."""
 
-    reference = DontsovSolution(case)
+    reference = DontsovSolution(case) if references_defined(history, case) else None
     figure, (left, right) = subplots(1, 2, figsize=(11, 4.5))
     offsets = history.centroids - history.injection_point
     distance = np.hypot(offsets[:, 0], offsets[:, 1])
@@ -76,6 +105,17 @@ def plot_profiles(history, case, path: str | Path) -> Path:
         openings = history.snapshot_openings[index]
         broken = openings > 0.0
         colour = colours[index]
+        if reference is None:
+            label = f"t = {time:.3g} s"
+            left.plot(
+                distance[broken], openings[broken] * 1e3, ".", ms=2, color=colour, label=label
+            )
+            if history.snapshot_net_pressures.shape[0] > index:
+                pressures = history.snapshot_net_pressures[index]
+                right.plot(
+                    distance[broken], pressures[broken] / 1e6, ".", ms=2, color=colour, label=label
+                )
+            continue
         left.plot(distance[broken], openings[broken] * 1e3, ".", ms=2, color=colour)
         radius = float(reference.radius(time))
         left.plot(

@@ -9,6 +9,7 @@ from matplotlib.collections import PolyCollection  # noqa: E402
 
 from toughcal._io import atomic_savefig
 from toughcal.growth.footprint import footprint_outline
+from toughcal.growth.layered import references_defined
 from toughcal.reference.radial import KVertex
 from toughcal.report.canvas import subplots
 
@@ -91,15 +92,17 @@ def plot_radius_history(history, axes, reference=None, label="model R_eq"):
 
 
 def plot_growth(history, case, path: str | Path) -> Path:
-    """Front shape over the mesh and R(t) against the K vertex, side by side."""
+    """Front shape over the mesh and R(t) against the K vertex, side by side (no reference for
+    a layered rock or a changed rate, where the K vertex does not describe the run)."""
 
-    vertex = KVertex(case)
+    vertex = KVertex(case) if references_defined(history, case) else None
     figure, (left, right) = subplots(1, 2, figsize=(11, 4.8))
-    collection = plot_front(history, left, float(vertex.radius(history.final_time)))
+    reference_radius = float(vertex.radius(history.final_time)) if vertex else None
+    collection = plot_front(history, left, reference_radius)
     figure.colorbar(collection, ax=left, label="break event")
     left.set_title(f"front (circularity {history.circularity():.3f})")
-    plot_radius_history(history, right, vertex.radius)
-    right.set_title("R_eq(t) against the K vertex")
+    plot_radius_history(history, right, vertex.radius if vertex else None)
+    right.set_title("R_eq(t) against the K vertex" if vertex else "R_eq(t)")
     figure.tight_layout()
 
     path = atomic_savefig(figure, path, dpi=110)

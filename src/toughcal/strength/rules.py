@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 
+from toughcal.materials import RockField
 from toughcal.strength.correction import corrected_strength, geometric_factor
 from toughcal.strength.files import read_strength_field
 from toughcal.strength.relation import load_relation, mesh_family, relation_family
@@ -23,6 +26,9 @@ from toughcal.validation import InputError, check_positive, register
 
 __all__ = [
     "STRENGTH_RULES",
+    "ROCK_FIELD_RULES",
+    "element_strength",
+    "rock_strength",
     "register_strength_rule",
     "geometric_factor",
     "strength_field",
@@ -135,6 +141,120 @@ def _geometric(mesh, case, spec, run) -> np.ndarray:
 
     factor = geometric_factor(mesh, run.injection_point, centring=False)
     return spec.factor * factor * case.rock.toughness / math.sqrt(mesh.element_size)
+
+
+# -- strengths for a per-element rock --------------------------------------------------------------
+#: The rules that take a per-element toughness (and, in the pore convention, stress).
+ROCK_FIELD_RULES = ("uniform", "geometric", "calibrated", "corrected", "field")
+
+
+def element_strength(mesh, case, spec, run, rock: RockField) -> np.ndarray:
+    """The strength rule ``spec.rule`` with each element's own rock (a
+    :class:`~toughcal.materials.RockField`).
+
+    A uniform toughness and stress is the rule itself, with the field's values in the case (a
+    varying leak-off does not change strengths). Otherwise element j
+    gets the rule evaluated with its own K_Ic,j: ``uniform`` a K_Ic,j/sqrt(d), ``geometric`` a
+    g_j K_Ic,j/sqrt(d); ``calibrated`` and ``corrected`` the relation with K_Ic,j (linear in
+    K_Ic), and in the pore convention minus the element's own ``sigma0,j - p_pore``. In a
+    layered rock ``corrected`` uses the geometric factor without the uniform-pressure centring
+    term c(r) (docs/layers.md). ``field`` is the file's strengths, and refuses a varying
+    toughness (one source of strengths).
+    """
+    if rock.n_cells != mesh.n_cells:
+        raise InputError(
+            "rock field", rock.n_cells, f"must have one value per element ({mesh.n_cells})"
+        )
+    if rock.is_uniform("toughness") and rock.is_uniform("confining_stress"):
+        uniform_rock = replace(
+            case.rock,
+            toughness=float(rock.toughness[0]),
+            confining_stress=float(rock.confining_stress[0]),
+        )
+        return STRENGTH_RULES[spec.rule](mesh, replace(case, rock=uniform_rock), spec, run)
+    if spec.rule not in ROCK_FIELD_RULES:
+        raise InputError(
+            "strength",
+            spec.rule,
+            f"takes no per-element rock: use one of {', '.join(ROCK_FIELD_RULES)}",
+        )
+    if spec.rule == "field":
+        if not rock.is_uniform("toughness"):
+            raise InputError(
+                "strength_field",
+                spec.field_path,
+                "cannot be combined with a rock-field toughness (--rock-field or [[layers]] "
+                "toughness): give one source of strengths",
+            )
+        return _field_strength(mesh, case, spec, run)
+    relation = family = None
+    if spec.rule in ("calibrated", "corrected"):
+        relation = load_relation(spec.relation_path)
+        family = relation_family(mesh, run.model)
+    return rock_strength(
+        mesh,
+        rock,
+        run.injection_point,
+        spec.convention or run.ahead_pressure,
+        spec.rule,
+        relation=relation,
+        family=family,
+        factor=spec.factor,
+    )
+
+
+def rock_strength(
+    mesh,
+    rock: RockField,
+    injection_point=(0.0, 0.0),
+    ahead_pressure: str = "fracture",
+    rule: str = "corrected",
+    *,
+    relation=None,
+    family: str | None = None,
+    factor: float = 1.0,
+) -> np.ndarray:
+    """Per-element strengths (Pa) of ``rule`` with each element's own rock (see
+    :func:`element_strength`): ``uniform`` and ``geometric`` (``factor`` a), ``calibrated`` and
+    ``corrected`` (the relation evaluated with K_Ic,j; ``corrected`` without the centring term
+    c(r)); in the pore convention the relation's strengths less the element's own
+    ``sigma0,j - p_pore``."""
+    if rock.n_cells != mesh.n_cells:
+        raise InputError(
+            "rock field", rock.n_cells, f"must have one value per element ({mesh.n_cells})"
+        )
+    toughness = rock.toughness
+    d = mesh.element_size
+    if rule == "uniform":
+        return factor * toughness / math.sqrt(d)
+    if rule == "geometric":
+        g = geometric_factor(mesh, injection_point, centring=False)
+        return factor * g * toughness / math.sqrt(d)
+    if rule not in ("calibrated", "corrected"):
+        raise InputError(
+            "strength", rule, "must be uniform, geometric, calibrated or corrected here"
+        )
+    relation = relation or load_relation()
+    # The relation is linear in K_Ic: its strength for K_Ic = 1 (no stresses) scaled by K_Ic,j.
+    unit_rock = SimpleNamespace(toughness=1.0, confining_stress=0.0, pore_pressure=0.0)
+    if rule == "corrected":
+        unit = corrected_strength(
+            mesh,
+            unit_rock,
+            injection_point,
+            ahead_pressure,
+            relation,
+            centring=False,
+            family=family,
+        )
+    else:
+        unit = strength_field(
+            mesh, unit_rock, injection_point, ahead_pressure, relation=relation, family=family
+        )
+    strength = toughness * unit
+    if ahead_pressure == "pore":
+        strength = strength - (rock.confining_stress - rock.pore_pressure)
+    return strength
 
 
 register_strength_rule("uniform", _uniform)

@@ -1,0 +1,55 @@
+"""Careless input gets a message that names the parameter and its range (issue 18 item 7)."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from toughcal.cli import main
+
+
+def _error(capsys) -> str:
+    return capsys.readouterr().err
+
+
+def test_minus_infinity_reaches_the_check_that_names_the_parameter(capsys):
+    """argparse took "-inf" for a flag ("expected one argument"); now it is a value."""
+    code = main(["grow", "--case", "toughness", "--toughness", "-inf", "--json"])
+    assert code == 2
+    assert "toughness = -inf" in _error(capsys)
+
+
+@pytest.mark.parametrize("command", ["calibrate", "study"])
+@pytest.mark.parametrize("workers", ["-1", str(4 * (os.cpu_count() or 1) + 1)])
+def test_workers_are_bounded_by_four_per_cpu(command, workers, tmp_path, capsys):
+    assert main([command, "--workers", workers, "--output", str(tmp_path / "out")]) == 2
+    error = _error(capsys)
+    assert f"workers = {workers}" in error and f"[0, {4 * (os.cpu_count() or 1)}]" in error
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_element_larger_than_the_fracture_names_element_size(capsys):
+    assert main(["grow", "--case", "toughness", "--element-size", "1e300", "--json"]) == 2
+    error = _error(capsys)
+    assert "element_size = 1e+300" in error and "R/d >= 3" in error
+
+
+def test_a_csv_with_a_byte_order_mark_is_read(tmp_path, capsys):
+    """A spreadsheet's UTF-8 CSV starts with a byte-order mark; the header must still read as
+    element_id (before: "missing element_id")."""
+    path = tmp_path / "mesh.csv"
+    rows = ["element_id,x,y,area,x1,y1,x2,y2,x3,y3,x4,y4"]
+    element = 0
+    for i in range(-10, 11):
+        for j in range(-10, 11):
+            x0, y0 = i - 0.5, j - 0.5
+            rows.append(
+                f"{element},{i},{j},1,{x0},{y0},{x0 + 1},{y0},{x0 + 1},{y0 + 1},{x0},{y0 + 1}"
+            )
+            element += 1
+    path.write_bytes(b"\xef\xbb\xbf" + ("\n".join(rows) + "\n").encode())
+    output = tmp_path / "strength.csv"
+    code = main(["strength", "--toughness", "1e6", "--mesh", str(path), "--output", str(output)])
+    assert code == 0, _error(capsys)
+    assert output.exists()
