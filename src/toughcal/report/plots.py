@@ -8,7 +8,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 
 from toughcal._io import atomic_savefig
-from toughcal.growth.footprint import footprint_outline
+from toughcal.growth.footprint import footprint_measures, footprint_outline
 from toughcal.growth.layered import references_defined
 from toughcal.reference.radial import KVertex
 from toughcal.report.canvas import subplots
@@ -29,8 +29,17 @@ def plot_front(history, axes, reference_radius: float | None = None, margin: flo
     reference circle."""
     broken = np.flatnonzero(history.break_event >= 0)
     order = history.break_event[broken]
-    radius = history.final_equivalent_radius
-    extent = margin * max(radius, reference_radius or 0.0) + 2 * history.element_size
+    # Half-width of the view: the farthest broken vertex from the injection point (an elongated,
+    # contained fracture reaches beyond R_eq), or the reference circle.
+    measures = footprint_measures(history)
+    x0, y0 = history.injection_point
+    reach = max(
+        measures["x_max"] - x0,
+        x0 - measures["x_min"],
+        measures["y_max"] - y0,
+        y0 - measures["y_min"],
+    )
+    extent = margin * max(reach, reference_radius or 0.0) + 2 * history.element_size
     near = np.flatnonzero(
         np.all(np.abs(history.centroids - history.injection_point) < extent, axis=1)
     )
