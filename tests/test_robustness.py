@@ -53,3 +53,43 @@ def test_a_csv_with_a_byte_order_mark_is_read(tmp_path, capsys):
     code = main(["strength", "--toughness", "1e6", "--mesh", str(path), "--output", str(output)])
     assert code == 0, _error(capsys)
     assert output.exists()
+
+
+@pytest.mark.parametrize(
+    ("arguments", "names"),
+    [
+        (["--time", "100", "--final-time", "200"], ("time", "--final-time")),
+        (["--strength", "calibrated", "--strength-factor", "0.8"], ("strength_factor",)),
+        (["--fluid", "--response", "direct"], ("response", "--fluid")),
+        (["--fluid", "--batch-tolerance", "1e-3"], ("batch_tolerance", "--fluid")),
+    ],
+)
+def test_conflicting_or_unused_grow_flags_are_refused_naming_both(arguments, names, capsys):
+    """Issue 18 item 4: each was accepted silently (the second flag ignored, or recorded in the
+    history while unused); now exit 2 before any work, naming both inputs."""
+    assert main(["grow", "--case", "toughness", "--element-size", "4", *arguments]) == 2
+    error = _error(capsys)
+    for name in names:
+        assert name in error
+
+
+def test_domain_size_with_a_mesh_file_is_refused(tmp_path, capsys):
+    path = tmp_path / "mesh.vtu"
+    import meshio
+
+    meshio.write(
+        path,
+        meshio.Mesh(
+            [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], [("triangle", [[0, 1, 2]])]
+        ),
+    )
+    assert main(["grow", "--case", "toughness", "--mesh", str(path), "--domain-size", "50"]) == 2
+    assert "domain_size" in _error(capsys)
+
+
+def test_strength_output_without_a_mesh_file_is_refused(tmp_path, capsys):
+    """Before: exit 0 and nothing written."""
+    output = tmp_path / "s.csv"
+    code = main(["strength", "--toughness", "1e6", "--element-size", "2", "--output", str(output)])
+    assert code == 2
+    assert "output" in _error(capsys) and not output.exists()

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 from toughcal._version import __version__
 from toughcal.cli import calibrate, grow, radial, report, strength, study
+from toughcal.cli.common import RecordingStore
 from toughcal.validation import InputError, SolverError
 
 __all__ = ["main", "SUBCOMMANDS"]
@@ -34,6 +35,9 @@ class _Parser(argparse.ArgumentParser):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
+        # Every plain flag remembers that it was given, for the refusal of conflicting flags.
+        self.register("action", None, RecordingStore)
+        self.register("action", "store", RecordingStore)
         self._negative_number_matcher = re.compile(
             r"^-((\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|inf|infinity|nan)$", re.IGNORECASE
         )

@@ -16,10 +16,14 @@ from toughcal.cases import CASE_PARAMETERS, build_case, case_parameters
 from toughcal.growth.footprint import footprint_summary, read_reference_footprint
 from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec
 from toughcal.materials import Case, InjectionSchedule
-from toughcal.mesh.factory import MeshSpec
+from toughcal.mesh.factory import MESH_FAMILIES, MeshSpec
 from toughcal.validation import InputError
 
 __all__ = [
+    "RecordingStore",
+    "given",
+    "record_option",
+    "refuse_together",
     "add_case_arguments",
     "add_schedule_argument",
     "parse_schedule",
@@ -44,6 +48,34 @@ _HELP = {
 }
 
 
+def record_option(namespace: argparse.Namespace, option_string: str | None) -> None:
+    """Remember that ``option_string`` was given (``namespace.given_options``), so that two
+    flags that cannot go together are refused even when one of them has a default."""
+    if option_string is not None:
+        given = set(getattr(namespace, "given_options", ()) or ())
+        given.add(option_string)
+        namespace.given_options = given
+
+
+def given(args: argparse.Namespace, option: str) -> bool:
+    """Whether the flag ``option`` (e.g. ``"--time"``) was given on the command line."""
+    return option in (getattr(args, "given_options", ()) or ())
+
+
+def refuse_together(args: argparse.Namespace, first: str, second: str, why: str) -> None:
+    """Exit 2 naming both flags when ``first`` and ``second`` were both given."""
+    if given(args, first) and given(args, second):
+        raise InputError(first.lstrip("-").replace("-", "_"), f"with {second}", why)
+
+
+class RecordingStore(argparse.Action):
+    """argparse's ``store``, remembering the flag (:func:`record_option`)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        record_option(namespace, option_string)
+
+
 class _FloatFlag(argparse.Action):
     """Store a float, turning a malformed number into a message that names the flag."""
 
@@ -53,6 +85,7 @@ class _FloatFlag(argparse.Action):
         except ValueError:
             raise InputError(self.dest, values, "must be a number") from None
         setattr(namespace, self.dest, value)
+        record_option(namespace, option_string)
 
 
 #: The most worker processes a run may start: 4 per CPU (more only queue and use memory).
@@ -177,7 +210,35 @@ def print_json(document: dict[str, Any]) -> None:
     sys.stdout.write(text + "\n")
 
 
+def refuse_conflicting_grow_flags(args: argparse.Namespace) -> None:
+    """Flags of ``toughcal grow`` that would be ignored or contradict each other: exit 2 naming
+    both, before any work."""
+    refuse_together(args, "--time", "--final-time", "is the same time: give one of them")
+    if given(args, "--strength-factor") and (
+        args.strength != "uniform" or args.strength_field is not None
+    ):
+        rule = (
+            "--strength-field" if args.strength_field is not None else f"--strength {args.strength}"
+        )
+        raise InputError(
+            "strength_factor", f"with {rule}", "applies to --strength uniform only (not used)"
+        )
+    if given(args, "--domain-size") and args.mesh not in MESH_FAMILIES:
+        raise InputError(
+            "domain_size", f"with --mesh {args.mesh}", "is set by the mesh file (not used)"
+        )
+    if getattr(args, "fluid", False):
+        for option in ("--response", "--batch-tolerance"):
+            if given(args, option):
+                raise InputError(
+                    option.lstrip("-").replace("-", "_"),
+                    "with --fluid",
+                    "chooses the toughness-dominated model's back end (not used by --fluid)",
+                )
+
+
 def run_spec_from_args(args: argparse.Namespace) -> ToughnessRunSpec:
+    refuse_conflicting_grow_flags(args)
     if args.strength_field is not None and args.strength != "uniform":
         raise InputError(
             "strength_field",

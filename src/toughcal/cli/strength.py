@@ -244,6 +244,13 @@ def _print(document) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.output is not None and args.mesh in MESH_FAMILIES:
+        raise InputError(
+            "output",
+            f"{args.output} with --mesh {args.mesh}",
+            "writes per-element strengths for a mesh file only: give --mesh FILE (nothing "
+            "would be written)",
+        )
     if (
         args.mesh not in ("square", "rotated", "perturbed", "triangles", "polygons")
         or Path(args.mesh).is_file()
