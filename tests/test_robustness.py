@@ -93,3 +93,35 @@ def test_strength_output_without_a_mesh_file_is_refused(tmp_path, capsys):
     code = main(["strength", "--toughness", "1e6", "--element-size", "2", "--output", str(output)])
     assert code == 2
     assert "output" in _error(capsys) and not output.exists()
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["grow", "--case", "toughness", "--element-size", "4", "--output", "{file}"],
+        ["grow", "--fluid", "--case", "toughness", "--element-size", "4", "--output", "{file}"],
+        ["study", "--output", "{file}"],
+        ["calibrate", "--quick", "--output", "{file}"],
+        ["report", "{history}", "--output", "{file}"],
+        ["strength", "--case", "toughness", "--mesh", "{mesh}", "--output", "{directory}"],
+        ["study", "--output", "/proc/toughcal-test"],
+        ["calibrate", "--quick", "--output", "{directory}/out", "--store", "/proc/x/s.sqlite"],
+    ],
+)
+def test_bad_output_paths_are_refused_before_any_work(arguments, tmp_path, capsys):
+    """Issue 18 item 2: an output that is an existing file (or, for a file output, a
+    directory), or that cannot be written, is refused at once with exit 2, naming it (before:
+    the whole run, then a FileExistsError traceback)."""
+    existing = tmp_path / "existing"
+    existing.write_text("not a directory")
+    values = {
+        "file": str(existing),
+        "directory": str(tmp_path),
+        "history": str(tmp_path),
+        "mesh": str(tmp_path / "missing.csv"),
+    }
+    filled = [argument.format(**values) for argument in arguments]
+    assert main(filled) == 2
+    error = _error(capsys)
+    assert "output" in error or "store" in error
+    assert "Traceback" not in error

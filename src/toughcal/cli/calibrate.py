@@ -13,7 +13,7 @@ from pathlib import Path
 from toughcal._io import atomic_write_bytes, to_jsonable
 from toughcal.calibration.pipeline import CalibrationIncomplete, CalibrationPlan, run_calibration
 from toughcal.calibration.sweep import SweepError, SweepInterrupted
-from toughcal.cli.common import check_workers
+from toughcal.cli.common import check_output_path, check_workers
 from toughcal.report.calibration import plot_calibration
 from toughcal.strength.relation import load_relation, merge_relations, relation_data_path
 from toughcal.validation import InputError
@@ -91,6 +91,8 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
 
     check_workers(args.workers)
+    check_output_path("output", args.output)
+    check_output_path("store", args.store, "file")
     models = tuple(part.strip() for part in args.models.split(",") if part.strip())
     plan = CalibrationPlan.quick(models=models) if args.quick else CalibrationPlan(models=models)
     if args.final_radius_cells is not None:

@@ -8,6 +8,7 @@ import math
 import os
 import signal
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,7 @@ from toughcal.mesh.factory import MESH_FAMILIES, MeshSpec
 from toughcal.validation import InputError
 
 __all__ = [
+    "check_output_path",
     "RecordingStore",
     "given",
     "record_option",
@@ -208,6 +210,30 @@ def print_json(document: dict[str, Any]) -> None:
     """Print one strict JSON document; NaN or inf anywhere raises SolverError (exit 1)."""
     text = json.dumps(to_jsonable(document, strict=True), indent=2, allow_nan=False)
     sys.stdout.write(text + "\n")
+
+
+def check_output_path(parameter: str, path, kind: str = "directory") -> Path | None:
+    """An output path checked before any work (None stays None): a ``directory`` must not be
+    an existing file, a ``file`` not an existing directory, and the nearest existing ancestor
+    must be a directory this process can write into."""
+    if path is None:
+        return None
+    path = Path(path)
+    if kind == "directory" and path.exists() and not path.is_dir():
+        raise InputError(parameter, str(path), "is an existing file: give a directory")
+    if kind == "file" and path.is_dir():
+        raise InputError(parameter, str(path), "is a directory: give a file name")
+    ancestor = path if kind == "directory" and path.is_dir() else path.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    try:  # a real probe: as root os.access says yes to read-only mounts and /proc
+        with tempfile.TemporaryFile(dir=ancestor):
+            pass
+    except OSError as error:
+        raise InputError(
+            parameter, str(path), f"cannot be written: {ancestor} is not writable", str(error)
+        ) from None
+    return path
 
 
 def refuse_conflicting_grow_flags(args: argparse.Namespace) -> None:

@@ -15,6 +15,7 @@ from toughcal._runtime import terminate_as_interrupt
 from toughcal.cli.common import (
     add_case_arguments,
     add_schedule_argument,
+    check_output_path,
     checkpoint_writer,
     finish_growth,
     reference_footprint_from_args,
@@ -286,7 +287,7 @@ def run(args: argparse.Namespace) -> int:
     case = resolve_case(args)
     spec = run_spec_from_args(args)
     reference = reference_footprint_from_args(args)
-    output = Path(args.output) if args.output else None
+    output = check_output_path("output", args.output)
     interval = check_positive("checkpoint_interval", args.checkpoint_interval, "s")
     reporter = ProgressReporter("growing", enabled=not args.quiet and not args.json)
     started = clock.perf_counter()

@@ -20,6 +20,7 @@ from rich.table import Table
 from toughcal._io import atomic_write_bytes, to_jsonable
 from toughcal._runtime import terminate_as_interrupt
 from toughcal.cli.common import (
+    check_output_path,
     checkpoint_writer,
     finish_growth,
     reference_footprint_from_args,
@@ -122,7 +123,7 @@ def run_fluid(args: argparse.Namespace) -> int:
     case = resolve_case(args)
     spec = hydraulic_spec_from_args(args, case.time)
     reference = reference_footprint_from_args(args)
-    output = Path(args.output) if args.output else None
+    output = check_output_path("output", args.output)
     interval = check_positive("checkpoint_interval", args.checkpoint_interval, "s")
     reporter = ProgressReporter("fluid growth", enabled=not args.quiet and not args.json)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from toughcal.cli.common import check_output_path
 from toughcal.report.files import write_files_report
 
 __all__ = ["register"]
@@ -31,6 +32,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
 
+    check_output_path("output", args.output)
     summary = write_files_report(args.inputs, args.output)
     output = Path(args.output)
     print(

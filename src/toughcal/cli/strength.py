@@ -8,7 +8,7 @@ import sys
 import types
 from pathlib import Path
 
-from toughcal.cli.common import add_case_arguments, print_json, resolve_case
+from toughcal.cli.common import add_case_arguments, check_output_path, print_json, resolve_case
 from toughcal.export.mesh_strengths import write_mesh_strengths
 from toughcal.growth.runner import MODELS
 from toughcal.materials import toughness_from_scaled
@@ -244,6 +244,7 @@ def _print(document) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_path("output", args.output, "file")
     if args.output is not None and args.mesh in MESH_FAMILIES:
         raise InputError(
             "output",

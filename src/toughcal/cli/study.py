@@ -7,9 +7,8 @@ import shlex
 import signal
 import sys
 import time as clock
-from pathlib import Path
 
-from toughcal.cli.common import check_workers
+from toughcal.cli.common import check_output_path, check_workers
 from toughcal.study.display import format_duration, make_display
 from toughcal.study.plan import StudyPlan
 from toughcal.study.run import copy_gallery, run_study
@@ -65,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_workers(args.workers)
     plan = StudyPlan.quick() if args.quick else StudyPlan.full()
-    output = Path(args.output)
+    output = check_output_path("output", args.output)
     display = make_display(not args.quiet, title=f"toughcal study ({plan.name})")
     started = clock.monotonic()
     try:
