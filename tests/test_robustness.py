@@ -125,3 +125,24 @@ def test_bad_output_paths_are_refused_before_any_work(arguments, tmp_path, capsy
     error = _error(capsys)
     assert "output" in error or "store" in error
     assert "Traceback" not in error
+
+
+def test_an_output_folder_holds_one_run(tmp_path, capsys):
+    """Issue 18 item 3: a new run into DIR first removes the previous run's files (and the
+    temporaries of a killed one), so a run killed early never sits beside an older summary;
+    a second run into a folder that a live run holds is refused."""
+    import fcntl
+
+    output = tmp_path / "run"
+    output.mkdir()
+    for name in ("summary.json", "figure.png", ".history.npz.abc123.tmp"):
+        (output / name).write_text("from an earlier run")
+    with open(output / ".toughcal-run.lock", "a+") as held:  # a live run holds the folder
+        fcntl.flock(held.fileno(), fcntl.LOCK_EX)
+        arguments = ["grow", "--case", "toughness", "--element-size", "8", "--output"]
+        assert main([*arguments, str(output), "--quiet"]) == 2
+        assert "another running" in _error(capsys)
+        assert (output / "summary.json").read_text() == "from an earlier run"
+    assert main([*arguments, str(output), "--quiet"]) == 0
+    assert not (output / ".history.npz.abc123.tmp").exists()
+    assert (output / "summary.json").read_text() != "from an earlier run"

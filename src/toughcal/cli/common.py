@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
 import json
 import math
 import os
@@ -21,6 +23,8 @@ from toughcal.mesh.factory import MESH_FAMILIES, MeshSpec
 from toughcal.validation import InputError
 
 __all__ = [
+    "GROW_OUTPUT_FILES",
+    "claim_output_directory",
     "check_output_path",
     "RecordingStore",
     "given",
@@ -234,6 +238,37 @@ def check_output_path(parameter: str, path, kind: str = "directory") -> Path | N
             parameter, str(path), f"cannot be written: {ancestor} is not writable", str(error)
         ) from None
     return path
+
+
+#: What one ``toughcal grow --output DIR`` run writes into DIR (both models).
+GROW_OUTPUT_FILES = ("history.npz", "summary.json", "figure.png", "profiles.png")
+
+
+@contextlib.contextmanager
+def claim_output_directory(directory: Path | None, files: tuple[str, ...] = GROW_OUTPUT_FILES):
+    """Hold ``directory`` for one run: an exclusive lock (``.toughcal-run.lock``, released by
+    the kernel if the process dies), then the files of earlier runs (``files``) and the
+    temporary files of killed ones are removed, so the folder never mixes two runs. A second
+    run into a held folder is refused (exit 2). None: nothing to hold."""
+    if directory is None:
+        yield
+        return
+    directory.mkdir(parents=True, exist_ok=True)
+    with open(directory / ".toughcal-run.lock", "a+") as lock:
+        try:
+            fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(
+                "output", str(directory), "is being written by another running toughcal run"
+            ) from None
+        try:
+            for name in files:
+                (directory / name).unlink(missing_ok=True)
+            for stale in directory.glob(".*.tmp"):  # temporaries of a killed run's writes
+                stale.unlink(missing_ok=True)
+            yield
+        finally:
+            fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
 
 
 def refuse_conflicting_grow_flags(args: argparse.Namespace) -> None:

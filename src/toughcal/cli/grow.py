@@ -17,6 +17,7 @@ from toughcal.cli.common import (
     add_schedule_argument,
     check_output_path,
     checkpoint_writer,
+    claim_output_directory,
     finish_growth,
     reference_footprint_from_args,
     resolve_case,
@@ -289,19 +290,20 @@ def run(args: argparse.Namespace) -> int:
     reference = reference_footprint_from_args(args)
     output = check_output_path("output", args.output)
     interval = check_positive("checkpoint_interval", args.checkpoint_interval, "s")
-    reporter = ProgressReporter("growing", enabled=not args.quiet and not args.json)
-    started = clock.perf_counter()
-    received: list[int] = []
-    with reporter, terminate_as_interrupt(received):
-        history = run_toughness(
-            case,
-            spec,
-            progress=reporter.update,
-            checkpoint=checkpoint_writer(output) if output is not None else None,
-            checkpoint_interval=interval,
+    with claim_output_directory(output):
+        reporter = ProgressReporter("growing", enabled=not args.quiet and not args.json)
+        started = clock.perf_counter()
+        received: list[int] = []
+        with reporter, terminate_as_interrupt(received):
+            history = run_toughness(
+                case,
+                spec,
+                progress=reporter.update,
+                checkpoint=checkpoint_writer(output) if output is not None else None,
+                checkpoint_interval=interval,
+            )
+        summary = toughness_summary(history, case)
+        summary["wall_time"] = clock.perf_counter() - started
+        return finish_growth(
+            args, output, history, summary, case, _write_outputs, _print_table, received, reference
         )
-    summary = toughness_summary(history, case)
-    summary["wall_time"] = clock.perf_counter() - started
-    return finish_growth(
-        args, output, history, summary, case, _write_outputs, _print_table, received, reference
-    )

@@ -22,6 +22,7 @@ from toughcal._runtime import terminate_as_interrupt
 from toughcal.cli.common import (
     check_output_path,
     checkpoint_writer,
+    claim_output_directory,
     finish_growth,
     reference_footprint_from_args,
     resolve_case,
@@ -125,20 +126,21 @@ def run_fluid(args: argparse.Namespace) -> int:
     reference = reference_footprint_from_args(args)
     output = check_output_path("output", args.output)
     interval = check_positive("checkpoint_interval", args.checkpoint_interval, "s")
-    reporter = ProgressReporter("fluid growth", enabled=not args.quiet and not args.json)
+    with claim_output_directory(output):
+        reporter = ProgressReporter("fluid growth", enabled=not args.quiet and not args.json)
 
-    started = clock.perf_counter()
-    received: list[int] = []
-    with reporter, terminate_as_interrupt(received):
-        history = run_hydraulic(
-            case,
-            spec,
-            progress=reporter.update,
-            checkpoint=checkpoint_writer(output) if output is not None else None,
-            checkpoint_interval=interval,
+        started = clock.perf_counter()
+        received: list[int] = []
+        with reporter, terminate_as_interrupt(received):
+            history = run_hydraulic(
+                case,
+                spec,
+                progress=reporter.update,
+                checkpoint=checkpoint_writer(output) if output is not None else None,
+                checkpoint_interval=interval,
+            )
+        summary = hydraulic_summary(history, case)
+        summary["wall_time"] = clock.perf_counter() - started
+        return finish_growth(
+            args, output, history, summary, case, _write_outputs, _print_table, received, reference
         )
-    summary = hydraulic_summary(history, case)
-    summary["wall_time"] = clock.perf_counter() - started
-    return finish_growth(
-        args, output, history, summary, case, _write_outputs, _print_table, received, reference
-    )
