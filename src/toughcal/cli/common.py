@@ -254,21 +254,39 @@ def claim_output_directory(directory: Path | None, files: tuple[str, ...] = GROW
         yield
         return
     directory.mkdir(parents=True, exist_ok=True)
-    with open(directory / ".toughcal-run.lock", "a+") as lock:
+    lock_path = directory / ".toughcal-run.lock"
+    lock = _exclusive_lock(lock_path, directory)
+    try:
+        for name in files:
+            (directory / name).unlink(missing_ok=True)
+        for stale in directory.glob(".*.tmp"):  # temporaries of a killed run's writes
+            stale.unlink(missing_ok=True)
+        yield
+    finally:
+        # Unlinked while still held: a run waiting on this inode sees it gone and retries.
+        lock_path.unlink(missing_ok=True)
+        fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
+        lock.close()
+
+
+def _exclusive_lock(lock_path: Path, directory: Path):
+    """The open, exclusively locked lock file (retried if another run removed it meanwhile)."""
+    while True:
+        lock = open(lock_path, "a+")  # noqa: SIM115 - held until the run ends
         try:
             fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            lock.close()
             raise InputError(
                 "output", str(directory), "is being written by another running toughcal run"
             ) from None
         try:
-            for name in files:
-                (directory / name).unlink(missing_ok=True)
-            for stale in directory.glob(".*.tmp"):  # temporaries of a killed run's writes
-                stale.unlink(missing_ok=True)
-            yield
-        finally:
-            fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
+            same = os.stat(lock_path).st_ino == os.fstat(lock.fileno()).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            return lock
+        lock.close()  # the holder unlinked it as it ended: lock the new file instead
 
 
 def refuse_conflicting_grow_flags(args: argparse.Namespace) -> None:
