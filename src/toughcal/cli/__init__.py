@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from toughcal._version import __version__
-from toughcal.cli import calibrate, grow, radial, report, strength, study
+from toughcal.cli import calibrate, grow, planar, radial, report, strength, study
 from toughcal.cli.common import RecordingStore
 from toughcal.validation import InputError, SolverError
 
@@ -21,7 +21,7 @@ __all__ = ["main", "SUBCOMMANDS"]
 
 #: Subcommand modules, in the order ``toughcal --help`` lists them.
 #: One module a subcommand, each with ``register(subparsers)``; they never import each other.
-_SUBCOMMAND_MODULES = (radial, grow, strength, calibrate, study, report)
+_SUBCOMMAND_MODULES = (radial, grow, strength, calibrate, study, report, planar)
 SUBCOMMANDS = tuple(module.__name__.rsplit(".", 1)[1] for module in _SUBCOMMAND_MODULES)
 
 

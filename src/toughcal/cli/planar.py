@@ -105,7 +105,11 @@ class PlanarCase:
             "toughness": self.rock.toughness,
             "confining_stress": self.rock.confining_stress,
             "layers": [
-                {key: value for key, value in layer.items() if value is not None}
+                {
+                    key: value
+                    for key, value in layer.items()
+                    if value is not None and not (isinstance(value, float) and math.isinf(value))
+                }
                 for layer in self.layers
             ],
         }
