@@ -1,0 +1,345 @@
+"""The planar LEFM reference (toughcal.lefm, docs/lefm.md): geometry pieces, closed forms,
+the verification cases (radial, toughness jumps, anisotropic ellipse) and ``toughcal planar``."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from toughcal.cli import main
+from toughcal.lefm import (
+    EllipticalToughness,
+    FootprintHistory,
+    Layer,
+    LayeredField,
+    PlanarProblem,
+    SelfSimilarEllipse,
+    circle_outline,
+    ellipse_opening,
+    ellipse_outline,
+    ellipse_stress_intensity,
+    levelset,
+    penny_pressure_for_volume,
+    penny_radius_for_volume,
+    solve_planar,
+    toughness_function,
+)
+from toughcal.materials import Case, Fluid, Injection, Rock
+from toughcal.mesh import square_grid
+from toughcal.reference.penny import penny_stress_intensity, penny_volume
+from toughcal.reference.radial import KVertex
+from toughcal.validation import InputError
+
+MODULUS = 20e9  # E' (Pa)
+TOUGHNESS = 1e6  # K_Ic (Pa m^1/2)
+
+
+def _penny_volume(radius, toughness=TOUGHNESS):
+    return 8.0 * math.sqrt(math.pi) * toughness * radius**2.5 / (3.0 * MODULUS)
+
+
+# -- closed forms ----------------------------------------------------------------------------
+
+
+def test_penny_radius_matches_sneddon_and_the_k_vertex():
+    volume = 3.7
+    radius = float(penny_radius_for_volume(volume, MODULUS, TOUGHNESS))
+    pressure = float(penny_pressure_for_volume(volume, MODULUS, TOUGHNESS))
+    # Round-off only: the same closed forms written differently (1e-12).
+    assert float(penny_volume(radius, pressure, MODULUS)) == pytest.approx(volume, rel=1e-12)
+    assert float(penny_stress_intensity(radius, pressure)) == pytest.approx(TOUGHNESS, rel=1e-12)
+    rock = Rock.from_plane_strain_modulus(MODULUS, TOUGHNESS, 0.25)
+    case = Case(rock, Fluid(viscosity=1e-3), Injection(injection_rate=0.01), time=volume / 0.01)
+    assert float(KVertex(case).radius(case.time)) == pytest.approx(radius, rel=1e-12)
+
+
+def test_ellipse_closed_forms_are_consistent():
+    ellipse = SelfSimilarEllipse(MODULUS, TOUGHNESS, 0.5)
+    a, b, p = ellipse.at(2.0)
+    assert b / a == pytest.approx(0.5, rel=1e-14)
+    # Volume: the opening integrated numerically on a fine grid (1e-4 from the quadrature).
+    x, y = np.meshgrid(np.linspace(-a, a, 2001), np.linspace(-b, b, 2001), indexing="ij")
+    w = ellipse_opening(x, y, a, b, p, MODULUS)
+    volume = np.trapezoid(np.trapezoid(w, y[0], axis=1), x[:, 0])
+    assert volume == pytest.approx(2.0, rel=1e-4)
+    # K_I at the ends of the axes is K_x along x and K_x/aspect^(1/2) along y (round-off).
+    toughness = EllipticalToughness(TOUGHNESS, 0.5)
+    k = ellipse_stress_intensity(np.array([0.0, math.pi / 2]), a, b, p)
+    expected = toughness(0.0, 0.0, np.array([0.0, math.pi / 2]))
+    np.testing.assert_allclose(k, expected, rtol=1e-12)
+    # ... and all along the front, with the normal direction tan(alpha) = (a/b) tan(phi).
+    phi = np.linspace(0.05, 1.5, 30)
+    alpha = np.arctan2(a * np.sin(phi), b * np.cos(phi))
+    np.testing.assert_allclose(
+        ellipse_stress_intensity(phi, a, b, p), toughness(0.0, 0.0, alpha), rtol=1e-12
+    )
+
+
+# -- geometry --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.3, math.pi / 4, 1.2, math.pi / 2, 2.5])
+@pytest.mark.parametrize("phi", [-0.9, -0.3, 0.0, 0.4, 0.7])
+def test_tip_integrals_match_quadrature(angle, phi):
+    nx, ny = math.cos(angle), math.sin(angle)
+    samples = (np.arange(400) + 0.5) / 400 - 0.5
+    x, y = np.meshgrid(samples, samples, indexing="ij")
+    s = -phi - nx * x - ny * y
+    area = np.mean(s > 0)
+    volume = np.mean(np.sqrt(np.clip(s, 0.0, None)))
+    # Midpoint quadrature of a discontinuous (area) or kinked (volume) integrand on 400^2
+    # points: about 1/400 of the front's length in the cell.
+    assert levelset.tip_integral(
+        phi, nx, ny, 1.0, levelset.area_second_antiderivative
+    ) == pytest.approx(area, abs=4e-3)
+    assert levelset.tip_integral(phi, nx, ny, 1.0) == pytest.approx(volume, abs=2e-3)
+
+
+def test_eikonal_is_exact_for_a_plane_front_and_close_for_a_circle():
+    mesh = square_grid(1.0, 41)
+    x = mesh.centroids[:, 0].reshape(mesh.grid.shape)
+    y = mesh.centroids[:, 1].reshape(mesh.grid.shape)
+    normal = np.array([math.cos(0.4), math.sin(0.4)])
+    exact = x * normal[0] + y * normal[1] - 3.3
+    known = np.abs(exact) < 1.0
+    known[:, 0] = known[0, :] = True  # the border has no upwind neighbour below or left
+    seeds = np.where(known, exact, 100.0)
+    solved = levelset.eikonal_distance(seeds, ~known, 1.0, 100.0)
+    upwind = exact > 1.0
+    # Godunov's update is exact for plane waves (round-off, 1e-9 of d).
+    np.testing.assert_allclose(solved[upwind], exact[upwind], atol=1e-9)
+    radius = np.hypot(x, y) - 8.0
+    seeds = np.where(np.abs(radius) < 0.8, radius, 100.0)
+    solved = levelset.eikonal_distance(seeds, seeds >= 100.0, 1.0, 100.0)
+    band = (radius > 0.8) & (radius < 4.0)
+    # First order in d for a curved front: measured 0.105 d at most over the 4 cells outside a
+    # circle of 8 d (bound 0.15 d; the solver only needs the first two).
+    assert np.abs(solved[band] - radius[band]).max() < 0.15
+
+
+def test_zero_contour_and_signed_distance_of_a_circle():
+    mesh = square_grid(1.0, 41)
+    centres = mesh.centroids
+    phi = levelset.polygon_signed_distance(circle_outline((0.3, -0.2), 9.0), centres)
+    # Exact distances to the 720-gon: within its sagitta 9 (1 - cos(pi/720)) ~ 1e-4 m.
+    np.testing.assert_allclose(
+        phi, np.hypot(centres[:, 0] - 0.3, centres[:, 1] + 0.2) - 9.0, atol=2e-4
+    )
+    lines = levelset.zero_contour(phi.reshape(mesh.grid.shape), mesh.grid.origin, 1.0)
+    assert len(lines) == 1
+    # Chords of a circle of 9 d between points about d apart: area within 0.5 %.
+    assert levelset.polygon_area(lines[0]) == pytest.approx(math.pi * 81.0, rel=5e-3)
+
+
+def test_fields_accept_numbers_arrays_and_callables():
+    mesh = square_grid(1.0, 9)
+    layered = LayeredField(2.0, (Layer(-1.5, 1.5, 1.0),))
+    np.testing.assert_array_equal(layered(0.0, np.array([-2.0, -1.5, 0.0, 1.5])), [2, 1, 1, 2])
+    per_cell = toughness_function(np.arange(1.0, mesh.n_cells + 1.0), mesh)
+    # A point takes the value of the cell that holds it.
+    centre = mesh.n_cells // 2
+    assert float(per_cell(np.array(0.2), np.array(-0.3), np.array(0.0))) == centre + 1.0
+    directional = toughness_function(EllipticalToughness(1.0, 0.25), mesh)
+    assert float(directional(0.0, 0.0, math.pi / 2)) == pytest.approx(2.0)
+    with pytest.raises(InputError, match="toughness"):
+        toughness_function(lambda x, y: -np.ones_like(x), mesh)(np.zeros(2), np.zeros(2), 0.0)
+    with pytest.raises(InputError, match="one value a cell"):
+        toughness_function(np.ones(3), mesh)
+    with pytest.raises(InputError, match="lower < upper"):
+        Layer(1.0, 1.0, 3.0)
+
+
+def test_problem_refuses_bad_inputs():
+    mesh = square_grid(1.0, 21)
+    with pytest.raises(InputError, match="volumes"):
+        PlanarProblem(mesh, MODULUS, TOUGHNESS, [1.0, 0.5])
+    with pytest.raises(InputError, match="at least 3 elements"):
+        solve_planar(PlanarProblem(mesh, MODULUS, TOUGHNESS, [_penny_volume(2.0)]))
+
+
+# -- verification ----------------------------------------------------------------------------
+
+
+def _radial(radius_over_d, fractions=(0.6, 0.8, 1.0)):
+    volumes = _penny_volume(radius_over_d) * np.asarray(fractions)
+    mesh = square_grid(1.0, 2 * radius_over_d + 12)
+    return solve_planar(PlanarProblem(mesh, MODULUS, TOUGHNESS, volumes))
+
+
+def test_radial_fracture_at_20_elements_across_the_radius():
+    history = _radial(20)
+    expected = penny_radius_for_volume(history.volume, MODULUS, TOUGHNESS)
+    errors = history.equivalent_radius / expected - 1.0
+    # Measured -1.0 % .. -0.35 % (final) at R = 12..20 d: the front is placed to about 0.1 d,
+    # and that offset is amplified by the volume constraint (docs/lefm.md section 4). 1.5 % at
+    # the final volume bounds a first-order error of 0.3 d.
+    assert abs(errors[-1]) < 0.015, errors
+    # The stored volume is V at every step (round-off).
+    assert history.volume_error.max() < 1e-12
+    pressure = penny_pressure_for_volume(history.volume[-1], MODULUS, TOUGHNESS)
+    # p ~ V^(-1/5) R^(-1/2)... with R^3 p fixed by V, p carries 3x the radius error: 4.5 %.
+    assert history.net_pressure[-1] / pressure - 1.0 == pytest.approx(0.0, abs=0.045)
+
+
+@pytest.mark.slow
+def test_radial_fracture_at_40_elements_across_the_radius():
+    history = _radial(40, fractions=(0.6, 0.7, 0.8, 0.9, 1.0))
+    expected = penny_radius_for_volume(history.volume, MODULUS, TOUGHNESS)
+    errors = history.equivalent_radius / expected - 1.0
+    # The brief's bound: 0.5 % at about 40 elements across (measured +0.24 % at R = 40 d).
+    assert abs(errors[-1]) < 0.005, errors
+
+
+def test_toughness_jump_contains_the_height():
+    half_height = 8.0
+    toughness = LayeredField(2.0 * TOUGHNESS, (Layer(-half_height, half_height, TOUGHNESS),))
+    first = _penny_volume(0.8 * half_height)
+    volumes = first * np.geomspace(1.0, 12.0, 8)
+    mesh = square_grid(1.0, (11 * half_height, 2 * half_height + 14))
+    history = solve_planar(PlanarProblem(mesh, MODULUS, toughness, volumes))
+    grown = history.height > 1.9 * half_height
+    assert grown.sum() >= 5
+    # The front stops on the jump: the zero level set crosses y = +-H between cell centres,
+    # where it is linear; measured within 0.01 d (bound 0.05 d).
+    np.testing.assert_allclose(history.y_max[grown], half_height, atol=0.05)
+    np.testing.assert_allclose(history.y_min[grown], -half_height, atol=0.05)
+    # ... while the length keeps growing (to above 3 heights at the last volume).
+    assert np.all(np.diff(history.length) > 0.0)
+    assert history.length[-1] > 3.0 * (2.0 * half_height)
+    # Volume conserved at every step (round-off).
+    assert history.volume_error.max() < 1e-12
+
+
+def test_toughness_jump_stops_the_front_until_k_reaches_the_new_toughness():
+    radius = 10.0
+    inner, outer = TOUGHNESS, 1.5 * TOUGHNESS
+
+    def toughness(x, y):
+        return np.where(np.hypot(x, y) < radius, inner, outer)
+
+    arrival = _penny_volume(radius, inner)
+    volumes = arrival * np.array([0.8, 1.1, 1.3, 1.45, 1.8, 2.0])
+    mesh = square_grid(1.0, 2 * float(penny_radius_for_volume(volumes[-1], MODULUS, outer)) + 12)
+    history = solve_planar(PlanarProblem(mesh, MODULUS, toughness, volumes))
+    held = (volumes > arrival) & (volumes < 1.5 * arrival)
+    # Held on the circle r = 10 d: K_I = 2 p (R/pi)^(1/2) grows with V at fixed R until it
+    # reaches the outer toughness at V = 1.5 V_arrival. Measured within 0.2 % (bound 0.5 %).
+    np.testing.assert_allclose(history.equivalent_radius[held], radius, rtol=5e-3)
+    # The pressure rises in proportion to V while the front is held (V = 16 p R^3/(3 E')).
+    ratio = history.net_pressure[held] / volumes[held]
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-2)
+    after = volumes > 1.5 * arrival
+    expected = penny_radius_for_volume(volumes[after], MODULUS, outer)
+    # Beyond, the penny of the outer toughness, as coarse as the radial case at 11 d: 2.5 %.
+    np.testing.assert_allclose(history.equivalent_radius[after], expected, rtol=2.5e-2)
+    assert history.volume_error.max() < 1e-12
+
+
+def _ellipse(minor, growth, steps, aspect=0.5):
+    reference = SelfSimilarEllipse(MODULUS, TOUGHNESS, aspect)
+    first = reference.volume(minor)
+    volumes = first * np.geomspace(1.0, growth**2.5, steps)
+    a_end, b_end, _ = reference.at(volumes[-1])
+    mesh = square_grid(1.0, (2 * a_end + 12, 2 * b_end + 12))
+    a0, b0, _ = reference.at(first)
+    problem = PlanarProblem(
+        mesh,
+        MODULUS,
+        EllipticalToughness(TOUGHNESS, aspect),
+        volumes,
+        initial_outline=ellipse_outline((0.0, 0.0), a0, b0),
+    )
+    history = solve_planar(problem)
+    a, b, _ = np.array([reference.at(volume) for volume in history.volume]).T
+    return history, a, b
+
+
+def test_anisotropic_ellipse_grows_self_similarly_coarse():
+    history, a, b = _ellipse(minor=10.0, growth=1.1, steps=2)
+    # 10 elements across the minor semi-axis (the sharp ends along x have a radius of curvature
+    # of 5 d, where the first-order error is largest): measured a -1.4 %, b +0.7 % at b = 11 d;
+    # bound 2.5 %, twice the first-order error of the radial case at this resolution.
+    np.testing.assert_allclose(history.x_max / a, 1.0, atol=0.025)
+    np.testing.assert_allclose(-history.x_min / a, 1.0, atol=0.025)
+    np.testing.assert_allclose(history.y_max / b, 1.0, atol=0.025)
+    np.testing.assert_allclose(-history.y_min / b, 1.0, atol=0.025)
+    assert history.volume_error.max() < 1e-12
+
+
+@pytest.mark.slow
+def test_anisotropic_ellipse_grows_self_similarly_at_40_elements():
+    history, a, b = _ellipse(minor=40.0, growth=1.2, steps=3)
+    # The brief's bound: both semi-axes within 1 % at the larger volume (b = 48 d).
+    assert abs(history.x_max[-1] / a[-1] - 1.0) < 0.01
+    assert abs(-history.x_min[-1] / a[-1] - 1.0) < 0.01
+    assert abs(history.y_max[-1] / b[-1] - 1.0) < 0.01
+    assert abs(-history.y_min[-1] / b[-1] - 1.0) < 0.01
+
+
+def test_history_round_trip_and_reference_reader(tmp_path):
+    history = _radial(8, fractions=(0.8, 1.0))
+    path = history.save(tmp_path / "footprint.npz")
+    loaded = FootprintHistory.load(path)
+    for name in ("volume", "area", "x_max", "net_pressure", "outline_points", "outline_offsets"):
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(history, name))
+    assert loaded.outline(-1).shape[1] == 2
+    with np.load(path, allow_pickle=False) as archive:
+        assert str(archive["kind"]) == "footprint"
+    footprint = pytest.importorskip("toughcal.growth.footprint")
+    reference = footprint.read_reference_footprint(path)
+    np.testing.assert_array_equal(reference.area, history.area)
+
+
+# -- the command line ------------------------------------------------------------------------
+
+
+def test_planar_command_with_layers(tmp_path, capsys):
+    case = tmp_path / "layered.toml"
+    case.write_text(
+        "[rock]\nplane_strain_modulus = 20e9\npoisson_ratio = 0.25\ntoughness = 1e6\n"
+        "confining_stress = 5e6\n\n"
+        "[[layers]]\nname = 'upper barrier'\nlower = 6.0\ntoughness = 2e6\n\n"
+        "[[layers]]\nupper = -6.0\ntoughness = 2e6\nconfining_stress = 5e6\n"
+    )
+    output = tmp_path / "footprint.npz"
+    volume = _penny_volume(9.0)
+    code = main(
+        [
+            "planar",
+            "--case",
+            str(case),
+            "--element-size",
+            "1",
+            "--domain-size",
+            "41,29",
+            "--final-volume",
+            f"{volume}",
+            "--steps",
+            "3",
+            "--output",
+            str(output),
+            "--json",
+        ]
+    )
+    assert code == 0
+    document = json.loads(capsys.readouterr().out)
+    assert document["n_states"] == 3
+    assert len(document["case"]["layers"]) == 2
+    # Contained by the barriers at |y| = 6 (within 0.05 d, as above).
+    assert document["final"]["height"] == pytest.approx(12.0, abs=0.1)
+    # The net pressure is fluid pressure minus the 5 MPa at the injection point.
+    assert document["final"]["net_pressure"] < 1e6
+    assert FootprintHistory.load(output).n_states == 3
+
+
+def test_planar_command_refuses_bad_layers(tmp_path, capsys):
+    case = tmp_path / "bad.toml"
+    case.write_text("[rock]\nyoungs_modulus = 20e9\ntoughness = 1e6\n[[layers]]\nlower = 1.0\n")
+    code = main(
+        ["planar", "--case", str(case), "--final-volume", "1", "--output", str(tmp_path / "a.npz")]
+    )
+    assert code == 2
+    assert "toughness and/or confining_stress" in capsys.readouterr().err
