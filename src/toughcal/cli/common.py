@@ -11,18 +11,25 @@ import os
 import signal
 import sys
 import tempfile
+import time as clock
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from toughcal._io import to_jsonable
+from toughcal._runtime import terminate_as_interrupt
 from toughcal.cases import CASE_PARAMETERS, build_case, case_parameters
+from toughcal.cli.progress import ProgressReporter
 from toughcal.growth.footprint import footprint_summary, read_reference_footprint
 from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec
 from toughcal.materials import Case, InjectionSchedule
 from toughcal.mesh.factory import MESH_FAMILIES, MeshSpec
-from toughcal.validation import InputError
+from toughcal.validation import InputError, check_positive
 
 __all__ = [
+    "GrowthCommand",
+    "run_growth_command",
     "GROW_OUTPUT_FILES",
     "claim_output_directory",
     "check_output_path",
@@ -287,6 +294,53 @@ def _exclusive_lock(lock_path: Path, directory: Path):
         if same:
             return lock
         lock.close()  # the holder unlinked it as it ended: lock the new file instead
+
+
+@dataclass(frozen=True)
+class GrowthCommand:
+    """What differs between the two models' ``toughcal grow`` handlers: the progress label, the
+    run ``run(case, spec, progress=, checkpoint=, checkpoint_interval=) -> history``, its
+    ``summarise(history, case)`` and the outputs (``write_outputs``, ``print_table``)."""
+
+    label: str
+    run: Callable[..., Any]
+    summarise: Callable[[Any, Case], dict[str, Any]]
+    write_outputs: Callable[..., None]
+    print_table: Callable[[dict[str, Any]], None]
+
+
+def run_growth_command(args: argparse.Namespace, case: Case, spec, command: GrowthCommand) -> int:
+    """One ``toughcal grow`` run of either model: checks its outputs before any work, holds the
+    output folder, shows progress, turns SIGTERM into Ctrl-C, checkpoints, then ends it
+    (:func:`finish_growth`)."""
+    reference = reference_footprint_from_args(args)
+    output = check_output_path("output", args.output)
+    interval = check_positive("checkpoint_interval", args.checkpoint_interval, "s")
+    with claim_output_directory(output):
+        reporter = ProgressReporter(command.label, enabled=not args.quiet and not args.json)
+        started = clock.perf_counter()
+        received: list[int] = []
+        with reporter, terminate_as_interrupt(received):
+            history = command.run(
+                case,
+                spec,
+                progress=reporter.update,
+                checkpoint=checkpoint_writer(output) if output is not None else None,
+                checkpoint_interval=interval,
+            )
+        summary = command.summarise(history, case)
+        summary["wall_time"] = clock.perf_counter() - started
+        return finish_growth(
+            args,
+            output,
+            history,
+            summary,
+            case,
+            command.write_outputs,
+            command.print_table,
+            received,
+            reference,
+        )
 
 
 def refuse_conflicting_grow_flags(args: argparse.Namespace) -> None:

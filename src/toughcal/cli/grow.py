@@ -4,27 +4,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import time as clock
 from pathlib import Path
 
 from rich.console import Console
 from rich.table import Table
 
 from toughcal._io import atomic_write_bytes, to_jsonable
-from toughcal._runtime import terminate_as_interrupt
 from toughcal.cli.common import (
+    GrowthCommand,
     add_case_arguments,
     add_schedule_argument,
-    check_output_path,
-    checkpoint_writer,
-    claim_output_directory,
-    finish_growth,
-    reference_footprint_from_args,
     resolve_case,
+    run_growth_command,
     run_spec_from_args,
 )
 from toughcal.cli.grow_fluid import run_fluid
-from toughcal.cli.progress import ProgressReporter
 from toughcal.growth.runner import (
     MODELS,
     RESPONSE_KINDS,
@@ -33,7 +27,6 @@ from toughcal.growth.runner import (
 )
 from toughcal.mesh.factory import MESH_FAMILIES
 from toughcal.report.plots import plot_growth
-from toughcal.validation import check_positive
 
 __all__ = ["register", "add_grow_arguments", "run_spec_from_args"]
 
@@ -287,23 +280,7 @@ def run(args: argparse.Namespace) -> int:
         return run_fluid(args)
     case = resolve_case(args)
     spec = run_spec_from_args(args)
-    reference = reference_footprint_from_args(args)
-    output = check_output_path("output", args.output)
-    interval = check_positive("checkpoint_interval", args.checkpoint_interval, "s")
-    with claim_output_directory(output):
-        reporter = ProgressReporter("growing", enabled=not args.quiet and not args.json)
-        started = clock.perf_counter()
-        received: list[int] = []
-        with reporter, terminate_as_interrupt(received):
-            history = run_toughness(
-                case,
-                spec,
-                progress=reporter.update,
-                checkpoint=checkpoint_writer(output) if output is not None else None,
-                checkpoint_interval=interval,
-            )
-        summary = toughness_summary(history, case)
-        summary["wall_time"] = clock.perf_counter() - started
-        return finish_growth(
-            args, output, history, summary, case, _write_outputs, _print_table, received, reference
-        )
+    command = GrowthCommand(
+        "growing", run_toughness, toughness_summary, _write_outputs, _print_table
+    )
+    return run_growth_command(args, case, spec, command)

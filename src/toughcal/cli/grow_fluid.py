@@ -11,27 +11,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import time as clock
 from pathlib import Path
 
 from rich.console import Console
 from rich.table import Table
 
 from toughcal._io import atomic_write_bytes, to_jsonable
-from toughcal._runtime import terminate_as_interrupt
 from toughcal.cli.common import (
-    check_output_path,
-    checkpoint_writer,
-    claim_output_directory,
-    finish_growth,
-    reference_footprint_from_args,
+    GrowthCommand,
     resolve_case,
+    run_growth_command,
     run_spec_from_args,
 )
-from toughcal.cli.progress import ProgressReporter
 from toughcal.growth.hydraulic_runner import HydraulicRunSpec, hydraulic_summary, run_hydraulic
 from toughcal.report.hydraulic_plots import plot_hydraulic, plot_profiles
-from toughcal.validation import InputError, check_positive
+from toughcal.validation import InputError
 
 __all__ = ["run_fluid", "hydraulic_spec_from_args", "SNAPSHOT_FRACTIONS"]
 
@@ -123,24 +117,7 @@ def run_fluid(args: argparse.Namespace) -> int:
     """The handler of ``toughcal grow --fluid``."""
     case = resolve_case(args)
     spec = hydraulic_spec_from_args(args, case.time)
-    reference = reference_footprint_from_args(args)
-    output = check_output_path("output", args.output)
-    interval = check_positive("checkpoint_interval", args.checkpoint_interval, "s")
-    with claim_output_directory(output):
-        reporter = ProgressReporter("fluid growth", enabled=not args.quiet and not args.json)
-
-        started = clock.perf_counter()
-        received: list[int] = []
-        with reporter, terminate_as_interrupt(received):
-            history = run_hydraulic(
-                case,
-                spec,
-                progress=reporter.update,
-                checkpoint=checkpoint_writer(output) if output is not None else None,
-                checkpoint_interval=interval,
-            )
-        summary = hydraulic_summary(history, case)
-        summary["wall_time"] = clock.perf_counter() - started
-        return finish_growth(
-            args, output, history, summary, case, _write_outputs, _print_table, received, reference
-        )
+    command = GrowthCommand(
+        "fluid growth", run_hydraulic, hydraulic_summary, _write_outputs, _print_table
+    )
+    return run_growth_command(args, case, spec, command)
