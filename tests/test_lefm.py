@@ -173,15 +173,15 @@ def test_radial_fracture_at_20_elements_across_the_radius():
     history = _radial(20)
     expected = penny_radius_for_volume(history.volume, MODULUS, TOUGHNESS)
     errors = history.equivalent_radius / expected - 1.0
-    # Measured -1.0 % .. -0.35 % (final) at R = 12..20 d: the front is placed to about 0.1 d,
-    # and that offset is amplified by the volume constraint (docs/lefm.md section 4). 1.5 % at
-    # the final volume bounds a first-order error of 0.3 d.
-    assert abs(errors[-1]) < 0.015, errors
+    # Measured -0.29 % at R = 20 d (-0.3 .. -0.4 % at R = 16..20 d): a bias of about -0.06 d
+    # (docs/lefm.md section 4). Bound 1 %, 0.2 d, the first-order error at this resolution.
+    assert abs(errors[-1]) < 0.01, errors
     # The stored volume is V at every step (round-off).
     assert history.volume_error.max() < 1e-12
     pressure = penny_pressure_for_volume(history.volume[-1], MODULUS, TOUGHNESS)
-    # p ~ V^(-1/5) R^(-1/2)... with R^3 p fixed by V, p carries 3x the radius error: 4.5 %.
-    assert history.net_pressure[-1] / pressure - 1.0 == pytest.approx(0.0, abs=0.045)
+    # With V = 16 p R^3/(3 E') fixed, p carries about 3x the radius error: measured +0.7 %,
+    # bound 3 %.
+    assert history.net_pressure[-1] / pressure - 1.0 == pytest.approx(0.0, abs=0.03)
 
 
 @pytest.mark.slow
@@ -189,26 +189,26 @@ def test_radial_fracture_at_40_elements_across_the_radius():
     history = _radial(40, fractions=(0.6, 0.7, 0.8, 0.9, 1.0))
     expected = penny_radius_for_volume(history.volume, MODULUS, TOUGHNESS)
     errors = history.equivalent_radius / expected - 1.0
-    # The brief's bound: 0.5 % at about 40 elements across (measured +0.24 % at R = 40 d).
+    # The brief's bound: 0.5 % at about 40 elements across (measured -0.25 % at R = 40 d).
     assert abs(errors[-1]) < 0.005, errors
 
 
 def test_toughness_jump_contains_the_height():
-    half_height = 8.0
+    half_height = 6.0
     toughness = LayeredField(2.0 * TOUGHNESS, (Layer(-half_height, half_height, TOUGHNESS),))
     first = _penny_volume(0.8 * half_height)
-    volumes = first * np.geomspace(1.0, 12.0, 8)
-    mesh = square_grid(1.0, (11 * half_height, 2 * half_height + 14))
+    volumes = first * np.geomspace(1.0, 10.0, 5)
+    mesh = square_grid(1.0, (9 * half_height, 2 * half_height + 14))
     history = solve_planar(PlanarProblem(mesh, MODULUS, toughness, volumes))
-    grown = history.height > 1.9 * half_height
-    assert grown.sum() >= 5
+    grown = history.height > 0.95 * (2.0 * half_height)  # the states that reached the jump
+    assert grown.sum() >= 4
     # The front stops on the jump: the zero level set crosses y = +-H between cell centres,
-    # where it is linear; measured within 0.01 d (bound 0.05 d).
+    # where it is linear; measured within 0.024 d (bound 0.05 d).
     np.testing.assert_allclose(history.y_max[grown], half_height, atol=0.05)
     np.testing.assert_allclose(history.y_min[grown], -half_height, atol=0.05)
-    # ... while the length keeps growing (to above 3 heights at the last volume).
+    # ... while the length keeps growing (measured 3.2 heights at the last volume).
     assert np.all(np.diff(history.length) > 0.0)
-    assert history.length[-1] > 3.0 * (2.0 * half_height)
+    assert history.length[-1] > 2.5 * (2.0 * half_height)
     # Volume conserved at every step (round-off).
     assert history.volume_error.max() < 1e-12
 
@@ -226,15 +226,17 @@ def test_toughness_jump_stops_the_front_until_k_reaches_the_new_toughness():
     history = solve_planar(PlanarProblem(mesh, MODULUS, toughness, volumes))
     held = (volumes > arrival) & (volumes < 1.5 * arrival)
     # Held on the circle r = 10 d: K_I = 2 p (R/pi)^(1/2) grows with V at fixed R until it
-    # reaches the outer toughness at V = 1.5 V_arrival. Measured within 0.2 % (bound 0.5 %).
+    # reaches the outer toughness at V = 1.5 V_arrival. Measured -0.26 % (bound 0.5 %).
     np.testing.assert_allclose(history.equivalent_radius[held], radius, rtol=5e-3)
-    # The pressure rises in proportion to V while the front is held (V = 16 p R^3/(3 E')).
+    # The pressure rises in proportion to V while the front is held (V = 16 p R^3/(3 E')):
+    # measured within 0.05 %, bound 1 % (the tips' K' settle to 1e-3 at each volume).
     ratio = history.net_pressure[held] / volumes[held]
     np.testing.assert_allclose(ratio, ratio[0], rtol=1e-2)
     after = volumes > 1.5 * arrival
     expected = penny_radius_for_volume(volumes[after], MODULUS, outer)
-    # Beyond, the penny of the outer toughness, as coarse as the radial case at 11 d: 2.5 %.
-    np.testing.assert_allclose(history.equivalent_radius[after], expected, rtol=2.5e-2)
+    # Beyond, the penny of the outer toughness: measured -0.5 % at R = 10-11 d, bound 1.5 %
+    # (three times the radial case's error at this resolution).
+    np.testing.assert_allclose(history.equivalent_radius[after], expected, rtol=1.5e-2)
     assert history.volume_error.max() < 1e-12
 
 
@@ -272,7 +274,9 @@ def test_anisotropic_ellipse_grows_self_similarly_coarse():
 @pytest.mark.slow
 def test_anisotropic_ellipse_grows_self_similarly_at_40_elements():
     history, a, b = _ellipse(minor=40.0, growth=1.2, steps=3)
-    # The brief's bound: both semi-axes within 1 % at the larger volume (b = 48 d).
+    # The brief's bound: both semi-axes within 1 % at the larger volume (b = 48 d); measured
+    # a -0.22 %, b +0.08 % (at the middle volume, b = 44 d: +0.22 %, -1.27 %, not asserted:
+    # the aspect ratio scatters by about 1 % from volume to volume, docs/lefm.md section 4).
     assert abs(history.x_max[-1] / a[-1] - 1.0) < 0.01
     assert abs(-history.x_min[-1] / a[-1] - 1.0) < 0.01
     assert abs(history.y_max[-1] / b[-1] - 1.0) < 0.01

@@ -133,8 +133,7 @@ def asymptote_second_antiderivative(s: np.ndarray) -> np.ndarray:
 
 
 def _first_antiderivative(second, s):
-    # G' for the two integrands (numerically, from the closed forms): s for the area, (2/3)
-    # s^(3/2) for the asymptote.
+    # G' of the two integrands: s for the area, (2/3) s^(3/2) for the asymptote.
     positive = np.maximum(s, 0.0)
     if second is area_second_antiderivative:
         return positive

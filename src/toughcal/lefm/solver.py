@@ -274,13 +274,10 @@ class _Solver:
         tip = np.flatnonzero(classes.ravel() == levelset.TIP)
         if channel.size == 0:
             raise SolverError("planar solver: the footprint holds no channel cell")
-        tip_volume = (
-            levelset.tip_integral(
-                phi.ravel()[tip], normals[0].ravel()[tip], normals[1].ravel()[tip], d
-            )
-            * tip_toughness.ravel()[tip]
-            / self.modulus
-        )
+        tip_phi = phi.ravel()[tip]
+        tip_nx, tip_ny = normals[0].ravel()[tip], normals[1].ravel()[tip]
+        integral = levelset.tip_integral(tip_phi, tip_nx, tip_ny, d)
+        tip_volume = integral * tip_toughness.ravel()[tip] / self.modulus
         openings = np.zeros(phi.size)
         openings[tip] = tip_volume / (d * d)
         tip_traction = self.operator.matvec(openings)[channel]
@@ -430,6 +427,7 @@ class _Solver:
         history_x: list[np.ndarray] = []
         history_g: list[np.ndarray] = []
         moves: list[float] = []
+        iterates: list[np.ndarray] = []
         change = math.inf
         omega = 1.0
         best = math.inf
@@ -459,7 +457,15 @@ class _Solver:
             remaining = change * rate / (1.0 - rate)
             if remaining <= settings.front_tolerance:
                 return solution, tip_toughness, iteration, change
-            if omega < 1.0 and omega * change <= settings.front_tolerance:
+            # Oscillating, not converging slowly: over the last _STALL iterations the level set
+            # went back and forth (its net move is less than half the moves summed).
+            iterates.append(phi)
+            del iterates[: -(_STALL + 1)]
+            oscillating = False
+            if len(iterates) > _STALL:
+                net = float(np.abs(iterates[-1] - iterates[0])[near].max()) / d
+                oscillating = net < 0.5 * sum(moves[-_STALL - 1 : -1])
+            if omega < 1.0 and omega * change <= settings.front_tolerance and oscillating:
                 if change <= _LARGEST_RESIDUAL:
                     return solution, tip_toughness, iteration, change
                 break
@@ -467,7 +473,7 @@ class _Solver:
                 best, stalled = change, 0
             else:
                 stalled += 1
-            if stalled >= _STALL and omega > 1.0 / 256.0:
+            if stalled >= _STALL and oscillating and omega > 1.0 / 256.0:
                 omega, stalled, best = 0.5 * omega, 0, change
                 history_x.clear()
                 history_g.clear()
