@@ -305,8 +305,8 @@ def test_planar_command_with_layers(tmp_path, capsys):
     case.write_text(
         "[rock]\nplane_strain_modulus = 20e9\npoisson_ratio = 0.25\ntoughness = 1e6\n"
         "confining_stress = 5e6\n\n"
-        "[[layers]]\nname = 'upper barrier'\nlower = 6.0\ntoughness = 2e6\n\n"
-        "[[layers]]\nupper = -6.0\ntoughness = 2e6\nconfining_stress = 5e6\n"
+        "[[layers]]\nlower = 6.0\nupper = 1e3\ntoughness = 2e6\n\n"
+        "[[layers]]\nlower = -1e3\nupper = -6.0\ntoughness = 2e6\nconfining_stress = 5e6\n"
     )
     output = tmp_path / "footprint.npz"
     volume = _penny_volume(9.0)
@@ -341,9 +341,11 @@ def test_planar_command_with_layers(tmp_path, capsys):
 
 def test_planar_command_refuses_bad_layers(tmp_path, capsys):
     case = tmp_path / "bad.toml"
-    case.write_text("[rock]\nyoungs_modulus = 20e9\ntoughness = 1e6\n[[layers]]\nlower = 1.0\n")
+    case.write_text(
+        "[rock]\nyoungs_modulus = 20e9\ntoughness = 1e6\n[[layers]]\nlower = 1.0\nupper = 2.0\n"
+    )
     code = main(
         ["planar", "--case", str(case), "--final-volume", "1", "--output", str(tmp_path / "a.npz")]
     )
     assert code == 2
-    assert "toughness and/or confining_stress" in capsys.readouterr().err
+    assert "[[layers]] 1" in capsys.readouterr().err  # toughcal.cases names the layer

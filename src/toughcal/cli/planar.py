@@ -1,8 +1,9 @@
 """``toughcal planar``: the planar LEFM reference footprint of a case (docs/lefm.md).
 
-Reads a case file (``[rock]``: youngs_modulus or plane_strain_modulus, poisson_ratio, toughness
-or scaled_toughness, confining_stress; optional ``[[layers]]``: bands ``lower <= y < upper`` with
-their own toughness and/or confining_stress; optional ``[mesh]`` element_size, domain_size),
+Reads a case file with :func:`toughcal.cases.read_case_file` (``[rock]``: youngs_modulus or
+plane_strain_modulus, poisson_ratio, toughness or scaled_toughness, confining_stress; optional
+``[[layers]]``: bands ``lower <= y < upper`` with their own toughness and/or confining_stress,
+their leak_off unused; optional ``[mesh]`` element_size, domain_size),
 grows the uniformly pressurised planar fracture by injected volume with
 :func:`toughcal.lefm.solve_planar`, writes the footprint history (``--output FILE.npz``, the file
 ``--reference-footprint`` reads) and prints a summary (``--json``: one JSON object, SI units).
@@ -12,13 +13,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from toughcal.cases import BUILTIN_CASES, CASE_PARAMETERS, SECTIONS, builtin_case_parameters
+from toughcal.cases import BUILTIN_CASES, builtin_case_parameters, read_case_file
 from toughcal.cli.common import parse_point, print_json
 from toughcal.lefm import (
     Layer,
@@ -34,7 +34,6 @@ from toughcal.validation import InputError, check_integer, check_positive
 
 __all__ = ["register", "run", "read_planar_case", "PlanarCase", "parse_volumes"]
 
-_LAYER_KEYS = ("name", "lower", "upper", "toughness", "confining_stress")
 _MESH_KEYS = ("element_size", "domain_size")
 
 
@@ -124,50 +123,26 @@ def _layered(base: float, layers: list[dict[str, Any]], key: str) -> LayeredFiel
     return LayeredField(base, bands)
 
 
-def _number(where: str, value, positive: bool = False) -> float:
+def _number(where: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(where, value, "must be a number")
-    number = float(value)
-    if math.isnan(number) or (positive and not number > 0.0):
-        raise InputError(where, value, "must be a number > 0" if positive else "must be a number")
-    return number
+    return float(value)
 
 
-def _read_layers(path: Path, raw) -> list[dict[str, Any]]:
-    if not isinstance(raw, list):
-        raise InputError("case", f"{path}: layers", "must be an array of tables [[layers]]")
-    layers = []
-    for index, table in enumerate(raw):
-        where = f"{path}: [[layers]] {index + 1}"
-        if not isinstance(table, dict):
-            raise InputError("case", where, "must be a table")
-        unknown = sorted(set(table) - set(_LAYER_KEYS))
-        if unknown:
-            raise InputError("case", f"{where} {unknown[0]}", f"keys are {', '.join(_LAYER_KEYS)}")
-        lower = _number(f"{where} lower", table.get("lower", -math.inf))
-        upper = _number(f"{where} upper", table.get("upper", math.inf))
-        if not lower < upper:
-            raise InputError(
-                "case", f"{where} lower = {lower}, upper = {upper}", "needs lower < upper"
-            )
-        toughness = table.get("toughness")
-        stress = table.get("confining_stress")
-        if toughness is None and stress is None:
-            raise InputError("case", where, "must give toughness and/or confining_stress")
-        layers.append(
-            {
-                "name": str(table.get("name", f"layer {index + 1}")),
-                "lower": lower,
-                "upper": upper,
-                "toughness": None
-                if toughness is None
-                else _number(f"{where} toughness", toughness, positive=True),
-                "confining_stress": None
-                if stress is None
-                else _number(f"{where} confining_stress", stress),
-            }
-        )
-    return layers
+def _layer_rows(layers) -> list[dict[str, Any]]:
+    """The bands of a :class:`~toughcal.materials.RockLayers` (None: no layers) as plain rows;
+    their leak-off is not used (the planar model has no fluid loss)."""
+    if layers is None:
+        return []
+    return [
+        {
+            "lower": layer.lower,
+            "upper": layer.upper,
+            "toughness": layer.toughness,
+            "confining_stress": layer.confining_stress,
+        }
+        for layer in layers.layers
+    ]
 
 
 def read_planar_case(case: str | Path) -> PlanarCase:
@@ -175,35 +150,12 @@ def read_planar_case(case: str | Path) -> PlanarCase:
     if str(case) in BUILTIN_CASES:
         document: dict[str, Any] = {"rock": _rock_keys(builtin_case_parameters(str(case)))}
         path = Path(str(case))
+        name = str(case)
     else:
         path = Path(case)
-        if not path.is_file():
-            raise InputError("case", str(path), "must be an existing .toml case file")
-        try:
-            with path.open("rb") as handle:
-                document = tomllib.load(handle)
-        except tomllib.TOMLDecodeError as error:
-            raise InputError("case", str(path), "must be valid TOML", str(error)) from None
-        except (OSError, UnicodeDecodeError) as error:
-            raise InputError(
-                "case", str(path), "must be a readable TOML file", str(error)
-            ) from None
-    for section in document:
-        if section not in (*SECTIONS, "layers", "name"):
-            raise InputError(
-                "case",
-                f"{path}: [{section}]",
-                f"sections must be among {', '.join(SECTIONS)}, layers",
-            )
-    rock = document.get("rock", {})
-    if not isinstance(rock, dict):
-        raise InputError("case", f"{path}: rock", "must be a [rock] table")
-    allowed = sorted(key for key, section in CASE_PARAMETERS.items() if section == "rock")
-    for key in rock:
-        if key not in allowed:
-            raise InputError(
-                "case", f"{path}: [rock] {key}", f"keys of [rock] are {', '.join(allowed)}"
-            )
+        document = read_case_file(path)  # [[layers]] included, checked (toughcal.cases)
+        name = path.stem
+    rock = document.get("rock", {})  # its keys are checked by read_case_file
     poisson = rock.get("poisson_ratio", 0.3)
     if "youngs_modulus" in rock and "plane_strain_modulus" in rock:
         raise InputError("case", f"{path}: [rock]", "give youngs_modulus or plane_strain_modulus")
@@ -230,12 +182,8 @@ def read_planar_case(case: str | Path) -> PlanarCase:
     else:
         raise InputError("youngs_modulus", None, f"is required in [rock] of {path}")
     mesh = document.get("mesh", {})
-    if not isinstance(mesh, dict):
-        raise InputError("case", f"{path}: mesh", "must be a [mesh] table")
     sizes = {key: mesh.get(key) for key in _MESH_KEYS}
-    layers = _read_layers(path, document.get("layers", []))
-    name = document.get("name") if isinstance(document.get("name"), str) else path.stem
-    return PlanarCase(built, layers, sizes, str(name))
+    return PlanarCase(built, _layer_rows(document.get("layers")), sizes, name)
 
 
 def _rock_keys(parameters: dict[str, Any]) -> dict[str, Any]:
