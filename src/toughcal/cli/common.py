@@ -260,6 +260,7 @@ def claim_output_directory(directory: Path | None, files: tuple[str, ...] = GROW
     if directory is None:
         yield
         return
+    created = not directory.exists()
     directory.mkdir(parents=True, exist_ok=True)
     lock_path = directory / ".toughcal-run.lock"
     lock = _exclusive_lock(lock_path, directory)
@@ -274,6 +275,9 @@ def claim_output_directory(directory: Path | None, files: tuple[str, ...] = GROW
         lock_path.unlink(missing_ok=True)
         fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
         lock.close()
+        if created:  # a run refused before writing anything leaves no folder behind
+            with contextlib.suppress(OSError):
+                directory.rmdir()  # only if empty
 
 
 def _exclusive_lock(lock_path: Path, directory: Path):
