@@ -697,6 +697,47 @@ def test_broken_set_tractions_follow_the_broken_set_and_the_front(family):
             np.testing.assert_allclose(ahead, expected_ahead, rtol=0, atol=1e-12 * scale)
 
 
+@pytest.mark.parametrize("family", ["square", "triangles"])
+def test_the_compiled_jacobian_blocks_are_the_scipy_blocks_bit_for_bit(family):
+    """The numba assembly of the dense Jacobian blocks (toughcal.growth._compiled) does the
+    SciPy path's floating-point operations in the same order, so the factors, and hence whole
+    runs, do not depend on whether numba is installed: every block (a factor's full block in
+    float32 Fortran order, the borders in float64) must be equal bit for bit."""
+    from toughcal.growth import _compiled
+    from toughcal.growth.hydraulic import face_transmissibility
+    from toughcal.growth.hydraulic_solver import BrokenSet, NewtonSolver
+    from toughcal.mesh.factory import build_mesh
+
+    if not _compiled.AVAILABLE:  # pragma: no cover - the "fast" extra is installed by make setup
+        pytest.skip("numba is not installed: the SciPy path is the only one")
+    mesh = build_mesh(MeshSpec(kind=family, element_size=1.0, domain_size=24.0, seed=2), (0, 0))
+    broken = BrokenSet(mesh, make_operator(mesh, 1e10), face_transmissibility(mesh))
+    order = np.argsort(np.hypot(*mesh.centroids.T), kind="stable")
+    broken.add(order[:150])
+    broken.add(order[150:170])  # C[B, B] now a view of a larger store (row stride > n)
+    settings = HydraulicGrowthSettings(injection_rate=0.01, scaled_viscosity=0.1, final_time=1.0)
+    compiled = NewtonSolver(broken, settings, 0, compiled=True)
+    scipy_path = NewtonSolver(broken, settings, 0, compiled=False)
+    rng = np.random.default_rng(4)
+    openings = rng.uniform(0.0, 1e-3, broken.size)
+    pressure = rng.uniform(-1e5, 1e6, broken.size)
+    laplacian, sensitivity = compiled.sparse_parts(openings, pressure)
+    n, dt = broken.size, 0.37
+    blocks = [
+        (slice(0, n), slice(0, n), np.float32, "F"),
+        (slice(0, 150), slice(150, n), np.float64, "C"),
+        (slice(150, n), slice(0, 150), np.float64, "C"),
+        (slice(150, n), slice(150, n), np.float64, "C"),
+    ]
+    for rows, cols, dtype, order_ in blocks:
+        fast = compiled._dense(laplacian, sensitivity, dt, rows, cols, dtype, order_)
+        slow = scipy_path._dense(laplacian, sensitivity, dt, rows, cols, dtype, order_)
+        assert fast.dtype == slow.dtype == dtype
+        assert fast.flags[f"{order_}_CONTIGUOUS"] and slow.flags[f"{order_}_CONTIGUOUS"]
+        np.testing.assert_array_equal(fast, slow)
+    assert np.count_nonzero(fast) > 0
+
+
 def test_the_mass_defect_is_removed_when_the_stale_direction_sums_to_zero(tmp_path, capsys):
     """A layered run (toughness contrast, corrected strength) once stopped at t = 17.7 s on the
     ledger ("mass balance violated ... 2.2e-06"): the stale factor's J^-1 1 summed to -0.087 over

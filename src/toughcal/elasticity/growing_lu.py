@@ -278,7 +278,8 @@ class BorderedLU:
         self.dtype = np.dtype(dtype)
         if self.dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
             raise ValueError(f"dtype must be float32 or float64, not {self.dtype}")
-        matrix = np.asarray(matrix, dtype=float)
+        if np.asarray(matrix).dtype != self.dtype:  # a matrix in the factor's dtype goes as is
+            matrix = np.asarray(matrix, dtype=float)
         self._getrs = lapack.sgetrs if self.dtype == np.float32 else lapack.dgetrs
         self._packed, self.perm = _lapack_lu(matrix, self.dtype)
         self.size = int(matrix.shape[0])

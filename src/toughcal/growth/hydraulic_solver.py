@@ -20,6 +20,7 @@ import scipy.sparse
 from toughcal.elasticity.growing_lu import BorderedLU
 from toughcal.elasticity.linalg import right_preconditioned_gmres
 from toughcal.elasticity.toeplitz import ToeplitzConvolver
+from toughcal.growth import _compiled
 from toughcal.growth.hydraulic_settings import HydraulicGrowthSettings
 from toughcal.validation import SolverError
 
@@ -356,8 +357,17 @@ class NewtonSolver:
     initial_forcing = 1e-3
     forcing_floor = 1e-8
 
-    def __init__(self, broken: BrokenSet, settings: HydraulicGrowthSettings, source: int):
+    def __init__(
+        self,
+        broken: BrokenSet,
+        settings: HydraulicGrowthSettings,
+        source: int,
+        *,
+        compiled: bool | None = None,
+    ):
         self.broken = broken
+        #: Assemble the dense Jacobian blocks by the numba kernel (default: when numba imports).
+        self.compiled = _compiled.AVAILABLE if compiled is None else bool(compiled)
         self.settings = settings
         self.source = source
         self.viscosity = settings.scaled_viscosity
@@ -431,9 +441,18 @@ class NewtonSolver:
         )
         return laplacian, sensitivity
 
-    def _dense(self, laplacian, sensitivity, dt, rows: slice, cols: slice) -> np.ndarray:
-        """The block J[rows, cols] (contiguous ranges of the break order), dense."""
+    def _dense(
+        self, laplacian, sensitivity, dt, rows: slice, cols: slice, dtype=np.float64, order="C"
+    ) -> np.ndarray:
+        """The block J[rows, cols] (contiguous ranges of the break order), dense, in ``dtype``
+        and memory ``order`` (a factor's: float32, Fortran). By the numba kernel when numba
+        imports (:mod:`toughcal.growth._compiled`: the same arithmetic, bit for bit, without the
+        copies), else by SciPy."""
         b = self.broken
+        if self.compiled:
+            return _compiled.jacobian_block(
+                laplacian, sensitivity, b.matrix, dt, b.areas, rows, cols, dtype, order
+            )
         n = b.size
         block = laplacian[rows] @ np.ascontiguousarray(b.matrix[:, cols])
         # + S[rows, cols]: its stored entries added in place (no dense copy of S).
@@ -444,7 +463,7 @@ class NewtonSolver:
         col_index = np.arange(n)[cols]
         common, in_rows, in_cols = np.intersect1d(row_index, col_index, return_indices=True)
         block[in_rows, in_cols] += b.areas[common]
-        return block
+        return np.asarray(block, dtype=dtype, order=order)
 
     def _stale_cells(self, factor: Factor) -> np.ndarray:
         """Cells whose Jacobian rows ``factor`` gets most wrong (see the class docstring)."""
@@ -471,9 +490,8 @@ class NewtonSolver:
     def _build(self, laplacian, sensitivity, dt) -> Factor:
         n = self.broken.size
         everything = slice(0, n)
-        lu = BorderedLU(
-            self._dense(laplacian, sensitivity, dt, everything, everything), dtype=np.float32
-        )
+        block = self._dense(laplacian, sensitivity, dt, everything, everything, np.float32, "F")
+        lu = BorderedLU(block, dtype=np.float32)
         self.counters["factorisations"] += 1
         return Factor(lu, dt, self._conductivity.copy(), n, refresh_cost(n))
 
