@@ -74,3 +74,29 @@ def test_every_public_name_resolves():
     assert [name for name in toughcal.__all__ if not hasattr(toughcal, name)] == []
     with pytest.raises(AttributeError):
         toughcal.not_a_public_name  # noqa: B018
+
+
+def test_a_subcommand_loads_only_its_own_module():
+    """``toughcal grow`` imports the grow subcommand, not the calibration pipeline, the study
+    or the other subcommands (start-up time, docs/architecture.md); the top-level help and a
+    misspelt name load them all, so that argparse can list them."""
+    import subprocess
+    import sys
+
+    from toughcal.cli import SUBCOMMANDS, requested_subcommands
+
+    assert requested_subcommands(["grow", "--fluid", "--json"]) == ("grow",)
+    assert requested_subcommands(["--help"]) == SUBCOMMANDS
+    assert requested_subcommands(["grwo"]) == SUBCOMMANDS
+    probe = (
+        "import sys; from toughcal.cli import main; code = main(['grow', '--help']);"
+        "print(sorted(m for m in sys.modules if m.startswith(('toughcal.cli.', 'toughcal.study',"
+        " 'toughcal.calibration.pipeline'))))"
+    )
+    loaded = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True, timeout=120
+    ).stdout.splitlines()[-1]
+    assert "'toughcal.cli.grow'" in loaded
+    for absent in ("calibrate", "study", "report", "planar", "radial", "strength"):
+        assert f"'toughcal.cli.{absent}'" not in loaded
+    assert "toughcal.study" not in loaded and "toughcal.calibration.pipeline" not in loaded

@@ -3,6 +3,11 @@
 Each subcommand lives in its own module of this package and exposes ``register(subparsers)``,
 which adds its parser and sets ``handler`` to one function ``(args) -> int``. :func:`main` is
 what the console script calls and what tests call in-process.
+
+A command line that names its subcommand loads only that module (``toughcal grow ...`` does not
+import the calibration pipeline, the study or the report writer): each module imports its part
+of the library at its top, and a process pays only for the part it runs. The top-level help, a
+bad subcommand name and ``--version`` load them all.
 """
 
 from __future__ import annotations
@@ -21,33 +26,42 @@ def _interrupted_while_loading(signum, frame):  # pragma: no cover - exercised i
     os._exit(130)
 
 
-try:  # only the main thread may set handlers; an embedding application keeps its own
-    _previous_sigint = signal.signal(signal.SIGINT, _interrupted_while_loading)
-except ValueError:  # pragma: no cover - imported from another thread
-    _previous_sigint = None
+class _Loading:
+    """While modules load: Ctrl-C gives one line and exit 130 (see above), and a
+    KeyboardInterrupt that still surfaces does the same."""
 
-try:  # a KeyboardInterrupt raised while the modules load: the same one line and exit 130
+    def __enter__(self):
+        try:  # only the main thread may set handlers; an embedding application keeps its own
+            self.previous = signal.signal(signal.SIGINT, _interrupted_while_loading)
+        except ValueError:  # pragma: no cover - called from another thread
+            self.previous = None
+        return self
+
+    def __exit__(self, kind, value, traceback):
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+        if kind is not None and issubclass(kind, KeyboardInterrupt):
+            sys.stderr.write("toughcal: interrupted\n")
+            raise SystemExit(130) from None
+        return False
+
+
+with _Loading():
     import argparse
+    import importlib
     import re
     from collections.abc import Sequence
 
     from toughcal._version import __version__
-    from toughcal.cli import calibrate, grow, planar, radial, report, strength, study
     from toughcal.cli.common import RecordingStore, apply_case_sections
     from toughcal.validation import InputError, SolverError
-except KeyboardInterrupt:
-    sys.stderr.write("toughcal: interrupted\n")
-    raise SystemExit(130) from None
-finally:
-    if _previous_sigint is not None:
-        signal.signal(signal.SIGINT, _previous_sigint)
 
-__all__ = ["main", "SUBCOMMANDS"]
+__all__ = ["main", "build_parser", "SUBCOMMANDS"]
 
-#: Subcommand modules, in the order ``toughcal --help`` lists them.
-#: One module a subcommand, each with ``register(subparsers)``; they never import each other.
-_SUBCOMMAND_MODULES = (radial, grow, strength, calibrate, study, report, planar)
-SUBCOMMANDS = tuple(module.__name__.rsplit(".", 1)[1] for module in _SUBCOMMAND_MODULES)
+#: Subcommand modules of this package (``toughcal.cli.<name>``), in the order ``toughcal --help``
+#: lists them. One module a subcommand, each with ``register(subparsers)``; they never import
+#: each other.
+SUBCOMMANDS = ("radial", "grow", "strength", "calibrate", "study", "report", "planar")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -102,7 +116,15 @@ def _parameter_message(message: str) -> str:
     return message
 
 
-def build_parser() -> argparse.ArgumentParser:
+def requested_subcommands(argv: Sequence[str]) -> tuple[str, ...]:
+    """The subcommand modules a command line needs: its own when its first word names one, else
+    all of them (the top-level help, a misspelt name, ``--version``, nothing)."""
+    first = next((word for word in argv if not word.startswith("-")), None)
+    return (first,) if first in SUBCOMMANDS else SUBCOMMANDS
+
+
+def build_parser(subcommands: Sequence[str] = SUBCOMMANDS) -> argparse.ArgumentParser:
+    """The parser with the named subcommands (default: all), their modules imported here."""
     parser = _Parser(
         prog="toughcal",
         description="Calibrate the tensile strength of distinct-element-like fracture models "
@@ -111,7 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"toughcal {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for module in _SUBCOMMAND_MODULES:
+    with _Loading():
+        modules = [importlib.import_module(f"{__name__}.{name}") for name in subcommands]
+    for module in modules:
         module.register(subparsers)
     return parser
 
@@ -127,8 +151,9 @@ def _subcommand_parser(parser: argparse.ArgumentParser, command: str) -> argpars
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; return the exit code (0 success, 2 bad input, 1 numerical failure, 130
     interrupted)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        parser = build_parser()
+        parser = build_parser(requested_subcommands(argv))
         args = parser.parse_args(argv)
     except SystemExit as exit_:
         return int(exit_.code or 0)
