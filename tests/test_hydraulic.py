@@ -702,7 +702,8 @@ def test_the_compiled_jacobian_blocks_are_the_scipy_blocks_bit_for_bit(family):
     """The numba assembly of the dense Jacobian blocks (toughcal.growth._compiled) does the
     SciPy path's floating-point operations in the same order, so the factors, and hence whole
     runs, do not depend on whether numba is installed: every block (a factor's full block in
-    float32 Fortran order, the borders in float64) must be equal bit for bit."""
+    float32 Fortran order, the borders in float64, the local block of a set of stale cells)
+    must be equal bit for bit."""
     from toughcal.growth import _compiled
     from toughcal.growth.hydraulic import face_transmissibility
     from toughcal.growth.hydraulic_solver import BrokenSet, NewtonSolver
@@ -736,6 +737,12 @@ def test_the_compiled_jacobian_blocks_are_the_scipy_blocks_bit_for_bit(family):
         assert fast.flags[f"{order_}_CONTIGUOUS"] and slow.flags[f"{order_}_CONTIGUOUS"]
         np.testing.assert_array_equal(fast, slow)
     assert np.count_nonzero(fast) > 0
+    # The local block of the stale cells T (an index set), J[T, T] from C[:, T].
+    stale = np.sort(rng.choice(n, 40, replace=False))
+    columns = broken.matrix[:, stale]
+    fast = compiled._local_block(laplacian, sensitivity, dt, stale, columns)
+    slow = scipy_path._local_block(laplacian, sensitivity, dt, stale, columns)
+    np.testing.assert_array_equal(fast, slow)
 
 
 def test_the_mass_defect_is_removed_when_the_stale_direction_sums_to_zero(tmp_path, capsys):

@@ -28,60 +28,54 @@ _ROW_BLOCK = 16
 
 
 def _jacobian_block(
-    indptr,
-    indices,
-    data,
-    s_indptr,
-    s_indices,
-    s_data,
-    matrix,
-    row0,
-    row1,
-    col0,
-    col1,
-    dt,
-    areas,
-    out,
+    indptr, indices, data, s_indptr, s_indices, s_data, source, rows, where, dt, areas, out, fortran
 ):
-    ncols = col1 - col0
+    # Row p of the block is cell i = rows[p]; column c of J lands in column where[c] (-1: not in
+    # the block); source[m, :] = C[m, the block's columns].
+    ncols = source.shape[1]
     accumulator = np.zeros((_ROW_BLOCK, ncols))
-    for start in range(row0, row1, _ROW_BLOCK):
-        stop = min(start + _ROW_BLOCK, row1)
-        for i in range(start, stop):
-            row = accumulator[i - start]
+    for start in range(0, rows.shape[0], _ROW_BLOCK):
+        stop = min(start + _ROW_BLOCK, rows.shape[0])
+        for p in range(start, stop):
+            i = rows[p]
+            row = accumulator[p - start]
             for j in range(ncols):
                 row[j] = 0.0
             # (L_k C)[i, cols]: the stored entries of row i in order, as SciPy's csr_matvecs.
             for k in range(indptr[i], indptr[i + 1]):
-                weight = data[k]
-                source = matrix[indices[k]]
-                for j in range(ncols):
-                    row[j] += weight * source[col0 + j]
+                row += data[k] * source[indices[k]]
             for k in range(s_indptr[i], s_indptr[i + 1]):
-                column = s_indices[k]
-                if col0 <= column < col1:
-                    row[column - col0] += s_data[k]
+                column = where[s_indices[k]]
+                if column >= 0:
+                    row[column] += s_data[k]
             for j in range(ncols):
                 row[j] *= dt
-            if col0 <= i < col1:
-                row[i - col0] += areas[i]
-        for j in range(ncols):
-            for i in range(start, stop):
-                out[i - row0, j] = accumulator[i - start, j]
+            if where[i] >= 0:
+                row[where[i]] += areas[i]
+        if fortran:  # runs of rows are contiguous per column
+            for j in range(ncols):
+                for p in range(start, stop):
+                    out[p, j] = accumulator[p - start, j]
+        else:
+            for p in range(start, stop):
+                out[p, :] = accumulator[p - start]
 
 
 if AVAILABLE:
     _jacobian_block = numba.njit(cache=True)(_jacobian_block)
 
 
-def jacobian_block(laplacian, sensitivity, matrix, dt, areas, rows, cols, dtype, order):
-    """J[rows, cols] (``rows``, ``cols``: slices of the break order) as a new array of ``dtype``
-    in memory ``order`` ('C' or 'F'); ``laplacian`` and ``sensitivity`` are CSR with sorted
-    indices, ``matrix`` C[B, B] (any strides with contiguous rows)."""
-    n = matrix.shape[0]
-    row0, row1, _ = rows.indices(n)
-    col0, col1, _ = cols.indices(n)
-    out = np.empty((row1 - row0, col1 - col0), dtype=dtype, order=order)
+def jacobian_block(laplacian, sensitivity, source, dt, areas, rows, columns, dtype, order):
+    """J[rows, columns] as a new array of ``dtype`` in memory ``order`` ('C' or 'F').
+
+    ``rows``, ``columns``: cell indices (break order); ``source`` = C[:, columns] (any strides with
+    contiguous rows: a view of the broken set's C for a range of columns); ``laplacian`` and
+    ``sensitivity`` CSR with sorted indices."""
+    rows = np.ascontiguousarray(rows, dtype=np.int64)
+    columns = np.asarray(columns, dtype=np.int64)
+    where = np.full(source.shape[0], -1, dtype=np.int64)
+    where[columns] = np.arange(columns.size)
+    out = np.empty((rows.size, columns.size), dtype=dtype, order=order)
     _jacobian_block(
         laplacian.indptr,
         laplacian.indices,
@@ -89,13 +83,12 @@ def jacobian_block(laplacian, sensitivity, matrix, dt, areas, rows, cols, dtype,
         sensitivity.indptr,
         sensitivity.indices,
         sensitivity.data,
-        matrix,
-        row0,
-        row1,
-        col0,
-        col1,
+        source,
+        rows,
+        where,
         float(dt),
         areas,
         out,
+        order == "F",
     )
     return out

@@ -449,11 +449,19 @@ class NewtonSolver:
         imports (:mod:`toughcal.growth._compiled`: the same arithmetic, bit for bit, without the
         copies), else by SciPy."""
         b = self.broken
+        n = b.size
         if self.compiled:
             return _compiled.jacobian_block(
-                laplacian, sensitivity, b.matrix, dt, b.areas, rows, cols, dtype, order
+                laplacian,
+                sensitivity,
+                b.matrix[:, cols],
+                dt,
+                b.areas,
+                np.arange(n)[rows],
+                np.arange(n)[cols],
+                dtype,
+                order,
             )
-        n = b.size
         block = laplacian[rows] @ np.ascontiguousarray(b.matrix[:, cols])
         # + S[rows, cols]: its stored entries added in place (no dense copy of S).
         part = sensitivity[rows][:, cols].tocoo()
@@ -464,6 +472,18 @@ class NewtonSolver:
         common, in_rows, in_cols = np.intersect1d(row_index, col_index, return_indices=True)
         block[in_rows, in_cols] += b.areas[common]
         return np.asarray(block, dtype=dtype, order=order)
+
+    def _local_block(self, laplacian, sensitivity, dt, cells, columns) -> np.ndarray:
+        """J[T, T] of the cells T (``columns`` = C[:, T]), dense float64."""
+        if self.compiled:
+            return _compiled.jacobian_block(
+                laplacian, sensitivity, columns, dt, self.broken.areas, cells, cells, float, "C"
+            )
+        block = laplacian[cells] @ columns
+        block += sensitivity[cells][:, cells].toarray()
+        block *= dt
+        block[np.arange(cells.size), np.arange(cells.size)] += self.broken.areas[cells]
+        return block
 
     def _stale_cells(self, factor: Factor) -> np.ndarray:
         """Cells whose Jacobian rows ``factor`` gets most wrong (see the class docstring)."""
@@ -554,10 +574,7 @@ class NewtonSolver:
             stale = np.union1d(stale, np.flatnonzero(dry))
         if stale.size:
             columns = b.matrix[:, stale]  # C[:, T]
-            block = laplacian[stale] @ columns
-            block += sensitivity[stale][:, stale].toarray()
-            block *= dt
-            block[np.arange(stale.size), np.arange(stale.size)] += areas[stale]
+            block = self._local_block(laplacian, sensitivity, dt, stale, columns)
             if any_dry:
                 rows = dry[stale]
                 block[rows] = 0.0
