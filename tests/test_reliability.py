@@ -800,3 +800,31 @@ def test_huge_mesh_coordinates_are_refused_before_any_overflow():
 
     with pytest.raises(InputError, match=r"within \+-1e\+50 m"):
         Mesh(vertices=[[0.0, 0.0], [1e300, 0.0], [0.0, 1e300]], cells=[[0, 1, 2]])
+
+
+def test_a_worker_compiles_numba_kernels_after_pinning_its_threads():
+    """A spawned worker imports numba with its initializer's module, then pins the thread
+    variables (toughcal._runtime.pin_thread_environment), then runs under single_threaded
+    (numba's pool starts) and compiles a kernel on first use (the fluid model's Jacobian kernel
+    does). numba's compiler re-reads NUMBA_NUM_THREADS and refused the changed value once the
+    pool ran ("Cannot set NUMBA_NUM_THREADS ..."): every fluid piece of the study failed so on
+    its first compilation (measured, 18 December 2026). Here the whole sequence must run."""
+    pytest.importorskip("numba", reason="numba is the optional 'fast' extra; nothing to pin")
+    script = (
+        "import numba\n"
+        "from toughcal._runtime import pin_thread_environment, single_threaded\n"
+        "pin_thread_environment()\n"
+        "with single_threaded():\n"
+        "    kernel = numba.njit(lambda x: x + 1)\n"
+        "    print(kernel(41), numba.get_num_threads())\n"
+    )
+    environment = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        env=environment,
+        timeout=PROCESS_TIMEOUT,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["42", "1"]

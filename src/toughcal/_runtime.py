@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -109,8 +110,24 @@ THREAD_LIMIT_VARIABLES = (
 
 
 def pin_thread_environment() -> None:
+    """Set every variable of :data:`THREAD_LIMIT_VARIABLES` to "1".
+
+    numba reads NUMBA_NUM_THREADS when it is imported and its compiler re-reads the environment
+    at every compilation, refusing a changed value once its thread pool runs ("Cannot set
+    NUMBA_NUM_THREADS to a different value once the threads have been launched"). A worker's
+    initializer may come after numba was imported (the initializer's own module imports the
+    library), and a kernel may be compiled on first use after the pool started: so numba's
+    configuration is re-read here, while its pool is not running yet; if it already runs, the
+    variable is left at the pool's size instead.
+    """
     for variable in THREAD_LIMIT_VARIABLES:
         os.environ[variable] = "1"
+    numba = sys.modules.get("numba")
+    if numba is not None:
+        try:
+            numba.core.config.reload_config()
+        except RuntimeError:  # the pool already runs: keep the value it was started with
+            os.environ["NUMBA_NUM_THREADS"] = str(numba.core.config.NUMBA_NUM_THREADS)
 
 
 #: Seconds between two checks, in a local worker process, that its coordinator is alive.
