@@ -195,9 +195,11 @@ def _toughness_estimate(kind: str, cells: float, domain_factor: float) -> float:
 
 def _fluid_estimate(cells: float) -> float:
     """Seconds of a fluid-driven run with ``cells`` elements across the final Dontsov radius,
-    fitted to the full study's runs on the development machine: 28-43 s at 25 across and
-    170 s at 36 (the work per break event grows about as n^2.4 with n broken cells)."""
-    return 1.0 + 32.0 * (cells / 25.0) ** 4.75
+    fitted to the full study's runs on the development machine: 21-34 s at 25 across (mean
+    25 s, with the numba assembly of the Jacobian blocks; BENCHMARKS.md), and 170 s at 36
+    before that assembly (about 130 s with it, scaled alike; the work per break event grows
+    about as n^2.4 with n broken cells)."""
+    return 1.0 + 25.0 * (cells / 25.0) ** 4.75
 
 
 #: How labels name the strength rules.
