@@ -8,7 +8,7 @@ Rules (ARCHITECTURE.md):
 2. No import cycle between modules, function-local imports included.
 3. No private name (``_name``) imported from another package, and no private module
    (``pkg._module``) imported from outside its package.
-4. Function-local imports only for the optional heavy dependencies of :data:`LOCAL_IMPORTS`,
+4. Function-local imports only for the optional or heavy dependencies of :data:`LOCAL_IMPORTS`,
    each with a comment on its line or the line above.
 5. No module imports the package root ``toughcal`` (the public API in ``toughcal/__init__.py``
    sits above everything; the version lives in ``toughcal._version``).
@@ -47,6 +47,7 @@ LOCAL_IMPORTS = (
     "skfem",
     "distributed",
     "pyarrow",
+    "matplotlib",  # core, but 0.4 s of import: loaded with the first figure or polygon test
 )
 
 

@@ -100,3 +100,25 @@ def test_a_subcommand_loads_only_its_own_module():
     for absent in ("calibrate", "study", "report", "planar", "radial", "strength"):
         assert f"'toughcal.cli.{absent}'" not in loaded
     assert "toughcal.study" not in loaded and "toughcal.calibration.pipeline" not in loaded
+
+
+def test_a_toughness_run_loads_neither_numba_nor_matplotlib():
+    """numba (0.3 s) and matplotlib (0.4 s) load on first use: a kernel's first call
+    (toughcal._runtime.numba_module), the first figure (toughcal.report.canvas), a reference
+    footprint's polygon test. A toughness run on a square grid without --output needs none of
+    them, so its start-up (half the time of a short run) must not pay for them."""
+    import subprocess
+    import sys
+
+    probe = (
+        "import sys, io, contextlib; from toughcal.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    main(['grow', '--case', 'toughness', '--element-size', '4', '--domain-size', '48',"
+        " '--final-radius', '12', '--time', '1e9', '--json', '--quiet'])\n"
+        "print(sorted(m for m in ('numba', 'matplotlib') if m in sys.modules))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "[]"

@@ -828,3 +828,30 @@ def test_a_worker_compiles_numba_kernels_after_pinning_its_threads():
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["42", "1"]
+
+
+def test_numba_loaded_inside_a_single_threaded_section_runs_on_one_thread():
+    """numba is imported on a kernel's first use (toughcal._runtime.numba_module), not with the
+    package. Loaded inside single_threaded (a growth run), it must start on one thread like the
+    rest of the section (one thread is what keeps a run bit for bit reproducible) and have its
+    default pool size back after the section."""
+    pytest.importorskip("numba", reason="numba is the optional 'fast' extra; nothing to pin")
+    script = (
+        "import sys\n"
+        "from toughcal._runtime import numba_module, single_threaded\n"
+        "loaded_before = 'numba' in sys.modules\n"
+        "with single_threaded():\n"
+        "    numba = numba_module()\n"
+        "    inside = numba.get_num_threads()\n"
+        "print(loaded_before, inside, numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS)\n"
+    )
+    environment = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        env=environment,
+        timeout=PROCESS_TIMEOUT,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["False", "1", "True"]

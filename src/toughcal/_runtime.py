@@ -9,6 +9,8 @@ when the two cores are shared — and one thread keeps results bit-for-bit repro
 from __future__ import annotations
 
 import contextlib
+import functools
+import importlib.util
 import os
 import signal
 import sys
@@ -20,6 +22,8 @@ from threadpoolctl import threadpool_limits
 
 __all__ = [
     "COORDINATOR_SIGNALS",
+    "NUMBA_AVAILABLE",
+    "numba_module",
     "Interrupted",
     "TerminationRequest",
     "signal_name",
@@ -31,23 +35,52 @@ __all__ = [
 ]
 
 
+#: Whether the optional numba extra is installed (found without importing it).
+NUMBA_AVAILABLE = importlib.util.find_spec("numba") is not None
+
+#: Open :func:`single_threaded` sections (numba loaded inside one starts on one thread).
+_single_threaded_sections = [0]
+
+
+@functools.cache
+def numba_module():
+    """numba, imported on the first call (None without the optional extra).
+
+    The compiled kernels (``toughcal.elasticity._compiled``, ``toughcal.growth._compiled``) call
+    this when they first run, so a command that needs none (toughness growth on a square grid,
+    ``--help``) does not pay numba's import, 0.3 s of a 1.6 s start-up here. Loaded inside a
+    :func:`single_threaded` section, it starts on one thread like the rest of the section.
+    """
+    try:
+        import numba  # optional extra (fast), imported on first use: 0.3 s of start-up
+    except ImportError:  # pragma: no cover - numba is an optional extra
+        return None
+    if _single_threaded_sections[0]:
+        numba.set_num_threads(1)
+    return numba
+
+
 @contextlib.contextmanager
 def single_threaded() -> Iterator[None]:
     """Run the block with one thread in every native pool (BLAS, OpenMP: threadpoolctl) and one
-    numba thread, restored afterwards. The one place toughcal pins threads in-process."""
-    try:
-        import numba  # optional extra (fast)
-    except ImportError:  # pragma: no cover - numba is an optional extra
-        numba = None
+    numba thread, restored afterwards. The one place toughcal pins threads in-process. numba
+    is not imported for this: if it loads within the block (:func:`numba_module`), it starts on
+    one thread and gets its default pool size back at the end."""
+    numba = sys.modules.get("numba")
     previous = numba.get_num_threads() if numba is not None else None
     with threadpool_limits(limits=1):
         if numba is not None:
             numba.set_num_threads(1)
+        _single_threaded_sections[0] += 1
         try:
             yield
         finally:
-            if numba is not None:
-                numba.set_num_threads(previous)
+            _single_threaded_sections[0] -= 1
+            numba = sys.modules.get("numba")
+            if numba is not None and (previous is not None or not _single_threaded_sections[0]):
+                numba.set_num_threads(
+                    previous if previous is not None else numba.config.NUMBA_NUM_THREADS
+                )
 
 
 class Interrupted(KeyboardInterrupt):

@@ -1,23 +1,25 @@
-"""Numba versions of the edge-sum kernel (optional: used when numba imports).
+"""Numba versions of the edge-sum kernel (optional: used when numba is installed).
 
 Same formula, branches and conventions as :func:`toughcal.elasticity.kernels.edge_factor`; the
-tests check the two against each other. Compiled lazily on first use and cached on disk.
+tests check the two against each other. numba is imported and the kernels compiled on first use
+(:func:`_compile`; compilations are cached on disk), so importing this module costs nothing.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
-try:  # numba is an optional ("fast") dependency
-    import numba
-except ImportError:  # pragma: no cover - exercised only without the extra
-    numba = None
+from toughcal._runtime import NUMBA_AVAILABLE, numba_module
 
 __all__ = ["AVAILABLE", "factor_matrix", "factor_pairs", "grid_near_values"]
 
-AVAILABLE = numba is not None
+AVAILABLE = NUMBA_AVAILABLE
+
+#: The numba module once :func:`_compile` ran (the kernels' ``numba.prange`` resolves to it).
+numba = None
 
 
 def _edge_term(px, py, ax, ay, bx, by):
@@ -100,7 +102,12 @@ def _grid_near_values(
             out[k] = total
 
 
-if AVAILABLE:
+@functools.cache
+def _compile() -> None:
+    """Import numba and replace the kernels by their numba versions (once; numba resolves a
+    kernel's globals, ``numba.prange`` and the inlined ``_edge_term``, when it compiles)."""
+    global numba, _grid_near_values, _edge_term, _factor_matrix, _factor_pairs
+    numba = numba_module()
     _grid_near_values = numba.njit(cache=True, parallel=True)(_grid_near_values)
     _edge_term = numba.njit(cache=True, error_model="numpy", inline="always")(_edge_term)
     _factor_matrix = numba.njit(cache=True, parallel=True, error_model="numpy")(_factor_matrix)
@@ -124,6 +131,7 @@ def _edges(targets, starts, ends, counts) -> list[np.ndarray]:
 
 def factor_matrix(targets, starts, ends, counts) -> np.ndarray:
     """(m, n) G[i, j]: targets (m, 2), cells as padded edges (n, c, 2) with counts (n,)."""
+    _compile()
     out = np.empty((targets.shape[0], starts.shape[0]))
     _factor_matrix(*_edges(targets, starts, ends, counts), out)
     return out
@@ -131,6 +139,7 @@ def factor_matrix(targets, starts, ends, counts) -> np.ndarray:
 
 def factor_pairs(targets, starts, ends, counts, rows, cols) -> np.ndarray:
     """G(targets[rows[p]]; cell cols[p]) for index pairs p (sparse near-field entries)."""
+    _compile()
     out = np.empty(rows.shape[0])
     _factor_pairs(*_edges(targets, starts, ends, counts), *_indices(rows, cols), out)
     return out
@@ -138,6 +147,7 @@ def factor_pairs(targets, starts, ends, counts, rows, cols) -> np.ndarray:
 
 def grid_near_values(indptr, cols, base, interpolation, projection, table, centre, order, reach):
     """Grid approximation I_i^T K P_j of near pairs in CSR order (see precorrected.py)."""
+    _compile()
     out = np.empty(cols.shape[0])
     _grid_near_values(
         *_indices(indptr, cols, base),

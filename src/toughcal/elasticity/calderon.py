@@ -214,20 +214,26 @@ class CalderonGridSolver:
         i, j = self.grid.cell_ij(subset)
         origin, box_shape, flat = self._box(i, j, margin)
         last = {}
+        # Both products run on arrays already at the FFT's padded shape, zero but for the
+        # subset's cells (which every call overwrites): no padding or cropping copies per
+        # product, the same transforms bit for bit (ToeplitzConvolver.embedded_product).
+        padded = self._traction.embedded_shape(box_shape)
+        embedded = (i - origin[0]) * padded[1] + (j - origin[1])
+        box = np.zeros(padded)
 
         def apply(vector):
-            box = np.zeros(box_shape)
-            box.flat[flat] = vector
-            product = self._traction(box)
-            last["box"] = product
-            return product.ravel()[flat]
+            box.flat[embedded] = vector
+            product = self._traction.embedded_product(box, box_shape)
+            last["box"] = product[: box_shape[0], : box_shape[1]]
+            return product.ravel()[embedded]
 
         if self.preconditioner == "calderon":
+            source = np.zeros(padded, dtype=self._single_layer.dtype)
 
             def precondition(vector):
-                box = np.zeros(box_shape, dtype=self._single_layer.dtype)
-                box.flat[flat] = vector
-                return self._single_layer(box).ravel()[flat].astype(np.float64)
+                source.flat[embedded] = vector
+                product = self._single_layer.embedded_product(source, box_shape)
+                return product.ravel()[embedded].astype(np.float64)
 
             options = {"preconditioner": precondition}
         else:
@@ -242,6 +248,9 @@ class CalderonGridSolver:
         )
         if output_margin > margin:
             origin, box_shape, flat = self._box(i, j, output_margin)
+            padded = self._traction.embedded_shape(box_shape)
+            embedded = (i - origin[0]) * padded[1] + (j - origin[1])
+            box = np.zeros(padded)
             apply(solution)
         elif "box" not in last:  # zero right-hand side: no product was needed
             apply(solution)

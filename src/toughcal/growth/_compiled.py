@@ -14,16 +14,16 @@ full block at n = 1 764 here (BENCHMARKS.md, issue 19).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-try:  # numba is an optional ("fast") dependency
-    import numba
-except ImportError:  # pragma: no cover - exercised only without the extra
-    numba = None
+from toughcal._runtime import NUMBA_AVAILABLE, numba_module
 
 __all__ = ["AVAILABLE", "jacobian_block"]
 
-AVAILABLE = numba is not None
+#: numba is installed; it is imported and the kernel compiled on the first block (_compile).
+AVAILABLE = NUMBA_AVAILABLE
 
 #: Rows accumulated at a time before they are written (contiguous runs in a Fortran-ordered out).
 _ROW_BLOCK = 16
@@ -63,8 +63,11 @@ def _jacobian_block(
                 out[p, :] = accumulator[p - start]
 
 
-if AVAILABLE:
-    _jacobian_block = numba.njit(cache=True)(_jacobian_block)
+@functools.cache
+def _compile() -> None:
+    """Import numba and replace the kernel by its numba version (once)."""
+    global _jacobian_block
+    _jacobian_block = numba_module().njit(cache=True)(_jacobian_block)
 
 
 def jacobian_block(laplacian, sensitivity, source, dt, areas, rows, columns, dtype, order):
@@ -78,6 +81,7 @@ def jacobian_block(laplacian, sensitivity, source, dt, areas, rows, columns, dty
     where = np.full(source.shape[0], -1, dtype=np.int64)
     where[columns] = np.arange(columns.size)
     out = np.empty((rows.size, columns.size), dtype=dtype, order=order)
+    _compile()
     _jacobian_block(
         laplacian.indptr,
         laplacian.indices,

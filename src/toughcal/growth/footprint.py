@@ -23,7 +23,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from matplotlib.path import Path as PolygonPath
 
 from toughcal._io import atomic_savez
 from toughcal.growth.history import GrowthHistory, not_a_history, read_history_archive
@@ -228,6 +227,10 @@ class ReferenceFootprint:
         outline = np.asarray(self.outline_points, dtype=float)[start:stop]
         if len(outline) < 3:
             return np.zeros(len(points), dtype=bool)
+        # Imported here, for reference comparisons only: matplotlib costs 0.2 s of every
+        # growth run's start-up otherwise.
+        from matplotlib.path import Path as PolygonPath
+
         return PolygonPath(outline).contains_points(points)
 
 

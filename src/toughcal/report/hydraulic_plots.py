@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-import numpy as np  # noqa: E402
+import numpy as np
 
 from toughcal._io import atomic_savefig
 from toughcal.growth.layered import references_defined
@@ -97,6 +96,9 @@ def plot_profiles(history, case, path: str | Path) -> Path:
     figure, (left, right) = subplots(1, 2, figsize=(11, 4.5))
     offsets = history.centroids - history.injection_point
     distance = np.hypot(offsets[:, 0], offsets[:, 1])
+    # matplotlib loads with the first figure (toughcal.report.canvas), not with this module.
+    import matplotlib
+
     colours = matplotlib.colormaps["viridis"](
         np.linspace(0.0, 0.9, max(len(history.snapshot_times), 1))
     )

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np  # noqa: E402
-from matplotlib.collections import PolyCollection  # noqa: E402
+import numpy as np
 
 from toughcal._io import atomic_savefig
 from toughcal.growth.footprint import footprint_measures, footprint_outline
@@ -43,6 +42,9 @@ def plot_front(history, axes, reference_radius: float | None = None, margin: flo
     near = np.flatnonzero(
         np.all(np.abs(history.centroids - history.injection_point) < extent, axis=1)
     )
+    # matplotlib loads with the first figure (toughcal.report.canvas), not with this module.
+    from matplotlib.collections import PolyCollection
+
     axes.add_collection(
         PolyCollection(
             _cell_polygons(history, near), facecolors="none", edgecolors="0.85", linewidths=0.3
