@@ -739,7 +739,11 @@ def test_the_compiled_jacobian_blocks_are_the_scipy_blocks_bit_for_bit(family):
     assert np.count_nonzero(fast) > 0
     # The local block of the stale cells T (an index set), J[T, T] from C[:, T].
     stale = np.sort(rng.choice(n, 40, replace=False))
-    columns = broken.matrix[:, stale]
+    columns = broken.columns(stale)
+    # On the grid from the rows (C is symmetric to the last bit), on triangles gathered: the
+    # same numbers either way.
+    assert columns.flags["C_CONTIGUOUS"] or family == "triangles"
+    np.testing.assert_array_equal(columns, broken.matrix[:, stale])
     fast = compiled._local_block(laplacian, sensitivity, dt, stale, columns)
     slow = scipy_path._local_block(laplacian, sensitivity, dt, stale, columns)
     np.testing.assert_array_equal(fast, slow)
