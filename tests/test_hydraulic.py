@@ -308,17 +308,19 @@ def test_the_lag_behind_the_uniform_model_scales_with_the_viscosity(toughness_pa
     faster = run_hydraulic(thin, HydraulicRunSpec(mesh=mesh))
     np.testing.assert_array_equal(faster.event_broken_count[1:], uniform.event_broken_count[1:])
     lag = faster.event_time[1:] / uniform.event_time[1:] - 1.0
-    # docs/hydraulic.md prints the largest lag, the ratio of the mean lags (to two figures; the
-    # thin fluid's mean lag is slightly negative, within the break tolerance) and the pressure.
-    ratio = np.mean(fluid.event_time[1:] / uniform.event_time[1:] - 1.0) / np.mean(lag)
+    # docs/hydraulic.md prints the largest lag and the pressure, and the bound on the mean lag
+    # asserted below. The thin fluid's mean lag sits at the noise level of the break location
+    # (either sign, 1/240 to 1/730 of the viscous one as the last bits of the solver changed),
+    # so its ratio to the viscous lag is not a figure to print.
+    viscous = np.mean(fluid.event_time[1:] / uniform.event_time[1:] - 1.0)
     pressure = abs(faster.final_net_pressure / uniform.final_net_pressure - 1.0)
     assert (
-        f"event times within {np.max(np.abs(lag)):.1e} (the break tolerance), mean lag "
-        f"{round(abs(ratio), -1):.0f}x smaller ({'earlier' if ratio < 0 else 'later'}); "
+        f"event times within {np.max(np.abs(lag)):.1e} (the break tolerance), mean lag under "
+        f"1/30 of the viscous one (at the break location's noise level); "
         f"pressure within {100.0 * pressure:.2f} %"
-    ).replace("e-0", "e-") == _printed("the same with mu' / 100 (tau = 1.8e11)"), ratio
+    ).replace("e-0", "e-") == _printed("the same with mu' / 100 (tau = 1.8e11)")
     assert np.max(np.abs(lag)) <= BREAK_TOLERANCE
-    assert np.mean(lag) * 30 < np.mean(fluid.event_time[1:] / uniform.event_time[1:] - 1.0)
+    assert abs(np.mean(lag)) * 30 < viscous, (np.mean(lag), viscous)
     assert faster.final_net_pressure == pytest.approx(uniform.final_net_pressure, rel=1e-3)
     assert np.max(np.abs(faster.mass_balance_error())) <= 1e-10
 
