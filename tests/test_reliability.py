@@ -802,6 +802,20 @@ def test_huge_mesh_coordinates_are_refused_before_any_overflow():
         Mesh(vertices=[[0.0, 0.0], [1e300, 0.0], [0.0, 1e300]], cells=[[0, 1, 2]])
 
 
+def _without_numba_threads_variable(script: str) -> list[str]:
+    """The words ``script`` prints in a fresh process without NUMBA_NUM_THREADS set."""
+    environment = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        env=environment,
+        timeout=PROCESS_TIMEOUT,
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout.split()
+
+
 def test_a_worker_compiles_numba_kernels_after_pinning_its_threads():
     """A spawned worker imports numba with its initializer's module, then pins the thread
     variables (toughcal._runtime.pin_thread_environment), then runs under single_threaded
@@ -818,16 +832,7 @@ def test_a_worker_compiles_numba_kernels_after_pinning_its_threads():
         "    kernel = numba.njit(lambda x: x + 1)\n"
         "    print(kernel(41), numba.get_num_threads())\n"
     )
-    environment = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
-    done = subprocess.run(
-        [sys.executable, "-c", script],
-        capture_output=True,
-        text=True,
-        env=environment,
-        timeout=PROCESS_TIMEOUT,
-    )
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == ["42", "1"]
+    assert _without_numba_threads_variable(script) == ["42", "1"]
 
 
 def test_numba_loaded_inside_a_single_threaded_section_runs_on_one_thread():
@@ -845,13 +850,4 @@ def test_numba_loaded_inside_a_single_threaded_section_runs_on_one_thread():
         "    inside = numba.get_num_threads()\n"
         "print(loaded_before, inside, numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS)\n"
     )
-    environment = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
-    done = subprocess.run(
-        [sys.executable, "-c", script],
-        capture_output=True,
-        text=True,
-        env=environment,
-        timeout=PROCESS_TIMEOUT,
-    )
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == ["False", "1", "True"]
+    assert _without_numba_threads_variable(script) == ["False", "1", "True"]
