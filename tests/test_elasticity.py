@@ -360,7 +360,7 @@ def test_stress_ahead_of_the_disc_matches_sneddon(disc_series):
 
 
 def test_compiled_and_numpy_kernels_agree():
-    if not _compiled.AVAILABLE:
+    if not _compiled.available():
         pytest.skip("numba is not installed")
     mesh = voronoi_mesh(1.0, 12.0, seed=1)  # polygons with padding: exercises the masks
     starts, ends, mask = mesh.edges()

@@ -711,7 +711,7 @@ def test_the_compiled_jacobian_blocks_are_the_scipy_blocks_bit_for_bit(family):
     from toughcal.growth.hydraulic_solver import BrokenSet, NewtonSolver
     from toughcal.mesh.factory import build_mesh
 
-    if not _compiled.AVAILABLE:  # pragma: no cover - the "fast" extra is installed by make setup
+    if not _compiled.available():  # pragma: no cover - the "fast" extra is installed by make setup
         pytest.skip("numba is not installed: the SciPy path is the only one")
     mesh = build_mesh(MeshSpec(kind=family, element_size=1.0, domain_size=24.0, seed=2), (0, 0))
     broken = BrokenSet(mesh, make_operator(mesh, 1e10), face_transmissibility(mesh))

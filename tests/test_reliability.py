@@ -851,3 +851,39 @@ def test_numba_loaded_inside_a_single_threaded_section_runs_on_one_thread():
         "print(loaded_before, inside, numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS)\n"
     )
     assert _without_numba_threads_variable(script) == ["False", "1", "True"]
+
+
+def test_a_numba_that_does_not_import_falls_back_to_the_numpy_kernels():
+    """numba installed but broken (it refuses a numpy newer than it supports with an
+    ImportError) must not break a run: toughcal finds out when a kernel first runs
+    (toughcal._runtime.numba_module) and takes the NumPy and SciPy paths, which give the same
+    blocks bit for bit (tests/test_hydraulic.py) and the same edge kernels to round-off
+    (tests/test_elasticity.py). A fluid-driven run on triangles uses both kinds of kernel; with
+    numba blocked it must finish with the same broken set as with numba."""
+    pytest.importorskip("numba", reason="without numba there is only the fallback to run")
+    script = (
+        "import sys, io, json, contextlib\n"
+        "if sys.argv[1] == 'blocked':\n"
+        "    sys.modules['numba'] = None  # import numba now raises ImportError\n"
+        "from toughcal.cli import main\n"
+        "from toughcal.growth import _compiled\n"
+        "out = io.StringIO()\n"
+        "with contextlib.redirect_stdout(out):\n"
+        "    main(['grow', '--fluid', '--case', 'toughness', '--mesh', 'triangles',"
+        " '--element-size', '6', '--final-radius', '24', '--json', '--quiet'])\n"
+        "summary = json.loads(out.getvalue())\n"
+        "print(_compiled.available(), summary['status'], summary['broken_elements'],"
+        " summary['events'])\n"
+    )
+    runs = {}
+    for mode in ("blocked", "numba"):
+        done = subprocess.run(
+            [sys.executable, "-c", script, mode],
+            capture_output=True,
+            text=True,
+            timeout=PROCESS_TIMEOUT,
+        )
+        assert done.returncode == 0, done.stderr
+        runs[mode] = done.stdout.split()
+    assert runs["blocked"][0] == "False" and runs["numba"][0] == "True"
+    assert runs["blocked"][1:] == runs["numba"][1:], runs

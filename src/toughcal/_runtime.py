@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import importlib.util
 import os
 import signal
 import sys
@@ -22,7 +21,6 @@ from threadpoolctl import threadpool_limits
 
 __all__ = [
     "COORDINATOR_SIGNALS",
-    "NUMBA_AVAILABLE",
     "numba_module",
     "Interrupted",
     "TerminationRequest",
@@ -35,16 +33,15 @@ __all__ = [
 ]
 
 
-#: Whether the optional numba extra is installed (found without importing it).
-NUMBA_AVAILABLE = importlib.util.find_spec("numba") is not None
-
 #: Open :func:`single_threaded` sections (numba loaded inside one starts on one thread).
 _single_threaded_sections = [0]
 
 
 @functools.cache
 def numba_module():
-    """numba, imported on the first call (None without the optional extra).
+    """numba, imported on the first call (None without the optional extra, or when it is
+    installed but does not import, as after an upgrade of numpy it does not support yet: the
+    kernels' NumPy and SciPy paths run then).
 
     The compiled kernels (``toughcal.elasticity._compiled``, ``toughcal.growth._compiled``) call
     this when they first run, so a command that needs none (toughness growth on a square grid,
@@ -53,7 +50,7 @@ def numba_module():
     """
     try:
         import numba  # optional extra (fast), imported on first use: 0.3 s of start-up
-    except ImportError:  # pragma: no cover - numba is an optional extra
+    except ImportError:  # numba is an optional extra (tests/test_reliability.py runs without it)
         return None
     if _single_threaded_sections[0]:
         numba.set_num_threads(1)

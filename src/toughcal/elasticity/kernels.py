@@ -197,7 +197,7 @@ def cell_factor_matrix(
     """
     targets = np.asarray(targets, dtype=np.float64).reshape(-1, 2)
     edge_mask = np.asarray(edge_mask, dtype=bool)
-    if (_compiled.AVAILABLE if compiled is None else compiled) and targets.size:
+    if (_compiled.available() if compiled is None else compiled) and targets.size:
         return _compiled.factor_matrix(targets, edge_starts, edge_ends, edge_mask.sum(axis=1))
     n_cells, max_corners = edge_mask.shape
     result = np.empty((len(targets), n_cells))
@@ -226,7 +226,7 @@ def cell_factor_pairs(
     rows = np.asarray(rows, dtype=np.int64)
     cols = np.asarray(cols, dtype=np.int64)
     edge_mask = np.asarray(edge_mask, dtype=bool)
-    if (_compiled.AVAILABLE if compiled is None else compiled) and rows.size:
+    if (_compiled.available() if compiled is None else compiled) and rows.size:
         return _compiled.factor_pairs(
             targets, edge_starts, edge_ends, edge_mask.sum(axis=1), rows, cols
         )

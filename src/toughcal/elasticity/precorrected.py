@@ -204,7 +204,7 @@ class PrecorrectedFFTOperator(ElasticityOperator):
 
     def _grid_pair_values(self, indptr, rows, cols, *, compiled: bool | None = None):
         """The grid's (far-field) approximation of G for near pairs (CSR order by rows)."""
-        if _compiled.AVAILABLE if compiled is None else compiled:
+        if _compiled.available() if compiled is None else compiled:
             return _compiled.grid_near_values(
                 indptr,
                 cols,

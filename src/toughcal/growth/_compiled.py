@@ -18,12 +18,16 @@ import functools
 
 import numpy as np
 
-from toughcal._runtime import NUMBA_AVAILABLE, numba_module
+from toughcal._runtime import numba_module
 
-__all__ = ["AVAILABLE", "jacobian_block"]
+__all__ = ["available", "jacobian_block"]
 
-#: numba is installed; it is imported and the kernel compiled on the first block (_compile).
-AVAILABLE = NUMBA_AVAILABLE
+
+def available() -> bool:
+    """Whether numba imports (imported by this call, once; the kernel compiles on the first
+    block, :func:`_compile`)."""
+    return numba_module() is not None
+
 
 #: Rows accumulated at a time before they are written (contiguous runs in a Fortran-ordered out).
 _ROW_BLOCK = 16

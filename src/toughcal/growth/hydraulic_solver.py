@@ -377,7 +377,7 @@ class NewtonSolver:
     ):
         self.broken = broken
         #: Assemble the dense Jacobian blocks by the numba kernel (default: when numba imports).
-        self.compiled = _compiled.AVAILABLE if compiled is None else bool(compiled)
+        self.compiled = _compiled.available() if compiled is None else bool(compiled)
         self.settings = settings
         self.source = source
         self.viscosity = settings.scaled_viscosity
