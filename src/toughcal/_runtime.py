@@ -21,6 +21,7 @@ from threadpoolctl import threadpool_limits
 
 __all__ = [
     "COORDINATOR_SIGNALS",
+    "numba_available",
     "numba_module",
     "Interrupted",
     "TerminationRequest",
@@ -55,6 +56,11 @@ def numba_module():
     if _single_threaded_sections[0]:
         numba.set_num_threads(1)
     return numba
+
+
+def numba_available() -> bool:
+    """Whether numba imports (it is imported by this call, once: the kernels are about to run)."""
+    return numba_module() is not None
 
 
 @contextlib.contextmanager

@@ -12,15 +12,10 @@ import math
 
 import numpy as np
 
+from toughcal._runtime import numba_available as available
 from toughcal._runtime import numba_module
 
 __all__ = ["available", "factor_matrix", "factor_pairs", "grid_near_values"]
-
-
-def available() -> bool:
-    """Whether numba imports (it is imported by this call, once: the kernels are about to run)."""
-    return numba_module() is not None
-
 
 #: The numba module once :func:`_compile` ran (the kernels' ``numba.prange`` resolves to it).
 numba = None

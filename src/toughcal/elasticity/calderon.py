@@ -212,13 +212,11 @@ class CalderonGridSolver:
         if output_margin < margin or margin < 0:
             raise InputError("output_margin", output_margin, f"must be >= margin = {margin} >= 0")
         i, j = self.grid.cell_ij(subset)
-        origin, box_shape, flat = self._box(i, j, margin)
+        origin, box_shape, padded, embedded = self._box(i, j, margin)
         last = {}
         # Both products run on arrays already at the FFT's padded shape, zero but for the
         # subset's cells (which every call overwrites): no padding or cropping copies per
         # product, the same transforms bit for bit (ToeplitzConvolver.embedded_product).
-        padded = self._traction.embedded_shape(box_shape)
-        embedded = (i - origin[0]) * padded[1] + (j - origin[1])
         box = np.zeros(padded)
 
         def apply(vector):
@@ -247,9 +245,7 @@ class CalderonGridSolver:
             **options,
         )
         if output_margin > margin:
-            origin, box_shape, flat = self._box(i, j, output_margin)
-            padded = self._traction.embedded_shape(box_shape)
-            embedded = (i - origin[0]) * padded[1] + (j - origin[1])
+            origin, box_shape, padded, embedded = self._box(i, j, output_margin)
             box = np.zeros(padded)
             apply(solution)
         elif "box" not in last:  # zero right-hand side: no product was needed
@@ -257,9 +253,11 @@ class CalderonGridSolver:
         return RestrictedGridSolution(solution, iterations, origin, last["box"])
 
     def _box(self, i, j, margin):
-        """Origin, shape and flat positions of cells (i, j) in their bounding box + margin."""
+        """Origin and shape of the bounding box of cells (i, j) grown by ``margin``, the FFT's
+        padded shape for it, and the cells' flat positions in an array of that padded shape."""
         nx, ny = self.grid.shape
         i0, j0 = max(int(i.min()) - margin, 0), max(int(j.min()) - margin, 0)
         i1, j1 = min(int(i.max()) + margin, nx - 1), min(int(j.max()) + margin, ny - 1)
         shape = (i1 - i0 + 1, j1 - j0 + 1)
-        return (i0, j0), shape, (i - i0) * shape[1] + (j - j0)
+        padded = self._traction.embedded_shape(shape)
+        return (i0, j0), shape, padded, (i - i0) * padded[1] + (j - j0)

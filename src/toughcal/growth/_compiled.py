@@ -18,16 +18,10 @@ import functools
 
 import numpy as np
 
+from toughcal._runtime import numba_available as available
 from toughcal._runtime import numba_module
 
 __all__ = ["available", "jacobian_block"]
-
-
-def available() -> bool:
-    """Whether numba imports (imported by this call, once; the kernel compiles on the first
-    block, :func:`_compile`)."""
-    return numba_module() is not None
-
 
 #: Rows accumulated at a time before they are written (contiguous runs in a Fortran-ordered out).
 _ROW_BLOCK = 16
