@@ -108,6 +108,30 @@ def test_bad_input_exits_2_naming_the_parameter(arguments, parameter, capsys):
     assert parameter in error and "\n" not in error and "Traceback" not in error
 
 
+def test_a_signal_after_the_run_finished_waits_for_its_outputs(tmp_path, monkeypatch, capsys):
+    """Ctrl-C while a finished run writes its summary and outputs (the seconds after the last
+    event) used to end the process at once and lose the finished run. Now the signal waits:
+    the outputs are complete (the history's status is the run's own, not "interrupted"), and
+    the exit status is the signal's (130)."""
+    import toughcal.cli.grow as grow_command
+
+    summarise = grow_command.toughness_summary
+
+    def interrupted_summary(history, case):
+        os.kill(os.getpid(), signal.SIGINT)  # delivered while the summary is computed
+        return summarise(history, case)
+
+    monkeypatch.setattr(grow_command, "toughness_summary", interrupted_summary)
+    output = tmp_path / "run"
+    assert main(["grow", *SMALL, "--output", str(output), "--quiet"]) == 130
+    assert "outputs are complete" in capsys.readouterr().err
+    history = GrowthHistory.load(output / "history.npz")
+    assert history.status == "final_time" and history.n_events > 0
+    summary = json.loads((output / "summary.json").read_text())
+    assert summary["status"] == "final_time"
+    assert (output / "figure.png").stat().st_size > 0
+
+
 def test_ctrl_c_keeps_the_history_so_far_and_says_where(tmp_path):
     """SIGINT to a real ``toughcal grow`` process: exit 130, a loadable history on disk, and the
     path on stderr."""
@@ -121,7 +145,7 @@ def test_ctrl_c_keeps_the_history_so_far_and_says_where(tmp_path):
             "--case",
             "toughness",
             "--element-size",
-            "0.7",
+            "0.4",
             "--output",
             str(output),
             "--quiet",
@@ -131,7 +155,9 @@ def test_ctrl_c_keeps_the_history_so_far_and_says_where(tmp_path):
         text=True,
         preexec_fn=default_sigint,
     )
-    time.sleep(6.0)  # set-up and some events
+    # Set-up and some events, well before the end: this run takes about 25 s (at d = 0.7 m it
+    # took 5 s and could end before the signal).
+    time.sleep(6.0)
     process.send_signal(signal.SIGINT)
     _, error = process.communicate(timeout=120)
     assert process.returncode == 130, error

@@ -29,6 +29,7 @@ __all__ = [
     "THREAD_LIMIT_VARIABLES",
     "initialise_worker_process",
     "pin_thread_environment",
+    "defer_signals",
     "single_threaded",
     "terminate_as_interrupt",
 ]
@@ -131,6 +132,28 @@ def terminate_as_interrupt(received: list[int] | None = None) -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+
+
+@contextlib.contextmanager
+def defer_signals(received: list[int]) -> Iterator[None]:
+    """Ctrl-C and SIGTERM inside the block are only recorded (their numbers appended to
+    ``received``), not raised: for the work after a run has finished (its summary and outputs),
+    which an interrupt would otherwise throw away with the finished run. Outside the main
+    thread this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        received.append(signum)
+
+    numbers = (signal.SIGINT, signal.SIGTERM)
+    previous = {number: signal.signal(number, handler) for number in numbers}
+    try:
+        yield
+    finally:
+        for number, handler_before in previous.items():
+            signal.signal(number, handler_before if handler_before is not None else signal.SIG_DFL)
 
 
 #: Environment variables set to "1" in every worker process before any numeric library loads.

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from toughcal._io import to_jsonable
-from toughcal._runtime import terminate_as_interrupt
+from toughcal._runtime import defer_signals, terminate_as_interrupt
 from toughcal.cases import CASE_PARAMETERS, MODEL_SECTIONS, build_case, case_parameters
 from toughcal.cli.progress import ProgressReporter
 from toughcal.growth.footprint import footprint_summary, read_reference_footprint
@@ -475,20 +475,32 @@ def run_growth_command(args: argparse.Namespace, case: Case, spec, command: Grow
                 checkpoint=checkpoint_writer(output) if output is not None else None,
                 checkpoint_interval=interval,
             )
-        _print_warnings(warnings)  # a run that ended before its first event
-        summary = command.summarise(history, case)
-        summary["wall_time"] = clock.perf_counter() - started
-        return finish_growth(
-            args,
-            output,
-            history,
-            summary,
-            case,
-            command.write_outputs,
-            command.print_table,
-            received,
-            reference,
-        )
+        # The run is over: a Ctrl-C or SIGTERM from here on waits until its summary and
+        # outputs are written (it would otherwise lose the finished run), then gives the exit
+        # status of the signal.
+        late: list[int] = []
+        with defer_signals(late):
+            _print_warnings(warnings)  # a run that ended before its first event
+            summary = command.summarise(history, case)
+            summary["wall_time"] = clock.perf_counter() - started
+            status = finish_growth(
+                args,
+                output,
+                history,
+                summary,
+                case,
+                command.write_outputs,
+                command.print_table,
+                received,
+                reference,
+            )
+        if late and status == 0:
+            print(
+                "toughcal: interrupted after the run finished; its outputs are complete",
+                file=sys.stderr,
+            )
+            return 128 + late[0]
+        return status
 
 
 #: Elements across the final radius below which a run is refused (a few cells, not a fracture)
