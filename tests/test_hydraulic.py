@@ -20,7 +20,6 @@ import claims
 from toughcal.cases import build_case, builtin_case_parameters
 from toughcal.cli import main
 from toughcal.elasticity import make_operator
-from toughcal.elasticity.growing_lu import BorderedLU
 from toughcal.elasticity.linalg import right_preconditioned_gmres
 from toughcal.growth.history import GrowthHistory, HydraulicHistory
 from toughcal.growth.hydraulic import grow_hydraulic
@@ -36,6 +35,7 @@ from toughcal.growth.hydraulic_settings import (
     HydraulicGrowthSettings,
     HydraulicInitialState,
 )
+from toughcal.growth.hydraulic_solver import NEAR_RADIUS, BrokenSet, NewtonSolver
 from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness
 from toughcal.growth.toughness import initial_broken_disc
 from toughcal.materials import dimensionless_time
@@ -94,20 +94,88 @@ def toughness_pair():
 
 
 # ----------------------------------------------------------------------------- linear algebra
-@pytest.mark.parametrize(("dtype", "bound"), [(np.float64, 1e-10), (np.float32, 1e-2)])
-def test_bordered_lu_extends_to_the_factor_of_the_whole_matrix(dtype, bound):
-    """Factor a leading block, border it three times (1, 119 and 280 rows): the solve must
-    match the whole matrix. Bound: cond(M) ~ 3e4 times the unit round-off of the storage
-    (1.1e-16 / 6e-8) times a modest growth factor."""
-    rng = np.random.default_rng(1)
-    matrix = rng.standard_normal((700, 700)) + 3.0 * np.eye(700)
-    factor = BorderedLU(matrix[:300, :300], dtype=dtype)
-    for low, high in ((300, 301), (301, 420), (420, 700)):
-        factor.extend(matrix[:low, low:high], matrix[low:high, :low], matrix[low:high, low:high])
-    rhs = rng.standard_normal(700)
-    solution = factor.solve(rhs)
-    assert solution.dtype == np.float64
-    assert np.linalg.norm(matrix @ solution - rhs) <= bound * np.linalg.norm(rhs)
+def _broken_disc(family: str, radius: float, near_radius: float = NEAR_RADIUS):
+    """A BrokenSet of the cells within ``radius`` (m) of the origin on a d = 1 m mesh, added
+    in three batches by distance (as growth adds them)."""
+    from toughcal.growth.hydraulic import face_transmissibility
+    from toughcal.mesh.factory import build_mesh
+
+    mesh = build_mesh(
+        MeshSpec(kind=family, element_size=1.0, domain_size=4 * radius, seed=2), (0, 0)
+    )
+    broken = BrokenSet(
+        mesh, make_operator(mesh, 1e10), face_transmissibility(mesh), near_radius=near_radius
+    )
+    distance = np.hypot(*mesh.centroids.T)
+    order = np.argsort(distance, kind="stable")
+    inside = order[: int(np.count_nonzero(distance < radius))]
+    for batch in np.array_split(inside, [inside.size // 2, inside.size // 2 + 7]):
+        broken.add(batch)
+    return mesh, broken
+
+
+@pytest.mark.parametrize("family", ["square", "triangles"])
+def test_the_near_field_is_c_on_the_pairs_within_the_near_radius(family):
+    """BrokenSet.near_matrix, grown by three batches, must be C[B, B] on exactly the pairs of
+    cells whose centroids are within NEAR_RADIUS d (both orders, and the diagonal) and zero
+    elsewhere: a brute-force distance test over all pairs, compared entry for entry (the same
+    numbers are gathered, so equality is exact)."""
+    mesh, broken = _broken_disc(family, 8.0)
+    centroids = mesh.centroids[broken.order]
+    distance = np.linalg.norm(centroids[:, None, :] - centroids[None, :, :], axis=2)
+    near = distance <= NEAR_RADIUS * mesh.element_size
+    expected = np.where(near, broken.matrix, 0.0)
+    np.testing.assert_array_equal(broken.near_matrix().toarray(), expected)
+    # each pair once: no duplicates summed into an entry
+    assert broken.near_rows.size == np.count_nonzero(near)
+    if family == "square":  # the 8 neighbours and itself for an inner cell
+        assert np.max(np.count_nonzero(near, axis=1)) == 9
+
+
+def _jacobian(broken, dt_scale: float):
+    """(solver, L_k, S, dt, dense J) at the elliptic openings of a disc (the toughness
+    regime's shape), with dt chosen so that the median of dt (L_k C)_ii / A_i is dt_scale."""
+    settings = HydraulicGrowthSettings(injection_rate=0.01, scaled_viscosity=0.1, final_time=1.0)
+    solver = NewtonSolver(broken, settings, 0)
+    radius = math.sqrt(broken.areas.sum() / math.pi)
+    r = np.hypot(*broken.mesh.centroids[broken.order].T)
+    openings = 1e-3 * np.sqrt(np.maximum(1.0 - (r / (radius + 0.5)) ** 2, 0.0))
+    pressure, _ = broken.tractions(openings)
+    laplacian, sensitivity = solver.sparse_parts(openings, pressure)
+    diagonal = (laplacian @ broken.matrix).diagonal()
+    dt = dt_scale / float(np.median(np.abs(diagonal) / broken.areas))
+    matrix = np.diag(broken.areas) + dt * (laplacian @ broken.matrix + sensitivity.toarray())
+    return solver, laplacian, sensitivity, dt, matrix
+
+
+@pytest.mark.parametrize(("dt_scale", "bound"), [(1e2, 9), (1e4, 13)])
+def test_the_near_field_factor_preconditions_the_jacobian(dt_scale, bound):
+    """The class docstring's claim behind the fluid model's speed: the sparse LU of the
+    near-field Jacobian diag(A) + dt (L_k C_near + S) makes GMRES on the full, dense J converge
+    in a few iterations, because L_k (a Laplacian) nearly annihilates the smooth far field of C.
+    On a disc of n = 793 grid cells at elliptic openings, random right-hand side, to 1e-6:
+    measured 7 and 11 iterations (dt (L_k C)_ii / A_i = 1e2 and 1e4) with the 8 neighbours,
+    14 and 23 with the diagonal of C alone (the run's own Jacobians: 6-12 against 15-27).
+    Bounds: the measured counts + 2 (an ordering or pivoting change may cost an iteration or
+    two; a near field that no longer carries L_k C's local part costs the diagonal's counts),
+    and at least 1.5 times fewer than with the diagonal alone. The factor must also solve its
+    own matrix to round-off (1e-10 relative: SuperLU, diagonal pivots, condition ~1e4)."""
+    _, broken = _broken_disc("square", 16.0)
+    _, diagonal_only = _broken_disc("square", 16.0, near_radius=0.5)
+    rhs = np.random.default_rng(3).standard_normal(broken.size)
+    iterations = {}
+    for name, cells in (("near", broken), ("diagonal", diagonal_only)):
+        solver, laplacian, sensitivity, dt, matrix = _jacobian(cells, dt_scale)
+        factor = solver._build(laplacian, sensitivity, dt)
+        own = np.diag(cells.areas) + dt * (laplacian @ cells.near_matrix() + sensitivity).toarray()
+        residual = own @ factor.lu.solve(rhs) - rhs
+        assert np.linalg.norm(residual) <= 1e-10 * np.linalg.norm(rhs)
+        _, iterations[name], converged = right_preconditioned_gmres(
+            lambda v, m=matrix: m @ v, factor.lu.solve, rhs, rtol=1e-6, max_iterations=60
+        )
+        assert converged
+    assert iterations["near"] <= bound, iterations
+    assert 1.5 * iterations["near"] <= iterations["diagonal"], iterations
 
 
 def test_right_preconditioned_gmres_reaches_the_true_residual():
@@ -701,11 +769,10 @@ def test_broken_set_tractions_follow_the_broken_set_and_the_front(family):
 
 @pytest.mark.parametrize("family", ["square", "triangles"])
 def test_the_compiled_jacobian_blocks_are_the_scipy_blocks_bit_for_bit(family):
-    """The numba assembly of the dense Jacobian blocks (toughcal.growth._compiled) does the
-    SciPy path's floating-point operations in the same order, so the factors, and hence whole
-    runs, do not depend on whether numba is installed: every block (a factor's full block in
-    float32 Fortran order, the borders in float64, the local block of a set of stale cells)
-    must be equal bit for bit."""
+    """The numba assembly of the local Jacobian block (toughcal.growth._compiled) does the
+    SciPy path's floating-point operations in the same order, so whole runs do not depend on
+    whether numba is installed: the local block of a set of stale cells must be equal bit for
+    bit."""
     from toughcal.growth import _compiled
     from toughcal.growth.hydraulic import face_transmissibility
     from toughcal.growth.hydraulic_solver import BrokenSet, NewtonSolver
@@ -726,19 +793,6 @@ def test_the_compiled_jacobian_blocks_are_the_scipy_blocks_bit_for_bit(family):
     pressure = rng.uniform(-1e5, 1e6, broken.size)
     laplacian, sensitivity = compiled.sparse_parts(openings, pressure)
     n, dt = broken.size, 0.37
-    blocks = [
-        (slice(0, n), slice(0, n), np.float32, "F"),
-        (slice(0, 150), slice(150, n), np.float64, "C"),
-        (slice(150, n), slice(0, 150), np.float64, "C"),
-        (slice(150, n), slice(150, n), np.float64, "C"),
-    ]
-    for rows, cols, dtype, order_ in blocks:
-        fast = compiled._dense(laplacian, sensitivity, dt, rows, cols, dtype, order_)
-        slow = scipy_path._dense(laplacian, sensitivity, dt, rows, cols, dtype, order_)
-        assert fast.dtype == slow.dtype == dtype
-        assert fast.flags[f"{order_}_CONTIGUOUS"] and slow.flags[f"{order_}_CONTIGUOUS"]
-        np.testing.assert_array_equal(fast, slow)
-    assert np.count_nonzero(fast) > 0
     # The local block of the stale cells T (an index set), J[T, T] from C[:, T].
     stale = np.sort(rng.choice(n, 40, replace=False))
     columns = broken.columns(stale)

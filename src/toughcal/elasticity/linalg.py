@@ -196,12 +196,13 @@ def right_preconditioned_gmres(
     """Solve ``A x = rhs`` from x0 = 0 with GMRES on ``A P^{-1}``, in flexible form.
 
     Written here rather than wrapping :func:`scipy.sparse.linalg.gmres` on ``A P^{-1}`` and
-    forming x = P^{-1} y afterwards: the fluid model's preconditioner is a float32 LU
-    (:class:`~toughcal.elasticity.growing_lu.BorderedLU`), so P^{-1} applied once more to y
-    differs from the vectors the Krylov space was built from by float32 rounding, and the true
-    residual stalls near 1e-7 while Newton asks for 1e-8. Measured on the viscosity case at
-    d = 5 m: 124 of 511 solves missed their tolerance that way, the linear iterations rose from
-    914 to 2203 and the run's summary moved by 1e-5. Here x is the combination of the
+    forming x = P^{-1} y afterwards: the fluid model's preconditioner is a two-stage one whose
+    second stage depends on the vector it is given (a local block on the residual), and it
+    was a float32 LU, for which P^{-1} applied once more to y differs from the vectors the
+    Krylov space was built from by float32 rounding, and the true residual stalled near 1e-7
+    while Newton asks for 1e-8 (measured on the viscosity case at d = 5 m: 124 of 511 solves
+    missed their tolerance that way, the linear iterations rose from 914 to 2203 and the run's
+    summary moved by 1e-5). Here x is the combination of the
     preconditioned vectors actually used (z_j = P^{-1} v_j, kept), so A x is what Arnoldi
     built and the residual estimate is the true residual (flexible GMRES, Saad 1993).
 

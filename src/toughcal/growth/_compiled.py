@@ -1,15 +1,14 @@
-"""Numba version of the fluid model's dense Jacobian assembly (optional: used when numba imports).
+"""Numba version of the fluid model's dense Jacobian blocks (optional: used when numba imports).
 
 ``jacobian_block`` writes ``J[rows, cols] = dt (L_k C[:, cols] + S[:, cols])[rows] + diag(A)``
-for sets of cells of the break order: the blocks that
+for sets of cells of the break order: the local block of the stale tip cells that
 :class:`toughcal.growth.hydraulic_solver.NewtonSolver` assembles with SciPy when numba is missing
-(a factor's full block and its borders, ``_dense``: a sparse x dense product on a contiguous copy
-of C, the entries of S added in place, the scaling, the diagonal, then for a factor a cast to a
-Fortran-ordered float32 copy; the local block of the stale tip cells, ``_local_block``). The
-kernel does the same floating-point operations in the same order for every entry, so the two
-agree bit for bit (tests/test_hydraulic.py checks it), and writes the result straight in the
-dtype and memory order the LU takes, without the copies: 11-14 ms instead of about 70 ms for a
-full block at n = 1 764 here (BENCHMARKS.md, issue 19).
+(``_local_block``: a sparse x dense product on C[:, T], the entries of S added, the scaling, the
+diagonal). The kernel does the same floating-point operations in the same order for every entry,
+so the two agree bit for bit (tests/test_hydraulic.py checks it), and writes the result straight
+in the dtype and memory order asked for, without copies. (It was written for the dense float32
+factors of J, 11-14 ms instead of about 70 ms a full block at n = 1 764; the near-field sparse
+factors replaced those, BENCHMARKS.md, issue 19.)
 """
 
 from __future__ import annotations

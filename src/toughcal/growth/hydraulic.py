@@ -37,8 +37,8 @@ residual norm, Eisenstat-Walker forcing of the inner tolerance, and a stopping t
 estimated remaining error of the openings (``newton_tolerance``). The Jacobian
 ``J = diag(A) + dt (L_k C[B, B] + S)`` (L_k the weighted graph Laplacian of the faces, S the
 sparse derivative of the conductivities) is dense; see :class:`NewtonSolver` for how its systems
-are solved without a factorisation per iteration (GMRES, stale bordered LU factors, a fresh
-local block at the tip).
+are solved without a factorisation per iteration (GMRES, stale sparse LU factors of the
+near-field Jacobian, a fresh local block at the tip).
 
 Time stepping and break timing
 ------------------------------

@@ -3,8 +3,9 @@
 :mod:`toughcal.growth.hydraulic` drives the time stepping and the breaks; this module holds the
 state of the broken set (:class:`BrokenSet`: break order, internal faces, C[B, B], the FFT
 convolution of grids) and the backward-Euler step (:class:`NewtonSolver`): Newton's method on the
-openings with GMRES, stale bordered LU factors of the Jacobian and a fresh local block at the
-tip (see the class docstring), and the active set of dry cells under leak-off.
+openings with GMRES, preconditioned by stale sparse LU factors of the Jacobian's near field
+and a fresh local block at the tip (see the class docstring), and the active set of dry cells
+under leak-off.
 """
 
 from __future__ import annotations
@@ -16,8 +17,9 @@ import numpy as np
 import scipy.fft
 import scipy.linalg
 import scipy.sparse
+import scipy.sparse.linalg
+import scipy.spatial
 
-from toughcal.elasticity.growing_lu import BorderedLU
 from toughcal.elasticity.linalg import right_preconditioned_gmres
 from toughcal.elasticity.toeplitz import ToeplitzConvolver
 from toughcal.growth import _compiled
@@ -25,6 +27,7 @@ from toughcal.growth.hydraulic_settings import HydraulicGrowthSettings
 from toughcal.validation import SolverError
 
 __all__ = [
+    "NEAR_RADIUS",
     "NEGATIVE_OPENING",
     "BrokenSet",
     "GridConvolution",
@@ -42,6 +45,11 @@ _LINE_SEARCH_HALVINGS = 6
 # Re-solves allowed for the set of dry cells to settle (leak-off).
 _ACTIVE_SET_PASSES = 8
 _FAIL_FAST_ITERATIONS = 8
+#: Cells whose centroids are within NEAR_RADIUS element sizes of each other couple in the
+#: near-field preconditioner (:class:`NewtonSolver`; on a grid: the eight neighbours). Measured
+#: on the toughness case at 25 across (grid): 16.4 s with 1.5, 17.9 s with 1.1 (the four edge
+#: neighbours), 19.0 s with 2.3 (fewer GMRES iterations, but twice the fill).
+NEAR_RADIUS = 1.5
 
 
 # ============================================================================ broken-set state
@@ -121,7 +129,8 @@ class BrokenSet:
 
     A rock that varies over the plane adds, in break order, ``offset`` (sigma0_i - sigma0: the
     fluid pressure less sigma0 is ``C w + offset``, which drives the flux) and ``leak_off`` (the
-    cells' own C' = 2 C_L); both None for a homogeneous rock.
+    cells' own C' = 2 C_L); both None for a homogeneous rock. ``near_radius`` (element sizes):
+    the pairs of cells the near-field preconditioner couples (:data:`NEAR_RADIUS`).
     """
 
     def __init__(
@@ -132,8 +141,10 @@ class BrokenSet:
         *,
         stress_offset: np.ndarray | None = None,
         leak_off: np.ndarray | None = None,
+        near_radius: float = NEAR_RADIUS,
     ):
         self.mesh = mesh
+        self.near_radius = float(near_radius)
         self.operator = operator
         self._stress_offset = stress_offset
         self._leak_off = leak_off
@@ -165,6 +176,9 @@ class BrokenSet:
         self.front = np.zeros(0, dtype=np.int64)
         self._front_positions = None
         self._front_block = None  # C[F, B] of a dense operator, until the front or B changes
+        self._near_graph = None  # the mesh's cells within NEAR_RADIUS d of each other (CSR)
+        self.near_rows = np.zeros(0, dtype=np.int64)  # local pairs (a, c) of broken near cells
+        self.near_cols = np.zeros(0, dtype=np.int64)
 
     @property
     def size(self) -> int:
@@ -229,8 +243,41 @@ class BrokenSet:
         self.face_b = np.concatenate((self.face_b, self.local[other[keep]]))
         self.face_factor = np.concatenate((self.face_factor, self._transmissibility[face[keep]]))
         self._front_block = None
+        self._add_near(cells, n)
         if self.convolution is not None:
             self.convolution.add(cells, self.front)
+
+    def _add_near(self, cells: np.ndarray, n_old: int) -> None:
+        """Add the near pairs (both orders, and each cell with itself) of the new ``cells``
+        (local indices from ``n_old``) to ``near_rows``, ``near_cols``."""
+        if self._near_graph is None:
+            centroids = self.mesh.centroids
+            radius = self.near_radius * float(self.mesh.element_size)
+            pairs = scipy.spatial.cKDTree(centroids).query_pairs(radius, output_type="ndarray")
+            count = self.n_cells
+            rows = np.concatenate((pairs[:, 0], pairs[:, 1], np.arange(count)))
+            cols = np.concatenate((pairs[:, 1], pairs[:, 0], np.arange(count)))
+            self._near_graph = scipy.sparse.csr_matrix(
+                (np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(count, count)
+            )
+        graph = self._near_graph
+        starts, stops = graph.indptr[cells], graph.indptr[cells + 1]
+        counts = stops - starts
+        owner = np.repeat(cells, counts)
+        offset = np.repeat(starts - np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
+        other = graph.indices[offset + np.arange(int(counts.sum()))]
+        keep = self.local[other] >= 0
+        a, c = self.local[owner[keep]], self.local[other[keep]]
+        back = c < n_old  # pairs with an old cell: add the mirrored entry too
+        self.near_rows = np.concatenate((self.near_rows, a, c[back]))
+        self.near_cols = np.concatenate((self.near_cols, c, a[back]))
+
+    def near_matrix(self) -> scipy.sparse.csr_matrix:
+        """C[B, B] restricted to the pairs of cells within ``near_radius`` element sizes (the
+        same entries; zero elsewhere), sparse (n, n)."""
+        n = self.size
+        values = self.matrix[self.near_rows, self.near_cols]
+        return scipy.sparse.csr_matrix((values, (self.near_rows, self.near_cols)), shape=(n, n))
 
     def set_front(self, front: np.ndarray) -> None:
         """The intact cells whose traction ``tractions(..., front=True)`` returns."""
@@ -282,23 +329,50 @@ def refresh_cost(n: int) -> float:
     """The cost of building a factor of size n, in GMRES iterations (a model, not a timing, so
     that the solver's choices, and hence the results, do not depend on the machine's load).
 
-    Building: the LU's (2/3) n^3 flops at ~35 Gflop/s (single-thread BLAS-3 here) plus the
-    assembly of L_k C (about three passes over 8 n^2 bytes at ~9 GB/s) and ~1 ms of overhead.
-    One GMRES iteration: a triangular solve pass over the 8 n^2 bytes of the factor plus ~0.5
-    ms for the FFT matvec and the Python-level work. The ratio is ~6 at n = 500, ~16 at 1000
-    and ~40 at 2000.
+    Building (:meth:`NewtonSolver._build`): the sparse product L_k C_near, its sum with S and
+    diag(A), and SuperLU's factorisation, about 4.5 us per cell plus 0.3 ms (measured on the
+    toughness case's grid Jacobians: 1.5 ms at n = 400, 7 ms at n = 1600). One GMRES iteration:
+    the factor's solve, the FFT product and the Gram-Schmidt and Python-level work, about
+    0.2 us per cell plus 0.1 ms. The ratio is ~12 at n = 400, ~18 at 1600, ~20 for large n.
     """
-    factorisation = (2.0 / 3.0) * n**3 / 35e9 + 3.0 * 8.0 * n**2 / 9e9 + 1e-3
-    iteration = 8.0 * n**2 / 9e9 + 5e-4
+    factorisation = 4.5e-6 * n + 3e-4
+    iteration = 0.2e-6 * n + 1e-4
     return factorisation / iteration
+
+
+class NearFieldLU:
+    """Sparse LU (SuperLU) of the near-field Jacobian ``diag(A) + dt (L_k C_near + S)``.
+
+    Its pattern is structurally symmetric (the faces and the near pairs are), so SuperLU runs
+    in its symmetric mode: minimum-degree ordering of A + A^T, the diagonal preferred as pivot
+    (threshold 0.1). Measured at n = 1 600 (grid, 8 neighbours): 6 ms to factorise, 0.19 ms a
+    solve, 1.9e5 entries in L + U (COLAMD: 21 ms, 0.42 ms, 2.8e5).
+    """
+
+    def __init__(self, matrix):
+        matrix = scipy.sparse.csc_matrix(matrix)
+        self.size = int(matrix.shape[0])
+        try:
+            self._lu = scipy.sparse.linalg.splu(
+                matrix,
+                permc_spec="MMD_AT_PLUS_A",
+                diag_pivot_thresh=0.1,
+                options={"SymmetricMode": True},
+            )
+        except RuntimeError as error:
+            raise SolverError(f"near-field factor: {error}") from None
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """x with P x = rhs."""
+        return self._lu.solve(np.asarray(rhs, dtype=float))
 
 
 @dataclass(eq=False)
 class Factor:
-    """One stale preconditioner: the LU of J at step length ``dt``, with the face
+    """One stale preconditioner: the near-field LU at step length ``dt``, with the face
     conductivities and the broken-set size it was built with, and its cost accounting."""
 
-    lu: BorderedLU
+    lu: NearFieldLU
     dt: float
     conductivity: np.ndarray
     cells: int
@@ -309,7 +383,7 @@ class Factor:
     _ones: np.ndarray | None = None
 
     def ones_solution(self) -> np.ndarray:
-        """P^-1 1 (the mass-defect direction), cached until the factor is bordered."""
+        """P^-1 1 (the mass-defect direction), cached for the factor's life."""
         if self._ones is None or self._ones.size != self.lu.size:
             self._ones = self.lu.solve(np.ones(self.lu.size))
         return self._ones
@@ -322,13 +396,23 @@ class NewtonSolver:
     V_leak,i``; Jacobian ``J = diag(A) + dt (L_k C + S)``.
 
     Linear algebra. J is dense (C couples every pair of broken cells), so a fresh LU per Newton
-    iteration costs O(n^3) (0.15-0.3 s at n = 2000 here) and would dominate. Instead each Newton
-    system is solved by GMRES (right-preconditioned, :mod:`toughcal.elasticity.linalg`) with the
-    exact, matrix-free J (C x by the operator: FFT on grids; L_k and S sparse) and a *stale*
-    preconditioner, improved by a fresh local block:
+    iteration costs O(n^3) and would dominate. Instead each Newton system is solved by GMRES
+    (right-preconditioned, :mod:`toughcal.elasticity.linalg`) with the exact, matrix-free J
+    (C x by the operator: FFT on grids; L_k and S sparse) and a *stale* preconditioner, improved
+    by a fresh local block:
 
-    1. the LU of J from an earlier iteration, step or even broken set (:class:`BorderedLU`),
-       bordered with the new rows and columns of the current J when cells break (O(n^2 k));
+    1. the sparse LU (:class:`NearFieldLU`) of the *near-field* Jacobian ``P = diag(A) + dt
+       (L_k C_near + S)``, C_near the entries of C between cells within :data:`NEAR_RADIUS`
+       element sizes (on a grid the 8 neighbours), from an earlier iteration or step of the
+       same broken set (it is rebuilt when cells break: a build costs O(n), about 7 ms at
+       n = 1 600). Why the near field is enough: C = C_near + C_far, and the far part of the
+       kernel is smooth over the cells, while L_k is a discrete Laplacian that differences
+       neighbours' pressures: L_k C_far w is small against L_k C_near w for the rough error
+       components, and the few smooth ones left are what GMRES removes in a few iterations.
+       Measured on Jacobians of the toughness case (grid, n = 400 to 1 600, dt L_k C / A up to
+       3e4): 6-12 GMRES iterations to 1e-6 with the 8 neighbours, 15-27 with the diagonal of C
+       alone, against 1 for the exact J. The dense float32 LU of J it replaced took O(n^3) per
+       build and O(n^2) per solve (BENCHMARKS.md, issue 19).
     2. then a correction of the residual on the cells whose rows the factor gets most wrong,
        with the current J restricted to them (dense, small): the cells broken since the
        factor, and those with a face whose conductivity (~ w^3) changed by more than
@@ -341,13 +425,13 @@ class NewtonSolver:
     So up to ``factor_slots`` factors at different step lengths are kept, the one nearest in
     log dt is used, and a new one is built (replacing the least recently used) when none is
     within a factor ``dt_window``. A factor is also rebuilt when it stops paying: once the GMRES
-    iterations beyond the baseline accumulated since it was built
-    cost more than building it (a deterministic cost model, see ``_build``: the choices must not
-    depend on the machine's load, or the results would not be reproducible; the baseline is a
-    running mean of the iterations fresh factors need in their first three solves), or when
-    GMRES fails. The
-    rebuild is at the current step length: in place when that is within ``rebuild_window`` of
-    the factor's, else in the other slot (both step lengths in use stay served).
+    iterations beyond the baseline accumulated since it was built cost more than building it
+    (a deterministic cost model, :func:`refresh_cost`: the choices must not depend on the
+    machine's load, or the results would not be reproducible; the baseline is a running mean
+    of the iterations fresh factors need in their first three solves), or when GMRES fails.
+    The rebuild is at the current step length: in place when that is within
+    ``rebuild_window`` of the factor's, else in the other slot (both step lengths in use stay
+    served).
 
     The GMRES tolerance follows Eisenstat and Walker (1996, choice 2): loose while Newton is far
     from the solution, tighter as the residual falls, within [1e-8, 1e-2].
@@ -376,7 +460,7 @@ class NewtonSolver:
         compiled: bool | None = None,
     ):
         self.broken = broken
-        #: Assemble the dense Jacobian blocks by the numba kernel (default: when numba imports).
+        #: Assemble the local block by the numba kernel (default: when numba imports).
         self.compiled = _compiled.available() if compiled is None else bool(compiled)
         self.settings = settings
         self.source = source
@@ -391,7 +475,6 @@ class NewtonSolver:
             "newton_iterations": 0,
             "gmres_iterations": 0,
             "factorisations": 0,
-            "borderings": 0,
             "step_failures": 0,
             "location_trials": 0,
         }
@@ -451,38 +534,6 @@ class NewtonSolver:
         )
         return laplacian, sensitivity
 
-    def _dense(
-        self, laplacian, sensitivity, dt, rows: slice, cols: slice, dtype=np.float64, order="C"
-    ) -> np.ndarray:
-        """The block J[rows, cols] (contiguous ranges of the break order), dense, in ``dtype``
-        and memory ``order`` (a factor's: float32, Fortran). By the numba kernel when numba
-        imports (:mod:`toughcal.growth._compiled`: the same arithmetic, bit for bit, without the
-        copies), else by SciPy."""
-        b = self.broken
-        n = b.size
-        if self.compiled:
-            return _compiled.jacobian_block(
-                laplacian,
-                sensitivity,
-                b.matrix[:, cols],
-                dt,
-                b.areas,
-                np.arange(n)[rows],
-                np.arange(n)[cols],
-                dtype,
-                order,
-            )
-        block = laplacian[rows] @ np.ascontiguousarray(b.matrix[:, cols])
-        # + S[rows, cols]: its stored entries added in place (no dense copy of S).
-        part = sensitivity[rows][:, cols].tocoo()
-        np.add.at(block, (part.row, part.col), part.data)
-        block *= dt
-        row_index = np.arange(n)[rows]
-        col_index = np.arange(n)[cols]
-        common, in_rows, in_cols = np.intersect1d(row_index, col_index, return_indices=True)
-        block[in_rows, in_cols] += b.areas[common]
-        return np.asarray(block, dtype=dtype, order=order)
-
     def _local_block(self, laplacian, sensitivity, dt, cells, columns) -> np.ndarray:
         """J[T, T] of the cells T (``columns`` = C[:, T]), dense float64."""
         if self.compiled:
@@ -518,10 +569,11 @@ class NewtonSolver:
         return candidates
 
     def _build(self, laplacian, sensitivity, dt) -> Factor:
-        n = self.broken.size
-        everything = slice(0, n)
-        block = self._dense(laplacian, sensitivity, dt, everything, everything, np.float32, "F")
-        lu = BorderedLU(block, dtype=np.float32)
+        """The near-field factor of the current J (class docstring, item 1)."""
+        b = self.broken
+        n = b.size
+        near = laplacian @ b.near_matrix()
+        lu = NearFieldLU(scipy.sparse.diags(b.areas) + dt * (near + sensitivity))
         self.counters["factorisations"] += 1
         return Factor(lu, dt, self._conductivity.copy(), n, refresh_cost(n))
 
@@ -536,16 +588,6 @@ class NewtonSolver:
         else:
             self.factors.append(fresh)
         return fresh
-
-    def _border(self, factor: Factor, laplacian, sensitivity, dt) -> None:
-        n_old, n = factor.lu.size, self.broken.size
-        old, new = slice(0, n_old), slice(n_old, n)
-        factor.lu.extend(
-            self._dense(laplacian, sensitivity, dt, old, new),
-            self._dense(laplacian, sensitivity, dt, new, old),
-            self._dense(laplacian, sensitivity, dt, new, new),
-        )
-        self.counters["borderings"] += 1
 
     def _linear_solve(self, laplacian, sensitivity, dt, rhs, rtol, dry) -> tuple[np.ndarray, int]:
         """Solve J x = rhs to relative residual ``rtol``; returns (x, GMRES iterations).
@@ -564,8 +606,10 @@ class NewtonSolver:
             return fresh.lu.solve(rhs), 0
         factor.last_used = self._clock
         self.last_factor = factor
-        if factor.lu.size < b.size:
-            self._border(factor, laplacian, sensitivity, dt)
+        if factor.lu.size < b.size:  # cells broke since it was built: a fresh one (cheap)
+            factor = self._replace(factor, laplacian, sensitivity, dt)
+            factor.last_used = self._clock
+            self.last_factor = factor
         areas = b.areas
 
         any_dry = bool(np.any(dry))
