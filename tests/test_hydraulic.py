@@ -741,7 +741,9 @@ def test_broken_set_tractions_follow_the_broken_set_and_the_front(family):
     """C[B, B] w and C[F, B] w of the broken set (the FFT box on grids, the dense product and
     its kept front block elsewhere) equal the operator's own blocks after every growth of B and
     change of F. Tolerance 1e-12 of the largest traction: FFT round-off on the grid (the dense
-    path is exact up to the order of its sums)."""
+    path is exact up to the order of its sums). The kept front block, grown by rows of the
+    cells joining the front and columns of the cells breaking, must equal the operator's block
+    entry for entry."""
     from toughcal.growth.hydraulic import face_transmissibility
     from toughcal.growth.hydraulic_solver import BrokenSet
     from toughcal.mesh.factory import build_mesh
@@ -765,6 +767,10 @@ def test_broken_set_tractions_follow_the_broken_set_and_the_front(family):
             scale = np.max(np.abs(expected_inside))
             np.testing.assert_allclose(inside, expected_inside, rtol=0, atol=1e-12 * scale)
             np.testing.assert_allclose(ahead, expected_ahead, rtol=0, atol=1e-12 * scale)
+            if broken.convolution is None:  # the kept rows and appended columns: the same
+                # numbers as the whole block (each entry is one kernel evaluation)
+                whole = operator.block(front, broken.order)
+                np.testing.assert_array_equal(broken._front_block, whole)
 
 
 @pytest.mark.parametrize("family", ["square", "triangles"])

@@ -175,7 +175,7 @@ class BrokenSet:
         )
         self.front = np.zeros(0, dtype=np.int64)
         self._front_positions = None
-        self._front_block = None  # C[F, B] of a dense operator, until the front or B changes
+        self._front_block = None  # C[F, B] of a dense operator, kept up to date once computed
         self._near_graph = None  # the mesh's cells within NEAR_RADIUS d of each other (CSR)
         self.near_rows = np.zeros(0, dtype=np.int64)  # local pairs (a, c) of broken near cells
         self.near_cols = np.zeros(0, dtype=np.int64)
@@ -242,7 +242,9 @@ class BrokenSet:
         self.face_a = np.concatenate((self.face_a, self.local[owner[keep]]))
         self.face_b = np.concatenate((self.face_b, self.local[other[keep]]))
         self.face_factor = np.concatenate((self.face_factor, self._transmissibility[face[keep]]))
-        self._front_block = None
+        if self._front_block is not None:  # the front's rows gain the new cells' columns
+            columns = self.operator.block(self.front, cells)
+            self._front_block = np.concatenate((self._front_block, columns), axis=1)
         self._add_near(cells, n)
         if self.convolution is not None:
             self.convolution.add(cells, self.front)
@@ -280,9 +282,24 @@ class BrokenSet:
         return scipy.sparse.csr_matrix((values, (self.near_rows, self.near_cols)), shape=(n, n))
 
     def set_front(self, front: np.ndarray) -> None:
-        """The intact cells whose traction ``tractions(..., front=True)`` returns."""
-        self.front = np.asarray(front, dtype=np.int64)
-        self._front_block = None
+        """The intact cells whose traction ``tractions(..., front=True)`` returns.
+
+        A dense operator's C[F, B] keeps the rows of the cells that stay in the front (and
+        :meth:`add` appends the new cells' columns), so an event computes only the rows of the
+        cells that joined the front: the whole block was 6 % of a run on the issue's Delaunay
+        mesh, rebuilt at every event."""
+        front = np.asarray(front, dtype=np.int64)
+        if self._front_block is not None:
+            previous = np.full(self.n_cells, -1, dtype=np.int64)
+            previous[self.front] = np.arange(self.front.size)
+            row = previous[front]
+            kept = row >= 0
+            block = np.empty((front.size, self.size))
+            block[kept] = self._front_block[row[kept]]
+            if not np.all(kept):
+                block[~kept] = self.operator.block(front[~kept], self.order)
+            self._front_block = block
+        self.front = front
         if self.convolution is not None:
             if not self.convolution._covers(self.front):
                 self.convolution._rebox(np.concatenate((self.order, self.front)))
