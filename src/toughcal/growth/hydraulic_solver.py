@@ -63,11 +63,14 @@ class GridConvolution:
     product over the cells inside a box of (bx, by) cells is a linear convolution, done by
     zero-padded real FFTs of size ``next_fast_len(2 b - 1)``; the openings are scattered straight
     into the padded array and the results gathered from it. The box grows with a margin of
-    ``margin`` cells so that it (and its cached kernel transform) changes rarely; the flat
+    ``margin`` cells so that it (and its cached kernel transform) changes only every few
+    events: a re-box costs one kernel transform, a wider box every product (measured on the
+    toughness case at 25 across: 15.2-15.4 s with margins of 1 to 3 cells, 15.8-16.5 s with
+    6); the flat
     positions of the broken cells in the padded array are cached in break order.
     """
 
-    def __init__(self, operator, margin: int = 6):
+    def __init__(self, operator, margin: int = 2):
         self.table = operator.table
         self.shape = operator.grid.shape
         self.i, self.j = operator.grid.cell_ij(np.arange(operator.mesh.n_cells))
