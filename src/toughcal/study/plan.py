@@ -195,11 +195,11 @@ def _toughness_estimate(kind: str, cells: float, domain_factor: float) -> float:
 
 def _fluid_estimate(cells: float) -> float:
     """Seconds of a fluid-driven run with ``cells`` elements across the final Dontsov radius,
-    fitted to the full study's runs on the development machine: 21-34 s at 25 across (mean
-    25 s, with the numba assembly of the Jacobian blocks; BENCHMARKS.md), and 170 s at 36
-    before that assembly (about 130 s with it, scaled alike; the work per break event grows
-    about as n^2.4 with n broken cells)."""
-    return 1.0 + 25.0 * (cells / 25.0) ** 4.75
+    fitted to the full study's runs on the development machine: 121.9 s for its nine runs at
+    25 across (mean 13.5 s, with the near-field preconditioner; 21-34 s with the dense LU
+    before it, BENCHMARKS.md), and the viscosity case at 36 across, 40 s in the acceptance
+    tier against 11 s at 25 across (`benchmarks/results/hydraulic.md`): the exponent 3.5."""
+    return 1.0 + 12.5 * (cells / 25.0) ** 3.5
 
 
 #: How labels name the strength rules.
