@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pytest
 
+import toughcal.cli.grow as grow_command
 from process_helpers import default_sigint
 from toughcal.cli import main
 from toughcal.growth.history import GrowthHistory
@@ -113,8 +114,6 @@ def test_a_signal_after_the_run_finished_waits_for_its_outputs(tmp_path, monkeyp
     event) used to end the process at once and lose the finished run. Now the signal waits:
     the outputs are complete (the history's status is the run's own, not "interrupted"), and
     the exit status is the signal's (130)."""
-    import toughcal.cli.grow as grow_command
-
     summarise = grow_command.toughness_summary
 
     def interrupted_summary(history, case):

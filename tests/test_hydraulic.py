@@ -21,8 +21,9 @@ from toughcal.cases import build_case, builtin_case_parameters
 from toughcal.cli import main
 from toughcal.elasticity import make_operator
 from toughcal.elasticity.linalg import right_preconditioned_gmres
+from toughcal.growth import _compiled
 from toughcal.growth.history import GrowthHistory, HydraulicHistory
-from toughcal.growth.hydraulic import grow_hydraulic
+from toughcal.growth.hydraulic import face_transmissibility, grow_hydraulic
 from toughcal.growth.hydraulic_runner import (
     HydraulicRunSpec,
     hydraulic_summary,
@@ -40,7 +41,7 @@ from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness
 from toughcal.growth.toughness import initial_broken_disc
 from toughcal.materials import dimensionless_time
 from toughcal.mesh import square_grid
-from toughcal.mesh.factory import MeshSpec
+from toughcal.mesh.factory import MeshSpec, build_mesh
 from toughcal.reference.radial import DontsovSolution, KVertex
 from toughcal.validation import InputError
 
@@ -97,8 +98,6 @@ def toughness_pair():
 def _broken_disc(family: str, radius: float, near_radius: float = NEAR_RADIUS):
     """A BrokenSet of the cells within ``radius`` (m) of the origin on a d = 1 m mesh, added
     in three batches by distance (as growth adds them)."""
-    from toughcal.growth.hydraulic import face_transmissibility
-    from toughcal.mesh.factory import build_mesh
 
     mesh = build_mesh(
         MeshSpec(kind=family, element_size=1.0, domain_size=4 * radius, seed=2), (0, 0)
@@ -744,9 +743,6 @@ def test_broken_set_tractions_follow_the_broken_set_and_the_front(family):
     path is exact up to the order of its sums). The kept front block, grown by rows of the
     cells joining the front and columns of the cells breaking, must equal the operator's block
     entry for entry."""
-    from toughcal.growth.hydraulic import face_transmissibility
-    from toughcal.growth.hydraulic_solver import BrokenSet
-    from toughcal.mesh.factory import build_mesh
 
     mesh = build_mesh(MeshSpec(kind=family, element_size=1.0, domain_size=16.0, seed=1), (0, 0))
     operator = make_operator(mesh, 1e10)
@@ -779,10 +775,6 @@ def test_the_compiled_jacobian_blocks_are_the_scipy_blocks_bit_for_bit(family):
     SciPy path's floating-point operations in the same order, so whole runs do not depend on
     whether numba is installed: the local block of a set of stale cells must be equal bit for
     bit."""
-    from toughcal.growth import _compiled
-    from toughcal.growth.hydraulic import face_transmissibility
-    from toughcal.growth.hydraulic_solver import BrokenSet, NewtonSolver
-    from toughcal.mesh.factory import build_mesh
 
     if not _compiled.available():  # pragma: no cover - the "fast" extra is installed by make setup
         pytest.skip("numba is not installed: the SciPy path is the only one")
