@@ -351,9 +351,10 @@ def refresh_cost(n: int) -> float:
 
     Building (:meth:`NewtonSolver._build`): the sparse product L_k C_near, its sum with S and
     diag(A), and SuperLU's factorisation, about 4.5 us per cell plus 0.3 ms (measured on the
-    toughness case's grid Jacobians: 1.5 ms at n = 400, 7 ms at n = 1600). One GMRES iteration:
-    the factor's solve, the FFT product and the Gram-Schmidt and Python-level work, about
-    0.2 us per cell plus 0.1 ms. The ratio is ~12 at n = 400, ~18 at 1600, ~20 for large n.
+    toughness case's grid Jacobians: 2.1 ms at n = 400, 3.5 ms at 800, 8 ms at 1 600). One GMRES
+    iteration: the factor's solve (0.04 ms at n = 400, 0.19 ms at 1 600), the FFT product and
+    the Gram-Schmidt and Python-level work, about 0.2 us per cell plus 0.1 ms. The ratio is ~12
+    at n = 400, ~18 at 1 600, ~20 for large n.
     """
     factorisation = 4.5e-6 * n + 3e-4
     iteration = 0.2e-6 * n + 1e-4
