@@ -468,10 +468,8 @@ class NewtonSolver:
     rebuild_window = 1.5
     #: Dimension of the Krylov space (no restarts: a solve that needs more rebuilds the factor).
     krylov_dimension = 40
-    #: Eisenstat-Walker forcing (GMRES relative residual): first Newton iteration (the cap of
-    #: the later ones; 1e-3 before: measured 9 % and 16 % fewer GMRES iterations on the
-    #: toughness and viscosity cases at 25 across, Newton iterations within 0.4 %), smallest.
-    initial_forcing = 1e-2
+    #: Eisenstat-Walker forcing (GMRES relative residual): first Newton iteration, smallest.
+    initial_forcing = 1e-3
     forcing_floor = 1e-8
 
     def __init__(
