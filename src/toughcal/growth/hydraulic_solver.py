@@ -391,12 +391,13 @@ class NearFieldLU:
 @dataclass(eq=False)
 class Factor:
     """One stale preconditioner: the near-field LU at step length ``dt``, with the face
-    conductivities and the broken-set size it was built with, and its cost accounting."""
+    conductivities it was built with, and its cost accounting. It always belongs to the
+    current broken set (a factor is rebuilt when cells break), so its rows and faces are
+    those of the current Jacobian."""
 
     lu: NearFieldLU
     dt: float
     conductivity: np.ndarray
-    cells: int
     refresh_cost: float  # in GMRES iterations, see refresh_cost
     stale_cost: float = 0.0
     uses: int = 0
@@ -405,7 +406,7 @@ class Factor:
 
     def ones_solution(self) -> np.ndarray:
         """P^-1 1 (the mass-defect direction), cached for the factor's life."""
-        if self._ones is None or self._ones.size != self.lu.size:
+        if self._ones is None:
             self._ones = self.lu.solve(np.ones(self.lu.size))
         return self._ones
 
@@ -435,8 +436,8 @@ class NewtonSolver:
        alone, against 1 for the exact J. The dense float32 LU of J it replaced took O(n^3) per
        build and O(n^2) per solve (BENCHMARKS.md, issue 19).
     2. then a correction of the residual on the cells whose rows the factor gets most wrong,
-       with the current J restricted to them (dense, small): the cells broken since the
-       factor, and those with a face whose conductivity (~ w^3) changed by more than
+       with the current J restricted to them (dense, small): the cells with a face whose
+       conductivity (~ w^3) changed by more than
        ``stale_ratio`` relative to the median change (a uniform change, as when the whole
        fracture opens, is harmless). This is a two-stage multiplicative preconditioner
        ``x = P^-1 r; x_T += J_TT^-1 (r - J x)_T``; it removes most of the tip's staleness.
@@ -570,19 +571,15 @@ class NewtonSolver:
     def _stale_cells(self, factor: Factor) -> np.ndarray:
         """Cells whose Jacobian rows ``factor`` gets most wrong (see the class docstring)."""
         b = self.broken
-        count = factor.conductivity.size
         with np.errstate(divide="ignore", invalid="ignore"):
-            change = np.log(self._conductivity[:count] / factor.conductivity)
+            change = np.log(self._conductivity / factor.conductivity)
         finite = np.isfinite(change)
         if np.any(finite):
             change = np.abs(change - np.median(change[finite]))
         change = np.where(finite, change, np.inf)
         score = np.zeros(b.size)
-        np.maximum.at(score, b.face_a[:count], change)
-        np.maximum.at(score, b.face_b[:count], change)
-        score[factor.cells :] = np.inf
-        score[b.face_a[count:]] = np.inf
-        score[b.face_b[count:]] = np.inf
+        np.maximum.at(score, b.face_a, change)
+        np.maximum.at(score, b.face_b, change)
         candidates = np.flatnonzero(score > math.log(self.stale_ratio))
         if candidates.size > self.stale_limit:
             worst = np.argsort(-score[candidates], kind="stable")[: self.stale_limit]
@@ -596,7 +593,7 @@ class NewtonSolver:
         near = laplacian @ b.near_matrix()
         lu = NearFieldLU(scipy.sparse.diags(b.areas) + dt * (near + sensitivity))
         self.counters["factorisations"] += 1
-        return Factor(lu, dt, self._conductivity.copy(), n, refresh_cost(n))
+        return Factor(lu, dt, self._conductivity.copy(), refresh_cost(n))
 
     def _replace(self, factor: Factor | None, laplacian, sensitivity, dt) -> Factor:
         """Build a factor at dt in place of ``factor`` (or of the least recently used one when
