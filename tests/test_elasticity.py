@@ -485,3 +485,37 @@ def test_embedded_toeplitz_product_is_the_cropped_product_bit_for_bit(even):
     np.testing.assert_array_equal(product, convolver(values))
     with pytest.raises(ValueError, match="shape"):
         convolver.embedded_product(np.zeros((3, 3)), box)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_the_direct_transforms_are_scipy_fft_bit_for_bit(dtype, monkeypatch):
+    """The grid products call pocketfft's compiled layer below scipy.fft's dispatch
+    (``toeplitz.DIRECT_TRANSFORMS``): its transforms must be scipy.fft.rfft2/irfft2 bit for bit
+    (tolerance 0: the same C++ code, only the Python argument handling skipped), at the odd
+    and even, prime and composite shapes of padded boxes and in both precisions; a product
+    with the public functions alone (the fallback) must equal the direct one bit for bit."""
+    import scipy.fft
+
+    from toughcal.elasticity import toeplitz
+
+    assert toeplitz.DIRECT_TRANSFORMS  # the SciPy of the test environment has the layer
+    rng = np.random.default_rng(11)
+    for shape in [(25, 25), (45, 36), (81, 100), (97, 13), (144, 144)]:
+        values = rng.standard_normal(shape).astype(dtype)
+        spectrum = toeplitz.real_transform(values)
+        expected = scipy.fft.rfft2(values)
+        assert spectrum.dtype == expected.dtype
+        np.testing.assert_array_equal(spectrum, expected)
+        back = toeplitz.inverse_real_transform(spectrum, shape)
+        assert back.dtype == values.dtype
+        np.testing.assert_array_equal(back, scipy.fft.irfft2(expected, s=shape))
+    half = rng.standard_normal((30, 26))
+    table = np.concatenate((half[:0:-1], half))
+    table = np.concatenate((table[:, :0:-1], table), axis=1)  # even, (59, 51)
+    values = rng.standard_normal((20, 17))
+    for even in (False, True):
+        direct = toeplitz.ToeplitzConvolver(table, even=even, dtype=dtype)(values)
+        monkeypatch.setattr(toeplitz, "DIRECT_TRANSFORMS", False)
+        public = toeplitz.ToeplitzConvolver(table, even=even, dtype=dtype)(values)
+        monkeypatch.setattr(toeplitz, "DIRECT_TRANSFORMS", True)
+        np.testing.assert_array_equal(direct, public)

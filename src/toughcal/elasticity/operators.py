@@ -189,9 +189,10 @@ class ElasticityOperator(ABC):
             raise InputError(
                 name, f"[{array.min()}, {array.max()}]", f"indices must be in [0, {self.n_cells})"
             )
-        if np.unique(array).size != array.size:
+        # Repeats by counting (O(n + cells), no sort): this runs on every restricted solve.
+        if np.bincount(array, minlength=0).max() > 1:
             raise InputError(name, "repeated indices", "each cell may appear once")
-        return array.astype(np.int64)
+        return array.astype(np.int64, copy=False)
 
     def _check_indices(self, indices, name) -> np.ndarray:
         array = np.asarray(indices).reshape(-1)

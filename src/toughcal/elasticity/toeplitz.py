@@ -4,6 +4,14 @@ A table ``T[di + nx - 1, dj + ny - 1]`` of a translation-invariant kernel on an 
 defines y[i, j] = sum_{i', j'} T[i - i', j - j'] x[i', j']. The product embeds T in a circulant of
 size next_fast_len(2 b - 1) per axis for the box (bx, by) that holds x, and costs two real FFTs of
 that size; the kernel's transforms are cached per box shape.
+
+The transforms are scipy.fft's (pocketfft). On one thread the hot products call its compiled
+layer, ``scipy.fft._pocketfft.pypocketfft``, directly: the same transforms bit for bit, without
+the 20-60 us of argument handling and backend dispatch that ``scipy.fft.rfft2`` adds to every
+call (a third of the transform time at the 60 x 60 to 150 x 150 boxes of growth runs). The
+direct layer is private to SciPy, so it is used only if it imports and reproduces
+``scipy.fft.rfft2``/``irfft2`` on a small array at import; otherwise, and with ``workers`` other
+than one, the public functions are used.
 """
 
 from __future__ import annotations
@@ -14,6 +22,52 @@ import numpy as np
 import scipy.fft
 
 __all__ = ["ToeplitzConvolver", "box_kernel_transform"]
+
+try:  # scipy.fft's own compiled pocketfft (private: checked below before it is used)
+    from scipy.fft._pocketfft import pypocketfft as _pocketfft
+except ImportError:  # pragma: no cover - depends on the SciPy build
+    _pocketfft = None
+
+
+def _direct_layer_agrees() -> bool:
+    """True if the compiled layer gives scipy.fft's transforms bit for bit (a 3 x 4 check)."""
+    if _pocketfft is None:
+        return False
+    values = np.arange(12.0).reshape(3, 4) ** 1.5
+    try:
+        spectrum = _pocketfft.r2c(values, (0, 1), True, 0, None, 1)
+        back = _pocketfft.c2r(spectrum, (0, 1), 4, False, 2, None, 1)
+    except Exception:  # noqa: BLE001 - any change of the private signature: use the public one
+        return False
+    return bool(
+        np.array_equal(spectrum, scipy.fft.rfft2(values))
+        and np.array_equal(back, scipy.fft.irfft2(spectrum, s=(3, 4)))
+    )
+
+
+#: The hot products call pocketfft's compiled layer directly (module docstring).
+DIRECT_TRANSFORMS = _direct_layer_agrees()
+
+
+def _one_thread(workers) -> bool:
+    return DIRECT_TRANSFORMS and (workers is None or workers == 1)
+
+
+def real_transform(values: np.ndarray, workers: int | None = None) -> np.ndarray:
+    """``scipy.fft.rfft2(values, workers=workers)`` of a float32 or float64 2-D array."""
+    if _one_thread(workers):
+        return _pocketfft.r2c(values, (0, 1), True, 0, None, 1)
+    return scipy.fft.rfft2(values, workers=workers)
+
+
+def inverse_real_transform(
+    spectrum: np.ndarray, shape: tuple[int, int], workers: int | None = None
+) -> np.ndarray:
+    """``scipy.fft.irfft2(spectrum, s=shape, workers=workers)`` for the full spectrum of a real
+    array of ``shape`` (as :func:`real_transform` gives it)."""
+    if _one_thread(workers) and spectrum.shape == (shape[0], shape[1] // 2 + 1):
+        return _pocketfft.c2r(spectrum, (0, 1), shape[1], False, 2, None, 1)
+    return scipy.fft.irfft2(spectrum, s=shape, workers=workers)
 
 
 def box_kernel_transform(table: np.ndarray, box: tuple[int, int], workers: int | None = None):
@@ -69,7 +123,7 @@ class ToeplitzConvolver:
 
     @staticmethod
     def padded_shape(box: tuple[int, int]) -> tuple[int, int]:
-        return tuple(scipy.fft.next_fast_len(2 * b - 1, real=True) for b in box)
+        return _padded_shape(int(box[0]), int(box[1]))
 
     def _kernel_transform(self, box: tuple[int, int]):
         return box_kernel_transform(self.table, box, self.workers)
@@ -103,17 +157,25 @@ class ToeplitzConvolver:
         transform, shape = self._transform(key)
         if embedded.shape != tuple(shape):
             raise ValueError(f"embedded values have shape {embedded.shape}, expected {shape}")
-        spectrum = scipy.fft.rfft2(embedded.astype(self.dtype, copy=False), workers=self.workers)
+        spectrum = real_transform(embedded.astype(self.dtype, copy=False), self.workers)
         spectrum *= transform
-        return scipy.fft.irfft2(spectrum, s=shape, workers=self.workers)
+        return inverse_real_transform(spectrum, shape, self.workers)
 
     def __call__(self, values: np.ndarray) -> np.ndarray:
         """Product on a (bx, by) box of lattice values (bx <= nx, by <= ny) -> same shape."""
         bx, by = values.shape
         key = self.padded_shape((bx, by)) if self.even else (bx, by)
         transform, shape = self._transform(key)
-        spectrum = scipy.fft.rfft2(
-            values.astype(self.dtype, copy=False), s=shape, workers=self.workers
-        )
+        embedded = np.zeros(shape, dtype=self.dtype)
+        embedded[:bx, :by] = values
+        spectrum = real_transform(embedded, self.workers)
         spectrum *= transform
-        return scipy.fft.irfft2(spectrum, s=shape, workers=self.workers)[:bx, :by]
+        return inverse_real_transform(spectrum, shape, self.workers)[:bx, :by]
+
+
+@lru_cache(maxsize=256)
+def _padded_shape(bx: int, by: int) -> tuple[int, int]:
+    return (
+        scipy.fft.next_fast_len(2 * bx - 1, real=True),
+        scipy.fft.next_fast_len(2 * by - 1, real=True),
+    )
