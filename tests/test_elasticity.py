@@ -519,3 +519,16 @@ def test_the_direct_transforms_are_scipy_fft_bit_for_bit(dtype, monkeypatch):
         public = toeplitz.ToeplitzConvolver(table, even=even, dtype=dtype)(values)
         monkeypatch.setattr(toeplitz, "DIRECT_TRANSFORMS", True)
         np.testing.assert_array_equal(direct, public)
+
+
+def test_a_subset_with_a_repeated_cell_or_a_cell_off_the_mesh_is_refused():
+    """The restricted solves check their subset (by counting since the repeat check stopped
+    sorting): a repeated cell or one outside [0, n_cells) gets an InputError naming
+    ``subset`` and what is accepted; a valid subset in any order is solved."""
+    operator = make_operator(square_grid(1.0, 9.0), YOUNGS_PLANE_STRAIN, kind="fft")
+    with pytest.raises(InputError, match=r"subset.*each cell may appear once"):
+        operator.solve(np.array([40, 41, 40]), np.ones(3))
+    with pytest.raises(InputError, match=r"subset.*\[0, 81\)"):
+        operator.solve(np.array([40, 81]), np.ones(2))
+    openings = operator.solve(np.array([41, 40, 31]), np.ones(3))
+    assert openings.shape == (3,) and np.all(openings > 0)
