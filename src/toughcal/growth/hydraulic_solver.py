@@ -435,8 +435,10 @@ class NewtonSolver:
        3e4): 6-12 GMRES iterations to 1e-6 with the 8 neighbours, 15-27 with the diagonal of C
        alone, against 1 for the exact J. The dense float32 LU of J it replaced took O(n^3) per
        build and O(n^2) per solve (BENCHMARKS.md, issue 19).
-    2. then a correction of the residual on the cells whose rows the factor gets most wrong,
-       with the current J restricted to them (dense, small): the cells with a face whose
+    2. with a dense operator (unstructured meshes), then a correction of the residual on the
+       cells whose rows the factor gets most wrong, with the current J restricted to them
+       (dense, small; on uniform grids it does not pay, see ``grid_stale_limit``, and
+       holds only the dry cells under leak-off): the cells with a face whose
        conductivity (~ w^3) changed by more than
        ``stale_ratio`` relative to the median change (a uniform change, as when the whole
        fracture opens, is harmless). This is a two-stage multiplicative preconditioner
@@ -460,9 +462,17 @@ class NewtonSolver:
     """
 
     #: Relative conductivity change beyond which a cell's rows count as stale, and the most
-    #: cells corrected by the local block.
+    #: cells corrected by the local block: ``stale_limit`` with a dense operator,
+    #: ``grid_stale_limit`` on a uniform grid (FFT products), where the block holds the dry
+    #: cells only. Measured on the grid cases at 25 across (in one process): without the
+    #: stale cells' block the viscosity case took 9.5 s instead of 10.4 s and the calibrated
+    #: toughness case 16.5 s instead of 18.1 s (2 % and 1 % more GMRES iterations, R_eq and
+    #: w(0) the same to 9 digits): a GMRES iteration there is an FFT product and a sparse
+    #: solve, cheaper than the block's assembly and dense LU. On the issue's Delaunay mesh
+    #: (dense products, ~1 ms each) the block saves 6 % (BENCHMARKS.md, issue 19).
     stale_ratio = 1.5
     stale_limit = 300
+    grid_stale_limit = 0
     #: Factors kept at different step lengths, and the step ratio each one serves.
     factor_slots = 2
     dt_window = math.inf
@@ -571,6 +581,9 @@ class NewtonSolver:
     def _stale_cells(self, factor: Factor) -> np.ndarray:
         """Cells whose Jacobian rows ``factor`` gets most wrong (see the class docstring)."""
         b = self.broken
+        limit = self.stale_limit if b.convolution is None else self.grid_stale_limit
+        if limit <= 0:
+            return np.zeros(0, dtype=np.int64)
         with np.errstate(divide="ignore", invalid="ignore"):
             change = np.log(self._conductivity / factor.conductivity)
         finite = np.isfinite(change)
@@ -581,8 +594,8 @@ class NewtonSolver:
         np.maximum.at(score, b.face_a, change)
         np.maximum.at(score, b.face_b, change)
         candidates = np.flatnonzero(score > math.log(self.stale_ratio))
-        if candidates.size > self.stale_limit:
-            worst = np.argsort(-score[candidates], kind="stable")[: self.stale_limit]
+        if candidates.size > limit:
+            worst = np.argsort(-score[candidates], kind="stable")[:limit]
             candidates = np.sort(candidates[worst])
         return candidates
 
