@@ -102,19 +102,28 @@ def test_a_subcommand_loads_only_its_own_module():
     assert "toughcal.study" not in loaded and "toughcal.calibration.pipeline" not in loaded
 
 
-def test_a_toughness_run_loads_neither_numba_nor_matplotlib():
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        "'--case', 'toughness', '--element-size', '4', '--domain-size', '48', '--final-radius',"
+        " '12', '--time', '1e9'",
+        "'--fluid', '--case', 'viscosity', '--element-size', '8', '--time', '60'",
+    ],
+    ids=["toughness", "fluid"],
+)
+def test_a_grid_run_loads_neither_numba_nor_matplotlib(arguments):
     """numba (0.3 s) and matplotlib (0.4 s) load on first use: a kernel's first call
     (toughcal._runtime.numba_module), the first figure (toughcal.report.canvas), a reference
     footprint's polygon test. A toughness run on a square grid without --output needs none of
-    them, so its start-up (half the time of a short run) must not pay for them."""
+    them, nor does a fluid-driven one (its numba kernel builds the stale cells' tip block,
+    which grids do without), so their start-up must not pay for them."""
     import subprocess
     import sys
 
     probe = (
         "import sys, io, contextlib; from toughcal.cli import main\n"
         "with contextlib.redirect_stdout(io.StringIO()):\n"
-        "    main(['grow', '--case', 'toughness', '--element-size', '4', '--domain-size', '48',"
-        " '--final-radius', '12', '--time', '1e9', '--json', '--quiet'])\n"
+        f"    main(['grow', {arguments}, '--json', '--quiet'])\n"
         "print(sorted(m for m in ('numba', 'matplotlib') if m in sys.modules))"
     )
     done = subprocess.run(

@@ -492,8 +492,9 @@ class NewtonSolver:
         compiled: bool | None = None,
     ):
         self.broken = broken
-        #: Assemble the local block by the numba kernel (default: when numba imports).
-        self.compiled = _compiled.available() if compiled is None else bool(compiled)
+        # Assemble the local block by the numba kernel (default: when numba imports; asked at
+        # the first block, so that a run without one, as on grids, does not load numba).
+        self._compiled = None if compiled is None else bool(compiled)
         self.settings = settings
         self.source = source
         self.viscosity = settings.scaled_viscosity
@@ -510,6 +511,13 @@ class NewtonSolver:
             "step_failures": 0,
             "location_trials": 0,
         }
+
+    @property
+    def compiled(self) -> bool:
+        """True if the local block is assembled by the numba kernel (decided on first use)."""
+        if self._compiled is None:
+            self._compiled = _compiled.available()
+        return self._compiled
 
     def residual(self, openings, pressure, old, dt, source_volume, leak, dry=None) -> np.ndarray:
         """Mass residual (m^3) per cell; for dry cells the constraint ``A_i w_i`` instead."""
