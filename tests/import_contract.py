@@ -48,6 +48,7 @@ LOCAL_IMPORTS = (
     "distributed",
     "pyarrow",
     "matplotlib",  # core, but 0.4 s of import: loaded with the first figure or polygon test
+    "scipy.interpolate",  # core, but 0.1 s of import: loaded with the first spline (reference)
 )
 
 

@@ -21,10 +21,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import special
-from scipy.interpolate import CubicSpline
 
 from toughcal.materials import (
     Case,
@@ -38,6 +38,9 @@ from toughcal.materials import (
 from toughcal.reference.axisymmetric import net_pressure_from_opening_slope
 from toughcal.reference.tip import tip_function
 from toughcal.validation import InputError, SolverError
+
+if TYPE_CHECKING:  # the annotations only; the module loads it on first use (see _spline)
+    from scipy.interpolate import CubicSpline
 
 __all__ = [
     "solution_fields",
@@ -703,6 +706,9 @@ def _solve_toughness_on_path(log_c: np.ndarray, alpha: np.ndarray, log_phi: floa
 
 
 def _spline(x: np.ndarray, y: np.ndarray) -> CubicSpline:
+    # heavy: scipy.interpolate is 0.1 s of start-up, loaded with the first transition table
+    from scipy.interpolate import CubicSpline
+
     return CubicSpline(x, y, extrapolate=True)
 
 
