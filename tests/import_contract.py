@@ -49,6 +49,8 @@ LOCAL_IMPORTS = (
     "pyarrow",
     "matplotlib",  # core, but 0.4 s of import: loaded with the first figure or polygon test
     "scipy.interpolate",  # core, but 0.1 s of import: loaded with the first spline (reference)
+    "meshio",  # core, but 0.04 s of import: loaded to read a mesh file or write a VTU
+    "scipy.optimize",  # core, but 0.07 s of start and exit: loaded by the fluid runs' root find
 )
 
 

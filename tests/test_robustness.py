@@ -236,8 +236,10 @@ def test_ctrl_c_while_the_modules_load_prints_one_line():
 
 @pytest.mark.parametrize("delay", [0.2, 1.0])
 def test_a_real_ctrl_c_in_the_first_second_exits_130_without_a_traceback(delay, tmp_path):
-    """The same with a real SIGINT to the console script, early in its start-up (imports
-    take about 2 s here, so both delays land in them or in the set-up)."""
+    """The same with a real SIGINT to the console script, early in its life: the imports
+    take about 0.6 s here and the run (d = 0.5 m) about 9 s, so 0.2 s lands in the imports and
+    1.0 s in the set-up or the growth (the default d = 2.09 m run now ends within 0.9 s, before
+    the later signal)."""
     import signal
     import subprocess
     import sys
@@ -246,7 +248,8 @@ def test_a_real_ctrl_c_in_the_first_second_exits_130_without_a_traceback(delay, 
     from process_helpers import default_sigint
 
     process = subprocess.Popen(
-        [sys.executable, "-m", "toughcal", "grow", "--case", "toughness", "--quiet", "--json"],
+        [sys.executable, "-m", "toughcal", "grow", "--case", "toughness", "--element-size", "0.5"]
+        + ["--quiet", "--json"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -218,18 +218,22 @@ class CalderonGridSolver:
         # subset's cells (which every call overwrites): no padding or cropping copies per
         # product, the same transforms bit for bit (ToeplitzConvolver.embedded_product).
         box = np.zeros(padded)
+        # Scatter through a flat view: ``box.flat[...] = v`` goes through numpy's flat iterator,
+        # 50 us against 8 us at 5 000 cells (the same values either way).
+        box_cells = box.reshape(-1)
 
         def apply(vector):
-            box.flat[embedded] = vector
+            box_cells[embedded] = vector
             product = self._traction.embedded_product(box, box_shape)
             last["box"] = product[: box_shape[0], : box_shape[1]]
             return product.ravel()[embedded]
 
         if self.preconditioner == "calderon":
             source = np.zeros(padded, dtype=self._single_layer.dtype)
+            source_cells = source.reshape(-1)
 
             def precondition(vector):
-                source.flat[embedded] = vector
+                source_cells[embedded] = vector
                 product = self._single_layer.embedded_product(source, box_shape)
                 return product.ravel()[embedded].astype(np.float64)
 
@@ -247,6 +251,7 @@ class CalderonGridSolver:
         if output_margin > margin:
             origin, box_shape, padded, embedded = self._box(i, j, output_margin)
             box = np.zeros(padded)
+            box_cells = box.reshape(-1)
             apply(solution)
         elif "box" not in last:  # zero right-hand side: no product was needed
             apply(solution)

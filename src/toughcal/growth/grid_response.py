@@ -68,8 +68,11 @@ _DENSE_REACH = 48
 
 
 #: Relative residual of the global solves of batched growth (``batch_tolerance > 0``): critical
-#: pressures to about 3e-7 (measured), far inside the batch window (benchmarks/results/scale.md).
-BATCHED_SOLVE_TOLERANCE = 1e-6
+#: pressures to about 1.5e-6 (measured at R = 60 d: BENCHMARKS.md, "Solve tolerance against
+#: accuracy"), 600 times inside the batch window of 1e-3. It was 1e-6 (3e-7) until the FFT
+#: products lost their dispatch overhead (18 December 2026); 1e-5 saves 15 % of the CG
+#: iterations of growth to R = 40 d (3 095 against 3 632) with the same events and final R_eq.
+BATCHED_SOLVE_TOLERANCE = 1e-5
 #: Batched growth: cells added by local updates (fraction of the broken cells) before a volume
 #: level needs a global solve (:attr:`GridResponseSettings.level_budget`).
 BATCHED_LEVEL_BUDGET = 1e-2
@@ -82,8 +85,10 @@ class GridResponseSettings:
     preconditioner, preconditioner_precision : see :class:`CalderonGridSolver`.
     local_updates : decide cascades on local patch updates (approximate; for batched growth),
         once the fracture has ``local_threshold`` broken cells (below, a global solve costs less
-        than the patch solves: measured CPU time at R = 40 d 2.4 s with global solves only,
-        3.4 s with local updates from 2 000 cells; at R = 80 d 19 s and 15 s).
+        than the patch solves). Measured growth time with local updates from 4 000 / 6 000 /
+        8 000 cells / never: R = 40 d (5 053 cells) 1.80 / 1.64 / 1.64 / 1.64 s, R = 60 d
+        5.26 / 5.00 / 5.19 s, R = 80 d 9.73 / 9.79 / 9.87 / 16.2 s (solves to 1e-6; batched
+        growth's default is 6 000, 4 000 before the FFT products got cheaper).
     level_budget : with local updates, volume levels are decided on them too until the cells
         they added since the last global solve exceed this fraction of the broken cells (0:
         a global solve before every level). The neglected far field makes the volume too small
@@ -91,7 +96,9 @@ class GridResponseSettings:
         at about 0.8 level_budget (batched growth uses 1e-2; measured radius differences from
         exact growth <= 0.05 % at R = 80 d, 0.10 % with 3e-2).
     patch_radius, stress_radius : the local update's patch and traction-box radii (cells).
-    margin : cells by which the global box exceeds the broken set's bounding box.
+    margin : cells by which the global box exceeds the broken set's bounding box (at least
+        1, so that the front's tractions come with the solve; batched growth uses 2: R = 40 d
+        2-4 % faster than with 3, the same events, R = 80 d the same time).
     tip_fraction : warm start of a new cell's opening, times its broken neighbours' mean.
     """
 
@@ -127,8 +134,11 @@ class GridResponseSettings:
         put("level_budget", check_nonnegative("level_budget", self.level_budget))
 
 
-#: The settings of batched growth: local updates, levels within :data:`BATCHED_LEVEL_BUDGET`.
-BATCHED_SETTINGS = GridResponseSettings(local_updates=True, level_budget=BATCHED_LEVEL_BUDGET)
+#: The settings of batched growth: local updates from 6 000 broken cells, levels within
+#: :data:`BATCHED_LEVEL_BUDGET`, a global box 2 cells wider than the fracture.
+BATCHED_SETTINGS = GridResponseSettings(
+    local_updates=True, level_budget=BATCHED_LEVEL_BUDGET, local_threshold=6000, margin=2
+)
 
 
 class GridResponse:
@@ -138,8 +148,8 @@ class GridResponse:
     ----------
     operator : the grid's :class:`~toughcal.elasticity.operators.GridOperator`.
     tolerance : relative residual of every global solve (1e-12 reproduces exact growth's break
-        sequence; batched growth uses :data:`BATCHED_SOLVE_TOLERANCE`, 1e-6: critical pressures
-        to ~3e-7).
+        sequence; batched growth uses :data:`BATCHED_SOLVE_TOLERANCE`, 1e-5: critical pressures
+        to ~1.5e-6).
     settings : the tuning knobs, a :class:`GridResponseSettings` (default: exact growth).
     """
 
@@ -412,7 +422,7 @@ class GridResponse:
 def _grid_response(operator: GridOperator, request: ResponseRequest) -> GridResponse:
     """``--response iterative`` on uniform grids: every event solved to 1e-12 (exact growth), or
     with a batch window (``batch_tolerance > 0``) cascades and levels within
-    :data:`BATCHED_LEVEL_BUDGET` decided on local updates, global solves to 1e-6."""
+    :data:`BATCHED_LEVEL_BUDGET` decided on local updates, global solves to 1e-5."""
     if request.batch_tolerance > 0.0:
         return GridResponse(operator, tolerance=BATCHED_SOLVE_TOLERANCE, settings=BATCHED_SETTINGS)
     return GridResponse(operator, tolerance=1e-12)

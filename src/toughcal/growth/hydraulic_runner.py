@@ -15,7 +15,6 @@ from dataclasses import dataclass, replace
 from typing import Any, ClassVar, Unpack
 
 import numpy as np
-from scipy.optimize import brentq
 
 from toughcal.elasticity import make_operator
 from toughcal.growth.footprint import footprint_summary
@@ -159,6 +158,9 @@ def cell_average(
 
 def _time_of_radius(reference, radius: float, upper: float) -> float:
     """The time at which the reference radius equals ``radius`` (brentq in ln t)."""
+    # heavy: scipy.optimize is 0.07 s of a process's start and exit, which only fluid runs use
+    from scipy.optimize import brentq
+
     high = float(upper)
     while float(reference.radius(high)) < radius:
         high *= 10.0

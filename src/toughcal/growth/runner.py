@@ -264,7 +264,7 @@ def make_response(operator, kind: str, expected_broken: int, batch_tolerance: fl
     grows as the square of the broken cells). ``iterative``: on uniform grids
     :class:`~toughcal.growth.grid_response.GridResponse` (single-layer preconditioned CG on FFTs;
     with ``batch_tolerance > 0`` it decides cascades, and volume levels within
-    :data:`BATCHED_LEVEL_BUDGET`, on local patch updates and solves to 1e-6; otherwise it solves
+    :data:`BATCHED_LEVEL_BUDGET`, on local patch updates and solves to 1e-5; otherwise it solves
     every event to 1e-12), on other meshes :class:`~toughcal.growth.response.IterativeResponse`
     (the operator's own solve). ``auto``: direct up to :data:`DIRECT_LIMIT` expected broken
     cells, iterative above.

@@ -23,7 +23,6 @@ import io
 import warnings
 from pathlib import Path
 
-import meshio
 import numpy as np
 
 from toughcal.mesh.core import LENGTH_RANGE, Mesh, PlaneTransform
@@ -173,6 +172,9 @@ def read_mesh(path, *, planarity_tolerance: float = 1e-6, file_format: str | Non
     # meshio prints its read errors and warnings (to stdout and stderr) and, for some unreadable
     # files, calls sys.exit: keep its chatter out of the CLI's one-line messages, and turn every
     # failure into an InputError.
+    # heavy: meshio loads every format it knows, 0.04 s that runs without a mesh file skip
+    import meshio
+
     chatter = io.StringIO()
     try:
         with (

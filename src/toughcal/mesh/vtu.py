@@ -11,7 +11,6 @@ import os
 import tempfile
 from pathlib import Path
 
-import meshio
 import numpy as np
 
 __all__ = ["vtu_bytes"]
@@ -21,6 +20,9 @@ _BLOCK_TYPES = {3: "triangle", 4: "quad"}
 
 def vtu_bytes(points: np.ndarray, cells: np.ndarray, cell_data: dict[str, np.ndarray]) -> bytes:
     """The VTU file of ``points`` ((n, 2) or (n, 3), m), padded ``cells`` and per-cell arrays."""
+    # heavy: meshio loads every format it knows, 0.04 s that runs without a VTU output skip
+    import meshio
+
     points = np.asarray(points, dtype=float)
     if points.shape[1] == 2:
         points = np.column_stack((points, np.zeros(len(points))))
