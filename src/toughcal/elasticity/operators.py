@@ -190,7 +190,7 @@ class ElasticityOperator(ABC):
                 name, f"[{array.min()}, {array.max()}]", f"indices must be in [0, {self.n_cells})"
             )
         # Repeats by counting (O(n + cells), no sort): this runs on every restricted solve.
-        if np.bincount(array, minlength=0).max() > 1:
+        if np.bincount(array).max() > 1:
             raise InputError(name, "repeated indices", "each cell may appear once")
         return array.astype(np.int64, copy=False)
 

@@ -84,7 +84,7 @@ def box_kernel_transform(table: np.ndarray, box: tuple[int, int], workers: int |
     circulant[:bx, my - by + 1 :] = local[bx - 1 :, : by - 1]
     circulant[mx - bx + 1 :, :by] = local[: bx - 1, by - 1 :]
     circulant[mx - bx + 1 :, my - by + 1 :] = local[: bx - 1, : by - 1]
-    return scipy.fft.rfft2(circulant, workers=workers), (mx, my)
+    return real_transform(circulant, workers), (mx, my)
 
 
 class ToeplitzConvolver:
@@ -141,7 +141,7 @@ class ToeplitzConvolver:
         circulant[: kx + 1, my - ky :] = local[kx:, :ky]
         circulant[mx - kx :, : ky + 1] = local[:kx, ky:]
         circulant[mx - kx :, my - ky :] = local[:kx, :ky]
-        transform = scipy.fft.rfft2(circulant, workers=self.workers)
+        transform = real_transform(circulant, self.workers)
         return np.ascontiguousarray(transform.real, dtype=self.dtype), padded
 
     def embedded_shape(self, box: tuple[int, int]) -> tuple[int, int]:
