@@ -739,7 +739,8 @@ def test_the_correction_is_round_on_distorted_meshes_in_the_fluid_driven_model(k
 def test_broken_set_tractions_follow_the_broken_set_and_the_front(family):
     """C[B, B] w and C[F, B] w of the broken set (the FFT box on grids, the dense product and
     its kept front block elsewhere) equal the operator's own blocks after every growth of B and
-    change of F. Tolerance 1e-12 of the largest traction: FFT round-off on the grid (the dense
+    change of F, and so does the Jacobian's product (its float32 copy of C[B, B] on a dense
+    operator). Tolerance 1e-12 of the largest traction: FFT round-off on the grid (the dense
     path is exact up to the order of its sums). The kept front block, grown by rows of the
     cells joining the front and columns of the cells breaking, must equal the operator's block
     entry for entry."""
@@ -767,6 +768,17 @@ def test_broken_set_tractions_follow_the_broken_set_and_the_front(family):
                 # numbers as the whole block (each entry is one kernel evaluation)
                 whole = operator.block(front, broken.order)
                 np.testing.assert_array_equal(broken._front_block, whole)
+            # The Jacobian's products in GMRES: the same FFT product on the grid; the float32
+            # copy of C[B, B] with a dense operator, to float32 rounding (6e-8 per entry and
+            # per opening, summed over at most 40 terms of either sign: 2e-6 of the largest
+            # traction is a bound, a float64 sum is ~1e-15).
+            jacobian = broken.jacobian_tractions(openings)
+            if broken.convolution is not None:
+                np.testing.assert_array_equal(jacobian, inside)
+            else:
+                assert jacobian.dtype == np.float64
+                np.testing.assert_allclose(jacobian, expected_inside, rtol=0, atol=2e-6 * scale)
+                assert np.max(np.abs(jacobian - expected_inside)) > 1e-12 * scale  # float32
 
 
 @pytest.mark.parametrize("family", ["square", "triangles"])
