@@ -62,6 +62,33 @@ def test_outputs_are_written_and_reload(tmp_path, capsys):
     assert (tmp_path / "figure.png").stat().st_size > 10_000
 
 
+def test_the_drift_and_the_shape_are_those_of_the_broken_cells(tmp_path, capsys):
+    """``drift`` and ``centroid_circularity`` of the JSON, recomputed here from the saved
+    history's cells: the area-weighted centre of the broken cells, its distance from the
+    injection point in element sizes, and the 16-sector min/max radius about that centre (the
+    same sums in another order: 1e-12). On the square grid the growth is symmetric about the
+    injection point: no drift, and both circularities agree."""
+    code, document = _grow(capsys, "--mesh", "triangles", "--output", str(tmp_path))
+    assert code == 0
+    history = GrowthHistory.load(tmp_path / "history.npz")
+    broken = history.break_event >= 0
+    weights = history.areas[broken]
+    centre = (history.centroids[broken] * weights[:, None]).sum(axis=0) / weights.sum()
+    offset = centre - history.injection_point
+    assert document["drift"] == pytest.approx(np.hypot(*offset) / history.element_size, rel=1e-12)
+    assert document["drift"] > 0.1  # the triangles' front is not symmetric about the source
+    relative = history.centroids[broken] - centre
+    distance = np.hypot(relative[:, 0], relative[:, 1])
+    sector = np.mod(np.arctan2(relative[:, 1], relative[:, 0]), 2 * np.pi) / (2 * np.pi) * 16
+    radii = np.zeros(16)
+    np.maximum.at(radii, np.minimum(sector.astype(int), 15), distance)
+    assert document["centroid_circularity"] == pytest.approx(radii.min() / radii.max(), rel=1e-12)
+    code, square = _grow(capsys)
+    assert code == 0
+    assert square["drift"] < 1e-12
+    assert square["centroid_circularity"] == pytest.approx(square["circularity"], rel=1e-12)
+
+
 def test_calibrated_strength_brings_the_radius_to_the_k_vertex(capsys):
     """The paper's toughness case at d = 2 m to t = 1000 s (R ~ 21 d): a = 1 misses by ~ -8.7 %,
     the calibrated relation is within 1.5 % (the final time falls anywhere on a staircase step,

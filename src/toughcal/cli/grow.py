@@ -268,6 +268,12 @@ def _print_table(summary) -> None:
         f"{100 * error:+.2f} %" if error is not None else "",
     )
     table.add_row("circularity (16 sectors)", f"{summary['circularity']:.3f}", "1", "")
+    table.add_row(
+        "  about its own centre / drift (d)",
+        f"{summary['centroid_circularity']:.3f} / {summary['drift']:.2f}",
+        "1 / 0",
+        "",
+    )
     table.add_row("broken elements", str(summary["broken_elements"]), "", "")
     table.add_row("element size d (m)", f"{summary['element_size']:.4g}", "", "")
     table.add_row("status", summary["status"], "", "")

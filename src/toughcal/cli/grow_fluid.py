@@ -103,6 +103,12 @@ def _print_table(summary) -> None:
     )
     table.add_row("K-vertex radius (m)", "", _value(summary, "k_vertex_radius", ".4f"), "")
     table.add_row("circularity (16 sectors)", f"{summary['circularity']:.3f}", "1", "")
+    table.add_row(
+        "  about its own centre / drift (d)",
+        f"{summary['centroid_circularity']:.3f} / {summary['drift']:.2f}",
+        "1 / 0",
+        "",
+    )
     table.add_row("broken elements", str(summary["broken_elements"]), "", "")
     table.add_row("element size d (m)", f"{summary['element_size']:.4g}", "", "")
     table.add_row(

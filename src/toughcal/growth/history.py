@@ -473,13 +473,17 @@ class GrowthHistory:
         return None
 
     def summary(self) -> dict[str, Any]:
-        """Final-state numbers for tables and JSON."""
+        """Final-state numbers for tables and JSON. ``circularity`` is measured about the
+        injection point; ``centroid_circularity`` about the fracture's own centre, which lies
+        ``drift`` element sizes from the injection point (the shape and the position apart)."""
         radii = self.sector_radii()
         return {
             "time": self.final_time,
             "injected_volume": self.final_volume,
             "equivalent_radius": self.final_equivalent_radius,
             "circularity": circularity(radii),
+            "centroid_circularity": self.centroid_circularity(),
+            "drift": self.drift(),
             "sector_radii": radii,
             "net_pressure": self.final_net_pressure,
             "broken_elements": int(np.count_nonzero(self.break_event >= 0)),
