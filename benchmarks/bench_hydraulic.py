@@ -28,6 +28,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 RUN = r"""
 import json, resource, sys, time
@@ -159,6 +161,8 @@ def _exported_triangles(kind: str, seed: int, folder: Path) -> dict:
         "cpu_s": (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime),
         "radius_error": summary["radius_error"],
         "circularity": summary["circularity"],
+        "centroid_circularity": summary["centroid_circularity"],
+        "drift": summary["drift"],
         "opening_error": summary["opening_error"],
     }
 
@@ -277,8 +281,8 @@ def _triangles_main(args) -> int:
         "processes (CPU = user + sys of the process).",
         "",
         "| mesh | seed | cells | R/d | broken | events | steps | Newton | GMRES | wall (s) | "
-        "CPU (s) | R error | circularity | w(0) error |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "CPU (s) | R error | circularity | about its centre | drift (d) | w(0) error |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         lines.append(
@@ -286,8 +290,25 @@ def _triangles_main(args) -> int:
             f"{row['broken']} | {row['events']} | {row['steps']} | {row['newton']} | "
             f"{row['gmres']} | {row['wall_s']:.1f} | {row['cpu_s']:.1f} | "
             f"{100 * row['radius_error']:+.2f} % | {row['circularity']:.3f} | "
+            f"{row['centroid_circularity']:.3f} | {row['drift']:.2f} | "
             f"{100 * row['opening_error']:+.2f} % |"
         )
+    if len(rows) >= 3:  # an ensemble of seeds: the spread of the front measures
+        lines.append("")
+        for name, label in (
+            ("circularity", "circularity"),
+            ("centroid_circularity", "about its centre"),
+            ("drift", "drift (d)"),
+            ("radius_error", "R error (fraction)"),
+        ):
+            values = np.array([row[name] for row in rows])
+            lines.append(
+                f"- {label}: mean {values.mean():.4g}, standard deviation "
+                f"{values.std(ddof=1):.2g}, range {values.min():.4g} to {values.max():.4g} "
+                f"over {values.size} seeds"
+            )
+        passing = sum(row["circularity"] >= 0.95 for row in rows)
+        lines.append(f"- circularity >= 0.95: {passing} of {len(rows)} seeds")
     path = HERE / "results" / f"hydraulic_triangles_{kind}.md"
     path.parent.mkdir(exist_ok=True)
     path.write_text("\n".join(lines) + "\n")
