@@ -10,6 +10,7 @@ issue (>= 25 elements across the final radius) are ``slow``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -17,13 +18,14 @@ import numpy as np
 import pytest
 
 import claims
+import toughcal.growth.hydraulic as hydraulic_module
 from toughcal.cases import build_case, builtin_case_parameters
 from toughcal.cli import main
 from toughcal.elasticity import make_operator
 from toughcal.elasticity.linalg import right_preconditioned_gmres
 from toughcal.growth import _compiled
 from toughcal.growth.history import GrowthHistory, HydraulicHistory
-from toughcal.growth.hydraulic import face_transmissibility, grow_hydraulic
+from toughcal.growth.hydraulic import face_transmissibility, grow_hydraulic, source_weights
 from toughcal.growth.hydraulic_runner import (
     HydraulicRunSpec,
     hydraulic_summary,
@@ -453,6 +455,90 @@ def test_pore_convention_breaks_at_the_pore_criterion():
     assert np.all(np.abs(excess[later]) <= BREAK_TOLERANCE * (1 + 1e-6))
     cells = np.flatnonzero(history.break_event >= 1)
     assert np.all(history.break_effective_stress[cells] < 0.0)
+
+
+# ----------------------------------------------------------------------------- the source
+def _delaunay_mesh(seed: int):
+    """A jittered Delaunay triangulation like the issue's user mesh (h = 1 m, 20 m square,
+    inner vertices moved by up to 0.35 h), triangles turned counter-clockwise."""
+    from scipy.spatial import Delaunay
+
+    from toughcal.mesh.core import Mesh
+
+    axis = np.linspace(-10.0, 10.0, 21)
+    x, y = np.meshgrid(axis, axis, indexing="ij")
+    points = np.column_stack((x.ravel(), y.ravel()))
+    inner = np.all(np.abs(points) < 10.0 - 1e-9, axis=1)
+    rng = np.random.default_rng(seed)
+    points[inner] += rng.uniform(-0.35, 0.35, (int(inner.sum()), 2))
+    triangles = Delaunay(points).simplices.astype(np.int64)
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    u, v = b - a, c - a
+    clockwise = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0] < 0.0
+    triangles[clockwise] = triangles[clockwise][:, ::-1]
+    return Mesh(vertices=points, cells=triangles)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_injection_is_shared_so_that_its_centre_is_the_injection_point(seed):
+    """Where the injection point is not the centroid of the cell containing it, the injection
+    is shared among the cells within 1.5 d with weights >= 0 that sum to 1 and whose centre of
+    mass is the point (a linear condition solved in float64: 1e-12 of d). At a centroid the
+    cell takes it all (every built-in family puts a centroid on the injection point, so their
+    runs are unchanged bit for bit); at a vertex of four squares each takes a quarter (the
+    weights favour near cells equally at equal distances); and only the allowed cells share."""
+    square = build_mesh(MeshSpec(element_size=1.0, domain_size=10.0), (0.0, 0.0))
+    cells, weights = source_weights(square, (0.0, 0.0))
+    assert cells.tolist() == [hydraulic_module.source_cell(square, (0.0, 0.0))]
+    assert weights.tolist() == [1.0]
+    cells, weights = source_weights(square, (0.5, 0.5))
+    assert cells.size == 4
+    np.testing.assert_allclose(weights, 0.25, rtol=0, atol=1e-12)
+    mesh = _delaunay_mesh(seed)
+    for point in ((0.0, 0.0), (0.3, -0.2), (-1.7, 2.2)):
+        cells, weights = source_weights(mesh, point)
+        assert cells.size >= 3  # off every centroid: shared
+        assert np.all(weights > 0.0) and np.all(weights <= 1.0)
+        assert abs(weights.sum() - 1.0) <= 1e-12
+        centre = weights @ mesh.centroids[cells]
+        np.testing.assert_allclose(centre, point, rtol=0, atol=1e-12 * mesh.element_size)
+        distance = np.hypot(*(mesh.centroids[cells] - np.asarray(point)).T)
+        assert np.all(distance <= hydraulic_module.SOURCE_SHARE_RADIUS * mesh.element_size)
+        allowed = np.zeros(mesh.n_cells, dtype=bool)
+        allowed[cells[: max(cells.size - 1, 3)]] = True
+        allowed[hydraulic_module.source_cell(mesh, point)] = True  # always in the initial set
+        shared, _ = source_weights(mesh, point, allowed)
+        assert np.all(allowed[shared])
+
+
+@pytest.mark.parametrize("share", [True, False])
+def test_a_source_between_cells_keeps_the_fracture_on_the_injection_point(share, monkeypatch):
+    """The toughness case at R/d = 8 on the square grid, injected at a vertex of four cells
+    with the initial disc centred there. Shared (a quarter each), the problem is symmetric
+    about the injection point and the fracture stays on it: drift below 1e-9 d (measured
+    1e-15). Fed into one of the four cells, as before the shares, the fracture centres on that
+    cell instead: drift 0.707 d, the distance from the vertex to its centroid (measured 0.707;
+    bound 0.5), and the circularity about the injection point is 0.67 against 0.94."""
+    if not share:
+        monkeypatch.setattr(hydraulic_module, "SOURCE_SHARE_RADIUS", 0.0)
+    case = _case("toughness")
+    radius = float(KVertex(case).radius(case.time))
+    spec = HydraulicRunSpec(mesh=MeshSpec(element_size=radius / 8.0, domain_size=3.0 * radius))
+    mesh, operator, strength, settings, _, _ = prepare_hydraulic_run(case, spec)
+    d = mesh.element_size
+    point = (0.5 * d, 0.5 * d)
+    settings = dataclasses.replace(settings, injection_point=point)
+    initial = reference_initial_state(
+        mesh, DontsovSolution(case), settings.injection_rate, point, 3.0 * d
+    )
+    history = grow_hydraulic(mesh, operator, strength, settings, initial)
+    assert history.final_equivalent_radius > 7.0 * d  # it grew from 3 d
+    if share:
+        assert history.drift() < 1e-9
+        assert history.circularity() > 0.9
+    else:
+        assert history.drift() > 0.5
+        assert history.circularity() < 0.8
 
 
 # ----------------------------------------------------------------------------- run control

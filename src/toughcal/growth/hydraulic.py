@@ -10,7 +10,7 @@ Discretisation (finite volume on the mesh)
 ------------------------------------------
 Mass balance of broken cell i over a time step [t, t + dt] (backward Euler)::
 
-    A_i (w_i - w_i^old) + dt * sum_faces k_f (p_i - p_j) = dt Q0 [i = source] - V_leak,i
+    A_i (w_i - w_i^old) + dt * sum_faces k_f (p_i - p_j) = dt Q0 s_i - V_leak,i
 
 with the two-point flux ``k_f (p_i - p_j)`` through face f between i and j: the cubic law
 ``q = -(w^3/mu') grad p`` integrated over the face, ``k_f = (w_f^3/mu') L_f / l_f`` with L_f the
@@ -21,7 +21,10 @@ mean ``w_f = (w_i + w_j)/2``: it is the linear interpolation of the cell opening
 enter a cell that has just broken with zero opening, which is how the fracture advances.
 The pressure differences do not depend on sigma0, so the flux uses the net pressure.
 
-The injection ``Q0`` enters the source cell (the cell containing the injection point). Carter
+The injection ``Q0`` enters the source cell (the cell containing the injection point: s_i = 1)
+when the point is its centroid, as on every built-in family; otherwise it is shared among the
+cells near the point so that the source's centre of mass is the point (:func:`source_weights`,
+s_i the shares). Carter
 leak-off (optional) removes ``V_leak,i = 2 C' A_i (sqrt(t + dt - t0_i) - sqrt(t - t0_i))`` over a
 step from a cell exposed at t0_i (its break time; the reference solution's arrival time for the
 initial disc), the exact integral of the leak-off rate ``C'/sqrt(t - t0_i)`` (C' = 2 C_L).
@@ -97,6 +100,8 @@ from toughcal.validation import InputError, SolverError, check_float_array
 __all__ = [
     "grow_hydraulic",
     "source_cell",
+    "source_weights",
+    "SOURCE_SHARE_RADIUS",
     "face_transmissibility",
 ]
 
@@ -117,6 +122,58 @@ def source_cell(mesh, point) -> int:
         if np.all(cross >= -1e-12 * scale):
             return int(cell)
     raise InputError("injection_point", tuple(point.tolist()), "must lie inside the mesh")
+
+
+#: Cells whose centroids lie within this many element sizes of the injection point share the
+#: injection when the point is not the centroid of the cell containing it (:func:`source_weights`).
+SOURCE_SHARE_RADIUS = 1.5
+
+
+def source_weights(mesh, point, candidates=None) -> tuple[np.ndarray, np.ndarray]:
+    """The cells the injection enters and the share of each, (cells, weights) with weights >= 0
+    summing to 1.
+
+    A point at the centroid of the cell containing it (every built-in mesh family puts a
+    centroid on the injection point) feeds that cell alone. Elsewhere, as on a user's mesh, a
+    single cell would put the source up to an element size off the point, and the fracture
+    centres on its source: on the issue's jittered Delaunay mesh the containing triangles'
+    centroids are 0.62 d and 0.93 d from the injection point (seeds 1 and 2). So the injection
+    is shared among the cells whose centroids are within :data:`SOURCE_SHARE_RADIUS` element
+    sizes, with the shares' centre of mass on the point: of all weights w with sum(w) = 1 and
+    sum(w_i (c_i - x0)) = 0, those that minimise sum(w_i^2 |c_i - x0|^2) (a near cell takes
+    more; four squares around a shared vertex take a quarter each), cells with a negative
+    weight dropped one at a time (the most negative first) until all are >= 0. If no such
+    weights exist, the containing cell alone. ``candidates`` (optional, boolean (n_cells,)):
+    the cells allowed to share (the initial broken set).
+    """
+    cell = source_cell(mesh, point)
+    point = np.asarray(point, dtype=float)
+    d = float(mesh.element_size)
+    offsets = (np.asarray(mesh.centroids, dtype=float) - point) / d
+    distance = np.hypot(offsets[:, 0], offsets[:, 1])
+    if distance[cell] <= 1e-9:
+        return np.array([cell], dtype=np.int64), np.ones(1)
+    near = distance <= SOURCE_SHARE_RADIUS
+    near[cell] = True
+    if candidates is not None:
+        near &= np.asarray(candidates, dtype=bool)
+        near[cell] = True
+    cells = np.flatnonzero(near)
+    while cells.size >= 3:
+        offset = offsets[cells]
+        inverse = 1.0 / distance[cells] ** 2  # D^-1
+        constraints = np.vstack((np.ones(cells.size), offset.T))  # A (3, k)
+        gram = (constraints * inverse) @ constraints.T
+        try:
+            multipliers = np.linalg.solve(gram, np.array([1.0, 0.0, 0.0]))
+        except np.linalg.LinAlgError:
+            break  # the centroids are collinear: no centre of mass off their line
+        weights = inverse * (constraints.T @ multipliers)
+        if np.all(weights >= 0.0):
+            keep = weights > 0.0
+            return cells[keep], weights[keep] / weights[keep].sum()
+        cells = np.delete(cells, int(np.argmin(weights)))
+    return np.array([cell], dtype=np.int64), np.ones(1)
 
 
 def face_transmissibility(mesh) -> np.ndarray:
@@ -290,7 +347,19 @@ class _Run:
         )
         self.broken.add(initial.cells)
         self.source = int(self.broken.local[self.source_cell])
-        self.solver = NewtonSolver(self.broken, settings, self.source)
+        in_initial = np.zeros(n_cells, dtype=bool)
+        in_initial[initial.cells] = True
+        self.source_cells, self.source_shares = source_weights(
+            mesh, settings.injection_point, in_initial
+        )
+        self.metadata["source_cells"] = [int(item) for item in self.source_cells]
+        self.metadata["source_weights"] = [float(item) for item in self.source_shares]
+        self.solver = NewtonSolver(
+            self.broken,
+            settings,
+            self.source,
+            injection=(self.broken.local[self.source_cells], self.source_shares),
+        )
         self.recorder = _Recorder(n_cells)
         if settings.ahead_pressure == "fracture":
             self.intercept = 0.0

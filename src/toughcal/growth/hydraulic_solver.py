@@ -437,8 +437,9 @@ class Factor:
 class NewtonSolver:
     """Backward-Euler steps of the coupled system for the current broken set.
 
-    Residual (m^3) of cell i: ``A_i (w_i - w_i^old) + dt [L_k(w) C w]_i - dt Q0 [i = src] +
-    V_leak,i``; Jacobian ``J = diag(A) + dt (L_k C + S)``.
+    Residual (m^3) of cell i: ``A_i (w_i - w_i^old) + dt [L_k(w) C w]_i - dt Q0 s_i +
+    V_leak,i`` (s_i the cell's share of the injection, ``injection``); Jacobian
+    ``J = diag(A) + dt (L_k C + S)``.
 
     Linear algebra. J is dense (C couples every pair of broken cells), so a fresh LU per Newton
     iteration costs O(n^3) and would dominate. Instead each Newton system is solved by GMRES
@@ -514,6 +515,7 @@ class NewtonSolver:
         source: int,
         *,
         compiled: bool | None = None,
+        injection: tuple[np.ndarray, np.ndarray] | None = None,
     ):
         self.broken = broken
         # Assemble the local block by the numba kernel (default: when numba imports; asked at
@@ -521,6 +523,12 @@ class NewtonSolver:
         self._compiled = None if compiled is None else bool(compiled)
         self.settings = settings
         self.source = source
+        # The broken cells (local indices) the injection enters and their shares (sum 1);
+        # by default all of it into ``source`` (toughcal.growth.hydraulic.source_weights).
+        if injection is None:
+            injection = (np.array([source], dtype=np.int64), np.ones(1))
+        self.injection_cells = np.asarray(injection[0], dtype=np.int64)
+        self.injection_shares = np.asarray(injection[1], dtype=float)
         self.viscosity = settings.scaled_viscosity
         self.factors: list[Factor] = []
         self.last_factor: Factor | None = None
@@ -552,7 +560,7 @@ class NewtonSolver:
         flux = conductivity * (pressure[b.face_a] - pressure[b.face_b])  # a -> b
         outflow = np.bincount(b.face_a, flux, b.size) - np.bincount(b.face_b, flux, b.size)
         residual = b.areas * (openings - old) + dt * outflow + leak
-        residual[self.source] -= source_volume
+        residual[self.injection_cells] -= source_volume * self.injection_shares
         if dry is not None and np.any(dry):
             residual[dry] = b.areas[dry] * openings[dry]
         return residual
