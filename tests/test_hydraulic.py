@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial import Delaunay
 
 import claims
 import toughcal.growth.hydraulic as hydraulic_module
@@ -43,6 +44,7 @@ from toughcal.growth.runner import StrengthSpec, ToughnessRunSpec, run_toughness
 from toughcal.growth.toughness import initial_broken_disc
 from toughcal.materials import dimensionless_time
 from toughcal.mesh import square_grid
+from toughcal.mesh.core import Mesh
 from toughcal.mesh.factory import MeshSpec, build_mesh
 from toughcal.reference.radial import DontsovSolution, KVertex
 from toughcal.validation import InputError
@@ -461,10 +463,6 @@ def test_pore_convention_breaks_at_the_pore_criterion():
 def _delaunay_mesh(seed: int):
     """A jittered Delaunay triangulation like the issue's user mesh (h = 1 m, 20 m square,
     inner vertices moved by up to 0.35 h), triangles turned counter-clockwise."""
-    from scipy.spatial import Delaunay
-
-    from toughcal.mesh.core import Mesh
-
     axis = np.linspace(-10.0, 10.0, 21)
     x, y = np.meshgrid(axis, axis, indexing="ij")
     points = np.column_stack((x.ravel(), y.ravel()))
