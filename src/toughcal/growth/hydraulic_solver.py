@@ -502,6 +502,14 @@ class NewtonSolver:
     factor_slots = 2
     dt_window = math.inf
     rebuild_window = 1.5
+    #: On uniform grids a factor is rebuilt once its waste exceeds this many times the model's
+    #: cost of a build (:func:`refresh_cost`); 1 with a dense operator. The waste is counted
+    #: against the iterations of a fresh factor's first solves, and later solves of the same
+    #: step need more for their tighter Eisenstat-Walker tolerances alone, so the count runs
+    #: ahead of the staleness. Measured in one process on the paper's grid cases at 25 across,
+    #: 1 / 1.5 / 2 / 3: viscosity 9.38 / 9.22 / 8.98 / 9.07 s, calibrated toughness 15.99 /
+    #: 15.14 / 15.41 / 15.58 s, R_eq and w(0) identical to 9 digits (BENCHMARKS.md, issue 19).
+    grid_refresh_scale = 2.0
     #: Dimension of the Krylov space (no restarts: a solve that needs more rebuilds the factor).
     krylov_dimension = 40
     #: Eisenstat-Walker forcing (GMRES relative residual): first Newton iteration, smallest.
@@ -646,7 +654,8 @@ class NewtonSolver:
         near = laplacian @ b.near_matrix()
         lu = NearFieldLU(scipy.sparse.diags(b.areas) + dt * (near + sensitivity))
         self.counters["factorisations"] += 1
-        return Factor(lu, dt, self._conductivity.copy(), refresh_cost(n))
+        scale = self.grid_refresh_scale if b.convolution is not None else 1.0
+        return Factor(lu, dt, self._conductivity.copy(), scale * refresh_cost(n))
 
     def _replace(self, factor: Factor | None, laplacian, sensitivity, dt) -> Factor:
         """Build a factor at dt in place of ``factor`` (or of the least recently used one when
