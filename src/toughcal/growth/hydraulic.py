@@ -154,10 +154,9 @@ def source_weights(mesh, point, candidates=None) -> tuple[np.ndarray, np.ndarray
     if distance[cell] <= 1e-9:
         return np.array([cell], dtype=np.int64), np.ones(1)
     near = distance <= SOURCE_SHARE_RADIUS
-    near[cell] = True
     if candidates is not None:
         near &= np.asarray(candidates, dtype=bool)
-        near[cell] = True
+    near[cell] = True
     cells = np.flatnonzero(near)
     while cells.size >= 3:
         offset = offsets[cells]

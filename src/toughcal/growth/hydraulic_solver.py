@@ -332,7 +332,7 @@ class BrokenSet:
         memory, and half the bytes take 0.21 ms instead of 0.72 ms at n = 1 750 (one thread).
         """
         if self.convolution is not None:
-            return self.convolution.apply(vector, None)[0]
+            return self.tractions(vector)[0]
         n = self.size
         return (self._matrix32[:n, :n] @ vector.astype(np.float32)).astype(float)
 
